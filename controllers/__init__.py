@@ -1,0 +1,1 @@
+"""Hybrid pose-force control, limits, watchdogs, bias and gravity compensation."""

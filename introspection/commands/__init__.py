@@ -1,0 +1,1 @@
+"""Subcommands of the `introspect` command line, one module each."""

@@ -1,0 +1,1 @@
+"""The simulated snap-assembly world, simulated driver back-ends and protocol emulators."""
