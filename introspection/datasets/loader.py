@@ -1,0 +1,68 @@
+"""Load every trial under a path: a dataset folder, a group folder or one trial folder, in the
+project's own format (``trial.json``) or the HIRO layout (``R_Torques.dat``)."""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+from . import hiro
+from .trial import Trial, TrialError
+from .trial_format import TRIAL_JSON, read_trial
+
+
+def _is_trial_folder(folder: Path) -> bool:
+    return (folder / TRIAL_JSON).is_file() or hiro.is_hiro_trial(folder)
+
+
+def find_trial_folders(path) -> list[Path]:
+    """Trial folders at or under ``path`` (searching sub-folders until a trial folder is met)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such folder")
+    if path.is_file() and path.name == TRIAL_JSON:
+        path = path.parent
+    if not path.is_dir():
+        raise TrialError(f"{path}: not a folder (give a dataset, group or trial folder)")
+    if _is_trial_folder(path):
+        return [path]
+    found: list[Path] = []
+    for child in sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        if _is_trial_folder(child):
+            found.append(child)
+        else:
+            found.extend(find_trial_folders(child))
+    return found
+
+
+def read_any_trial(folder) -> Trial:
+    """One trial folder in either format."""
+    folder = Path(folder)
+    if (folder / TRIAL_JSON).is_file():
+        return read_trial(folder)
+    return hiro.read_hiro_trial(folder)
+
+
+def load_trials(path, skip_bad: bool = False, min_skill_samples: int = 0) -> list[Trial]:
+    """All trials under ``path`` sorted by name.
+
+    A trial that cannot be read raises a TrialError naming its folder, or with ``skip_bad`` is left
+    out with a warning. Skills shorter than ``min_skill_samples`` are dropped from every trial.
+    """
+    folders = find_trial_folders(path)
+    if not folders:
+        raise TrialError(f"{path}: no trial folders (with {TRIAL_JSON} or {hiro.TORQUES}) found")
+    trials = []
+    for folder in folders:
+        try:
+            trial = read_any_trial(folder)
+        except (TrialError, OSError, ValueError) as exc:
+            msg = f"cannot read trial folder {folder}: {exc}"
+            if not skip_bad:
+                raise TrialError(msg) from exc
+            warnings.warn(msg + " (skipped)", stacklevel=2)
+            continue
+        if min_skill_samples > 0:
+            trial = trial.without_short_skills(min_skill_samples)
+        trials.append(trial)
+    trials.sort(key=lambda tr: (tr.name, str(tr.source)))
+    return trials

@@ -1,0 +1,305 @@
+"""The project's own trial format: a folder with ``trial.json`` and ``signals.csv``.
+
+``trial.json`` holds the format tag, the rate, the skill segments (sample indices, end exclusive),
+the outcome, the anomaly label and free metadata; ``signals.csv`` has a header row and one row per
+tick. The writer records into a folder while the task runs:
+
+- ``trial.json`` is replaced atomically (temporary file, then rename) at creation, at every skill
+  start, when an anomaly is set and at ``finish``. Until ``finish`` it says ``"outcome": "aborted"``,
+  ``meta.finished = false`` and the running skill has ``"end": null``.
+- ``signals.csv`` rows are buffered and flushed at least every 0.1 s of signal and before every
+  ``trial.json`` write, so skill starts never point past the flushed rows.
+
+A trial killed mid-way therefore reads as an ``"aborted"`` trial with ``meta.finished == False``:
+its open last skill ends at the last complete row, and a truncated last CSV line is dropped with a
+warning. ``meta`` and the anomaly label read back as of the last ``trial.json`` write.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .trial import OUTCOMES, Segment, Trial, TrialError
+
+FORMAT = "introspection-trial/1"
+TRIAL_JSON = "trial.json"
+SIGNALS_CSV = "signals.csv"
+BASE_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz", "x", "y", "z", "roll", "pitch", "yaw")
+FLUSH_PERIOD_S = 0.1
+
+
+def _atomic_write_json(path: Path, obj: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(obj, f, indent=1, allow_nan=False)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _json_safe(value):
+    """Replace non-finite floats (not valid JSON) by None, recursively."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        return _json_safe(value.item())
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    return value
+
+
+class TrialWriter:
+    """Record a trial into ``path`` (a new or empty folder), one ``append`` per control tick.
+
+    >>> with TrialWriter(folder, rate_hz=1000, meta={"seed": 3}) as w:
+    ...     w.start_skill("approach")
+    ...     w.append(t, wrench, pose)
+    ...     w.finish("success")
+
+    Leaving the ``with`` block by an exception finishes the trial as ``"aborted"`` with the
+    exception in ``meta["abort_reason"]``; leaving it without ``finish`` does the same.
+    """
+
+    def __init__(self, path, rate_hz: float, extra_columns=(), meta: dict | None = None):
+        self.path = Path(path)
+        if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"TrialWriter: rate_hz must be a positive number, got {rate_hz!r}")
+        self.rate_hz = float(rate_hz)
+        self.extra_columns = tuple(str(c) for c in extra_columns)
+        for c in self.extra_columns:
+            if c in BASE_COLUMNS or not c or "," in c or c != c.strip():
+                raise ValueError(f"TrialWriter: bad extra column name {c!r}")
+        if len(set(self.extra_columns)) != len(self.extra_columns):
+            raise ValueError(f"TrialWriter: duplicate extra column names in {self.extra_columns}")
+        self.path.mkdir(parents=True, exist_ok=True)
+        if (self.path / TRIAL_JSON).exists() or (self.path / SIGNALS_CSV).exists():
+            raise FileExistsError(f"TrialWriter: {self.path} already holds a trial")
+        self.meta = dict(meta or {})
+        self.meta["finished"] = False
+        self.anomaly: dict | None = None
+        self.outcome = "aborted"
+        self._skills: list[list] = []          # [name, start, end or None]
+        self._n = 0                            # rows appended
+        self._last_t = -math.inf
+        self._buf: list[str] = []
+        self._flush_rows = max(1, int(self.rate_hz * FLUSH_PERIOD_S))
+        self._n_extra = len(self.extra_columns)
+        self._csv = open(self.path / SIGNALS_CSV, "w", encoding="utf-8", newline="\n")
+        self._csv.write(",".join(BASE_COLUMNS + self.extra_columns) + "\n")
+        self._csv.flush()
+        self._closed = False
+        self._write_json()
+
+    # -- per tick ---------------------------------------------------------------------------
+    def append(self, t: float, wrench, pose, extra=None) -> None:
+        """One row: time (s), wrench (6), pose (6), extra values (sequence in column order or dict)."""
+        if self._closed:
+            raise RuntimeError(f"TrialWriter: {self.path} is already finished")
+        t = float(t)
+        if not t > self._last_t:
+            raise ValueError(f"TrialWriter: time {t!r} is not after the previous row's {self._last_t!r}")
+        if len(wrench) != 6 or len(pose) != 6:
+            raise ValueError(f"TrialWriter: wrench and pose need 6 values each, got "
+                             f"{len(wrench)} and {len(pose)}")
+        if self._n_extra:
+            if extra is None:
+                extra = (math.nan,) * self._n_extra
+            elif isinstance(extra, dict):
+                extra = [extra.get(c, math.nan) for c in self.extra_columns]
+            elif len(extra) != self._n_extra:
+                raise ValueError(f"TrialWriter: {len(extra)} extra values for columns {self.extra_columns}")
+            values = (t, *wrench, *pose, *extra)
+        elif extra:
+            raise ValueError("TrialWriter: extra values given but no extra_columns declared")
+        else:
+            values = (t, *wrench, *pose)
+        # repr of a Python float is the shortest string that reads back to the same value
+        self._buf.append(",".join([repr(float(v)) for v in values]) + "\n")
+        self._last_t = t
+        self._n += 1
+        if len(self._buf) >= self._flush_rows:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._buf:
+            self._csv.write("".join(self._buf))
+            self._buf.clear()
+        self._csv.flush()
+
+    # -- events -----------------------------------------------------------------------------
+    @property
+    def n_samples(self) -> int:
+        return self._n
+
+    def start_skill(self, name: str) -> None:
+        """Start skill ``name`` at the current sample index, ending the previous one."""
+        if self._closed:
+            raise RuntimeError(f"TrialWriter: {self.path} is already finished")
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"TrialWriter: bad skill name {name!r}")
+        if self._skills:
+            self._skills[-1][2] = self._n
+        self._skills.append([name, self._n, None])
+        self._flush()
+        self._write_json()
+
+    def set_anomaly(self, kind: str, onset_s: float | None) -> None:
+        self.anomaly = {"kind": str(kind), "onset_s": None if onset_s is None else float(onset_s)}
+        if not self._closed:
+            self._flush()
+            self._write_json()
+
+    def update_meta(self, **kv) -> None:
+        """Merge ``kv`` into meta; written with the next ``trial.json`` write."""
+        if "finished" in kv:
+            raise ValueError("TrialWriter: meta key 'finished' is kept by the writer")
+        self.meta.update(kv)
+
+    def finish(self, outcome: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"TrialWriter: {self.path} is already finished")
+        if outcome not in OUTCOMES:
+            raise ValueError(f"TrialWriter: outcome {outcome!r} is not one of {OUTCOMES}")
+        if self._skills:
+            self._skills[-1][2] = self._n
+        self._flush()
+        os.fsync(self._csv.fileno())
+        self._csv.close()
+        self._closed = True
+        self.outcome = outcome
+        self.meta["finished"] = True
+        self._write_json()
+
+    def _write_json(self) -> None:
+        doc = {
+            "format": FORMAT,
+            "rate_hz": self.rate_hz,
+            "skills": [{"name": n, "start": s, "end": e} for n, s, e in self._skills],
+            "outcome": self.outcome,
+            "anomaly": self.anomaly,
+            "meta": _json_safe(self.meta),
+        }
+        _atomic_write_json(self.path / TRIAL_JSON, doc)
+
+    def __enter__(self) -> "TrialWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if not self._closed:
+            if exc is not None:
+                self.meta["abort_reason"] = f"{exc_type.__name__}: {exc}"
+            else:
+                self.meta.setdefault("abort_reason", "writer closed without finish()")
+            self.finish("aborted")
+        return False
+
+
+# -- reading ----------------------------------------------------------------------------------
+def _field(doc: dict, key: str, where, types, required=True):
+    if key not in doc:
+        if required:
+            raise TrialError(f"{where}: missing field {key!r}")
+        return None
+    value = doc[key]
+    if isinstance(value, bool) or not isinstance(value, types):
+        raise TrialError(f"{where}: field {key!r} has the wrong type ({type(value).__name__}: {value!r})")
+    return value
+
+
+def _read_signals(path: Path) -> tuple[list[str], np.ndarray]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise TrialError(f"{path}: file missing") from None
+    lines = text.split("\n")
+    if not lines or not lines[0].strip():
+        raise TrialError(f"{path}: empty file, expected a header row")
+    header = [c.strip() for c in lines[0].split(",")]
+    if tuple(header[:len(BASE_COLUMNS)]) != BASE_COLUMNS:
+        raise TrialError(f"{path}: header {header} must start with the columns {list(BASE_COLUMNS)}")
+    if len(set(header)) != len(header):
+        raise TrialError(f"{path}: duplicate column names in header {header}")
+    body = lines[1:]
+    if body and body[-1] == "":
+        body.pop()                       # the file ends with a newline: last line complete
+    elif body:
+        warnings.warn(f"{path}: dropping the truncated last line {len(body) + 1} ({body[-1][:40]!r})",
+                      stacklevel=3)
+        body.pop()
+    ncol = len(header)
+    if not body:
+        return header, np.empty((0, ncol))
+    try:
+        data = np.loadtxt(body, delimiter=",", ndmin=2, dtype=float)
+    except ValueError:
+        data = None
+    if data is None or data.shape[1] != ncol:
+        for i, line in enumerate(body):     # find the first bad line for the message
+            parts = line.split(",")
+            if len(parts) != ncol:
+                raise TrialError(f"{path}: line {i + 2} has {len(parts)} fields, expected {ncol}")
+            try:
+                [float(p) for p in parts]
+            except ValueError:
+                raise TrialError(f"{path}: line {i + 2} holds a value that is not a number: "
+                                 f"{line[:80]!r}") from None
+        raise TrialError(f"{path}: cannot parse the rows")
+    return header, data
+
+
+def read_trial(path) -> Trial:
+    """Read and validate a trial folder (or its ``trial.json``) in the project's format."""
+    path = Path(path)
+    folder = path.parent if path.name == TRIAL_JSON else path
+    jpath = folder / TRIAL_JSON
+    try:
+        doc = json.loads(jpath.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TrialError(f"{jpath}: file missing") from None
+    except json.JSONDecodeError as exc:
+        raise TrialError(f"{jpath}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise TrialError(f"{jpath}: expected a JSON object")
+    fmt = _field(doc, "format", jpath, str)
+    if fmt != FORMAT:
+        raise TrialError(f"{jpath}: field 'format' is {fmt!r}, expected {FORMAT!r}")
+    rate = float(_field(doc, "rate_hz", jpath, (int, float)))
+    outcome = _field(doc, "outcome", jpath, str)
+    if outcome not in OUTCOMES:
+        raise TrialError(f"{jpath}: field 'outcome' is {outcome!r}, expected one of {OUTCOMES}")
+    anomaly = doc.get("anomaly")
+    meta = _field(doc, "meta", jpath, dict, required=False) or {}
+    raw_skills = _field(doc, "skills", jpath, list)
+
+    header, data = _read_signals(folder / SIGNALS_CSV)
+    n = len(data)
+    finished = meta.get("finished", True) is not False
+    skills = []
+    for i, s in enumerate(raw_skills):
+        where = f"{jpath}: skills[{i}]"
+        if not isinstance(s, dict):
+            raise TrialError(f"{where} must be an object with name, start, end")
+        name = _field(s, "name", where, str)
+        start = _field(s, "start", where, int)
+        end = s.get("end", "missing")
+        if end is None and not finished and i == len(raw_skills) - 1:
+            end = n                      # the running skill of an unfinished trial
+        elif isinstance(end, bool) or not isinstance(end, int):
+            raise TrialError(f"{where}: field 'end' must be an integer, got {end!r}")
+        skills.append(Segment(name, start, end))
+
+    extra = {c: data[:, j].copy() for j, c in enumerate(header) if j >= len(BASE_COLUMNS)}
+    trial = Trial(name=folder.name, rate_hz=rate, t=data[:, 0].copy(), wrench=data[:, 1:7].copy(),
+                  pose=data[:, 7:13].copy(), skills=skills, outcome=outcome, anomaly=anomaly,
+                  meta=meta, extra=extra, source=folder)
+    return trial.validate(where=str(folder))
