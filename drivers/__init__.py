@@ -8,6 +8,7 @@ from drivers.interfaces import (
     SensorTimeout,
     WrenchSample,
 )
+from drivers.registry import arm_names, open_arm, open_sensor, sensor_names
 
 __all__ = [
     "Arm",
@@ -17,4 +18,8 @@ __all__ = [
     "SensorFault",
     "SensorTimeout",
     "WrenchSample",
+    "arm_names",
+    "open_arm",
+    "open_sensor",
+    "sensor_names",
 ]

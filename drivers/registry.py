@@ -1,0 +1,88 @@
+"""Open a sensor or arm driver by name.
+
+Drivers are found through the entry-point groups `introspection.sensors` and `introspection.arms`
+(as python-can finds its interfaces), so a third-party package adds one by declaring, e.g.
+
+    [project.entry-points."introspection.sensors"]
+    my-sensor = "my_package.module:MySensor"
+
+An entry point names a class or factory called with the user's options as keywords. It is loaded
+only when opened, so a broken or missing plug-in does not affect the others.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+from importlib.metadata import entry_points
+
+from drivers.interfaces import Arm, DriverError, ForceTorqueSensor
+
+SENSOR_GROUP = "introspection.sensors"
+ARM_GROUP = "introspection.arms"
+
+# Built-ins, used where the package metadata is not installed (running from a source tree);
+# the same names are declared as entry points in pyproject.toml.
+_BUILTIN = {
+    SENSOR_GROUP: {
+        "jr3-can": "drivers.jr3_can:Jr3CanSensor",
+        "jr3-udp": "drivers.jr3_udp:Jr3UdpSensor",
+        "sim": "sim_drivers.backends:open_sim_sensor",
+    },
+    ARM_GROUP: {
+        "sim": "sim_drivers.backends:open_sim_arm",
+    },
+}
+
+
+def _targets(group: str) -> dict[str, str]:
+    targets = dict(_BUILTIN[group])
+    targets.update({ep.name: ep.value for ep in entry_points(group=group)})
+    return targets
+
+
+def sensor_names() -> list[str]:
+    return sorted(_targets(SENSOR_GROUP))
+
+
+def arm_names() -> list[str]:
+    return sorted(_targets(ARM_GROUP))
+
+
+def _load(group: str, kind: str, name: str):
+    targets = _targets(group)
+    if name not in targets:
+        raise DriverError(f"unknown {kind} driver {name!r}; known: {', '.join(sorted(targets))}")
+    target = targets[name]
+    module_name, _, attr = target.partition(":")
+    try:
+        obj = importlib.import_module(module_name)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except Exception as exc:
+        raise DriverError(f"{kind} driver {name!r} ({target}) failed to load: "
+                          f"{type(exc).__name__}: {exc}; known: {', '.join(sorted(targets))}") from exc
+    return obj
+
+
+def _open(group: str, kind: str, base: type, name: str, options: dict):
+    factory = _load(group, kind, name)
+    try:
+        inspect.signature(factory).bind(**options)
+    except TypeError as exc:
+        raise DriverError(f"{kind} driver {name!r}: bad options {sorted(options)}: {exc}") from exc
+    except ValueError:
+        pass  # no introspectable signature: let the call itself check
+    driver = factory(**options)
+    if not isinstance(driver, base):
+        raise DriverError(f"{kind} driver {name!r} returned {type(driver).__name__}, not a {base.__name__}")
+    return driver
+
+
+def open_sensor(name: str, **options) -> ForceTorqueSensor:
+    """A force-torque sensor driver by name (`jr3-can`, `jr3-udp`, `sim` or a plug-in), not started."""
+    return _open(SENSOR_GROUP, "sensor", ForceTorqueSensor, name, options)
+
+
+def open_arm(name: str, **options) -> Arm:
+    """An arm driver by name (`sim` or a plug-in)."""
+    return _open(ARM_GROUP, "arm", Arm, name, options)

@@ -1,0 +1,101 @@
+"""Machinery shared by the streaming drivers: a reader thread fills a small queue that read() drains.
+
+The queue is bounded: if the consumer stops reading, the oldest samples are discarded and counted
+as `overflow`, so memory stays flat and a late reader resumes at recent data.
+"""
+from __future__ import annotations
+
+import abc
+import queue
+import threading
+
+from drivers.interfaces import DriverError, ForceTorqueSensor, SensorTimeout, WrenchSample
+
+
+class _ReaderFailed:
+    """Queue item that carries the exception that ended the reader thread."""
+
+    def __init__(self, error: BaseException):
+        self.error = error
+
+
+class StreamingSensor(ForceTorqueSensor):
+    """A sensor whose subclass decodes frames in `_read_once()`, called in a loop by a thread."""
+
+    def __init__(self, description: str, queue_size: int = 256):
+        if not isinstance(queue_size, int) or queue_size < 1:
+            raise ValueError(f"{description}: queue_size must be a positive integer, got {queue_size!r}")
+        self.description = description
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self._stop_event = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.overflow = 0
+
+    # subclass hooks ------------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def _read_once(self) -> None:
+        """Wait briefly (well under a second) for one frame or packet and handle it."""
+
+    # reader thread -------------------------------------------------------------------------
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def reader_thread(self) -> threading.Thread | None:
+        return self._thread
+
+    def _start_reader(self) -> None:
+        self._stop_event.clear()
+        while True:  # samples left from a previous run are stale
+            try:
+                self._queue.get_nowait()
+            except queue.Empty:
+                break
+        self._thread = threading.Thread(target=self._reader_main, name=f"reader {self.description}",
+                                        daemon=True)
+        self._thread.start()
+
+    def _stop_reader(self) -> None:
+        self._stop_event.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._thread = None
+
+    def _reader_main(self) -> None:
+        try:
+            while not self._stop_event.is_set():
+                self._read_once()
+        except BaseException as exc:  # handed to the consumer, who sees it on the next read()
+            self._put(_ReaderFailed(exc))
+
+    def _put(self, item) -> None:
+        while True:
+            try:
+                self._queue.put_nowait(item)
+                return
+            except queue.Full:
+                try:
+                    self._queue.get_nowait()
+                    self.overflow += 1
+                except queue.Empty:
+                    pass
+
+    def _deliver(self, sample: WrenchSample) -> None:
+        self._put(sample)
+
+    # consumer side -------------------------------------------------------------------------
+
+    def read(self, timeout: float = 0.1) -> WrenchSample:
+        if self._thread is None:
+            raise DriverError(f"{self.description}: read() before start()")
+        try:
+            item = self._queue.get(timeout=timeout)
+        except queue.Empty:
+            raise SensorTimeout(f"{self.description}: no sample within {timeout:g} s") from None
+        if isinstance(item, _ReaderFailed):
+            self._put(item)  # every later read fails the same way
+            raise DriverError(f"{self.description}: reading stopped: {item.error}") from item.error
+        return item
