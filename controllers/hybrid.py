@@ -1,0 +1,181 @@
+"""A hybrid pose-force controller for a position-controlled arm (admittance style).
+
+Every period the controller turns one sensor sample, the measured arm state and a `Setpoint` into a
+Cartesian command. In the set-point's task frame each of the six axes (x y z translation, then
+rotation about x y z) is either pose-controlled (proportional on the pose error) or force-controlled
+(PI on the wrench error with conditional-integration anti-windup); the resulting twist is clipped to
+the speed limits and integrated over one period into the next target pose.
+
+Sign convention: the contact wrench is the wrench the environment exerts on the tool (what the
+sensor reads once the tool's weight and its offset are removed). Pressing the tool down onto a
+surface therefore reads +Fz; to press with 10 N along -z, command wrench[2] = +10 N. The force law
+moves the tool along +axis when the measured component exceeds its target:
+    v_i = kp * (w_i - w_target_i) + ki * integral(w_i - w_target_i) dt.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers.compensation import Compensator, ToolLoad
+from controllers.frames import matrix_to_rpy, rotation_matrix, rotation_vector, rpy_to_matrix
+from controllers.limits import ForceWatchdog, Limits
+
+_NO_FORCE = (False,) * 6
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """What a skill asks of the controller for one period.
+
+    pose: target tool pose (6,) in the base frame, used on the pose-controlled axes;
+    wrench: target contact wrench (6,) in the task frame, used on the force-controlled axes;
+    force_axes: six booleans, True where the axis is force-controlled (task frame);
+    frame: task-frame orientation in the base (3x3), None for the base axes;
+    max_speed: a tighter linear speed bound for this skill [m/s], None for the controller's.
+    """
+
+    pose: np.ndarray
+    wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    force_axes: tuple = _NO_FORCE
+    frame: np.ndarray | None = None
+    max_speed: float | None = None
+
+
+@dataclass(frozen=True)
+class Gains:
+    """pose [1/s], rotation [1/s]; force_p [(m/s)/N], force_i [(m/s)/(N s)];
+    torque_p [(rad/s)/(N m)], torque_i [(rad/s)/(N m s)]."""
+
+    pose: float = 20.0
+    rotation: float = 10.0
+    force_p: float = 0.003
+    force_i: float = 0.01
+    torque_p: float = 0.05
+    torque_i: float = 0.2
+
+    def __post_init__(self):
+        for name, value in self.__dict__.items():
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"Gains.{name} must be finite and >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Command:
+    """The controller's output for one period (base frame) and what it saw."""
+
+    pose: np.ndarray           # target pose for the next period
+    twist: np.ndarray          # the same motion as a twist (linear, angular velocity)
+    wrench: np.ndarray         # measured contact wrench, task frame
+    wrench_target: np.ndarray  # the ramped wrench set-point in force, task frame
+    saturated: bool            # the speed limits cut the twist this period
+
+
+class HybridController:
+    """Hybrid pose-force control with limits, force watchdog, bias tare and gravity compensation.
+
+    sensor_rotation: orientation of the sensor frame in the tool frame (3x3); output: "pose" sends
+    `arm.command_pose`, "twist" sends `arm.command_twist`.
+    """
+
+    def __init__(self, period_s: float = 0.001, gains: Gains | None = None,
+                 limits: Limits | None = None, watchdog: ForceWatchdog | None = None,
+                 tool: ToolLoad | None = None, sensor_rotation: np.ndarray | None = None,
+                 output: str = "pose"):
+        if not np.isfinite(period_s) or period_s <= 0:
+            raise ValueError(f"HybridController.period_s must be > 0 s, got {period_s!r}")
+        if output not in ("pose", "twist"):
+            raise ValueError(f"HybridController.output must be 'pose' or 'twist', got {output!r}")
+        self.period_s = float(period_s)
+        self.gains = gains or Gains()
+        self.limits = limits or Limits()
+        self.watchdog = watchdog or ForceWatchdog()
+        self.compensator = Compensator(tool or ToolLoad())
+        self.sensor_rotation = np.eye(3) if sensor_rotation is None else np.asarray(sensor_rotation, float)
+        self.output = output
+        self._integral = np.zeros(6)
+        self._ramp: np.ndarray | None = None
+        self._reference: np.ndarray | None = None
+
+    # --- measurement -----------------------------------------------------------------------------
+    def _sensor_in_base(self, pose: np.ndarray) -> np.ndarray:
+        return rpy_to_matrix(pose[3:]) @ self.sensor_rotation
+
+    def contact_wrench(self, sample, state) -> np.ndarray:
+        """Contact wrench (6,) in the base frame: offset and tool weight removed."""
+        rot = self._sensor_in_base(state.pose)
+        w = self.compensator.contact(sample.wrench, rot)
+        return np.concatenate([rot @ w[:3], rot @ w[3:]])
+
+    def begin(self, sample, state, tare: bool = False) -> None:
+        """Start a new skill: clear the integrators and ramps; with `tare`, take the current
+        reading as free of contact (only for skills that start in free space)."""
+        if tare:
+            self.compensator.tare(sample.wrench, self._sensor_in_base(state.pose))
+        self._integral[:] = 0.0
+        self._ramp = None
+        self._reference = None
+        self.watchdog.reset()
+
+    # --- control ---------------------------------------------------------------------------------
+    def step(self, sample, state, setpoint: Setpoint) -> Command:
+        dt = self.period_s
+        g = self.gains
+        measured = np.asarray(state.pose, float)
+        pose = self._lead_limited(measured)
+        w_base = self.contact_wrench(sample, state)
+        self.watchdog.check(w_base, sample.t)
+
+        frame = np.eye(3) if setpoint.frame is None else setpoint.frame
+        w_task = np.concatenate([frame.T @ w_base[:3], frame.T @ w_base[3:]])
+        force_axes = np.asarray(setpoint.force_axes, bool)
+        target = self.limits.clip_wrench(setpoint.wrench)
+        # the ramp starts from what is measured so that switching an axis to force is bumpless
+        self._ramp = self.limits.ramp_wrench(w_task if self._ramp is None else self._ramp, target, dt)
+
+        target_pose = np.asarray(setpoint.pose, float)
+        rot = rpy_to_matrix(pose[3:])
+        pose_err = np.concatenate([
+            frame.T @ (target_pose[:3] - pose[:3]),
+            frame.T @ rotation_vector(rpy_to_matrix(target_pose[3:]) @ rot.T),
+        ])
+        kp = np.array([g.pose] * 3 + [g.rotation] * 3)
+        kf = np.array([g.force_p] * 3 + [g.torque_p] * 3)
+        ki = np.array([g.force_i] * 3 + [g.torque_i] * 3)
+        force_err = w_task - self._ramp
+        self._integral[~force_axes] = 0.0
+        v_task = np.where(force_axes, kf * force_err + ki * self._integral, kp * pose_err)
+        twist = np.concatenate([frame @ v_task[:3], frame @ v_task[3:]])
+        twist, saturated = self.limits.clip_twist(twist, setpoint.max_speed)
+        if not saturated:  # conditional integration: no windup while the output is clipped
+            self._integral[force_axes] += force_err[force_axes] * dt
+
+        next_rot = rotation_matrix(twist[3:] * dt) @ rot
+        next_pose = np.concatenate([pose[:3] + twist[:3] * dt, matrix_to_rpy(next_rot)])
+        self._reference = next_pose
+        return Command(next_pose, twist, w_task, self._ramp.copy(), saturated)
+
+    def _lead_limited(self, measured: np.ndarray) -> np.ndarray:
+        """The reference pose the motion is integrated from.
+
+        A position-controlled arm lags its command, so the controller integrates its own previous
+        command rather than the measured pose (else the lag would eat part of every increment). The
+        reference may lead the measured pose by at most `Limits.max_lead`; beyond that (the arm is
+        blocked or was stopped) it is pulled back, so a blocked arm cannot build up a huge command.
+        """
+        ref = self._reference
+        if ref is None:
+            return measured.copy()
+        lead = ref[:3] - measured[:3]
+        dist = float(np.linalg.norm(lead))
+        if dist > self.limits.max_lead:
+            ref = ref.copy()
+            ref[:3] = measured[:3] + lead * (self.limits.max_lead / dist)
+        return ref
+
+    def send(self, arm, command: Command) -> None:
+        if self.output == "pose":
+            arm.command_pose(command.pose)
+        else:
+            arm.command_twist(command.twist)

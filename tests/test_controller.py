@@ -1,0 +1,130 @@
+"""The hybrid pose-force controller on a fake spring floor (see fake_world.py)."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controllers import (ForceLimitExceeded, ForceWatchdog, Gains, HybridController, Limits,
+                         Setpoint, ToolLoad, matrix_to_rpy, rotation_matrix, rotation_vector,
+                         rpy_to_matrix)
+from fake_world import fake_rig
+
+Z_FORCE = (False, False, True, False, False, False)
+
+
+def run_force(world, sensor, arm, ctrl, target_n, seconds, pose=None):
+    pose = world.pose.copy() if pose is None else pose
+    sp = Setpoint(pose=pose, wrench=np.array([0, 0, target_n, 0, 0, 0.0]), force_axes=Z_FORCE)
+    forces, cmds = [], []
+    for _ in range(int(round(seconds / world.period_s))):
+        s = sensor.read()
+        cmd = ctrl.step(s, arm.state(), sp)
+        ctrl.send(arm, cmd)
+        forces.append(cmd.wrench[2])
+        cmds.append(cmd)
+    return np.array(forces), cmds
+
+
+@given(st.floats(-3.0, 3.0), st.floats(-1.5, 1.5), st.floats(-3.0, 3.0))
+@settings(max_examples=50, deadline=None)
+def test_rpy_and_rotation_vector_round_trip(r, p, y):
+    m = rpy_to_matrix([r, p, y])
+    assert np.allclose(m @ m.T, np.eye(3), atol=1e-12)
+    assert np.allclose(rpy_to_matrix(matrix_to_rpy(m)), m, atol=1e-9)
+    assert np.allclose(rotation_matrix(rotation_vector(m)), m, atol=1e-6)
+
+
+def test_force_step_settles_within_stated_time_and_overshoot():
+    """A 10 N step onto a 20 kN/m floor with the default gains: settles within 2 % in under 0.4 s,
+    overshoots by under 8 %."""
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.0, 0, 0, 0))
+    ctrl = HybridController(limits=Limits(max_force_rate=1e6))  # no ramp: a true step
+    ctrl.begin(sensor.read(), arm.state(), tare=True)
+    f, _ = run_force(world, sensor, arm, ctrl, 10.0, 2.0)
+    outside = np.nonzero(np.abs(f - 10.0) > 0.2)[0]
+    settle_s = (outside[-1] + 1) * world.period_s
+    overshoot = (f.max() - 10.0) / 10.0
+    assert settle_s < 0.4, settle_s
+    assert overshoot < 0.08, overshoot
+    assert abs(f[-1] - 10.0) < 0.01  # the integral removes the steady-state error
+
+
+def test_speed_saturates_in_free_space_and_integrator_does_not_wind_up():
+    """Far above the floor the force error is large: the twist is clipped to max_speed and the
+    integrator is held, so touching down does not overshoot much."""
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.004, 0, 0, 0))
+    ctrl = HybridController(limits=Limits(max_speed=0.02, max_force_rate=1e6))
+    ctrl.begin(sensor.read(), arm.state(), tare=True)
+    f, cmds = run_force(world, sensor, arm, ctrl, 30.0, 1.0)
+    free = cmds[:100]  # 2 mm of travel at 20 mm/s: still in the air
+    assert all(c.saturated for c in free)
+    assert all(abs(np.linalg.norm(c.twist[:3]) - 0.02) < 1e-9 for c in free)
+    assert f.max() < 30.0 * 1.3, f.max()
+    assert abs(f[-1] - 30.0) < 0.1
+
+
+def test_pose_axes_track_target_including_rotation():
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.05, 0, 0, 0))
+    ctrl = HybridController()
+    ctrl.begin(sensor.read(), arm.state())
+    goal = np.array([0.01, -0.005, 0.04, 0.05, -0.2, 0.1])
+    for _ in range(1500):
+        s = sensor.read()
+        ctrl.send(arm, ctrl.step(s, arm.state(), Setpoint(pose=goal)))
+    assert np.allclose(world.pose, goal, atol=1e-4)
+
+
+def test_wrench_setpoint_is_ramped_and_clipped():
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.0, 0, 0, 0))
+    ctrl = HybridController(limits=Limits(max_force=25.0, max_force_rate=100.0))
+    ctrl.begin(sensor.read(), arm.state(), tare=True)
+    _, cmds = run_force(world, sensor, arm, ctrl, 60.0, 0.5)
+    ramp = np.array([c.wrench_target[2] for c in cmds])
+    assert np.all(np.diff(ramp) <= 100.0 * world.period_s + 1e-12)
+    assert ramp[-1] == pytest.approx(25.0)
+    assert ramp[49] == pytest.approx(5.0, abs=0.15)
+
+
+def test_watchdog_trips_after_consecutive_excess_and_ignores_a_spike():
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.01, 0, 0, 0))
+    ctrl = HybridController(watchdog=ForceWatchdog(max_force=50.0, samples=3))
+    ctrl.begin(sensor.read(), arm.state(), tare=True)
+    hold = Setpoint(pose=world.pose.copy())
+    world.extra_force[:] = (0, 80.0, 0)
+    ctrl.step(sensor.read(), arm.state(), hold)  # one spike
+    world.extra_force[:] = 0
+    ctrl.step(sensor.read(), arm.state(), hold)
+    world.extra_force[:] = (0, 80.0, 0)
+    ctrl.step(sensor.read(), arm.state(), hold)
+    ctrl.step(sensor.read(), arm.state(), hold)
+    with pytest.raises(ForceLimitExceeded, match=r"\|F\| = 80.0 N \(limit 50 N\)"):
+        ctrl.step(sensor.read(), arm.state(), hold)
+
+
+def test_gravity_compensation_keeps_contact_zero_across_orientations():
+    world, sensor, arm = fake_rig(tool_mass=1.2, offset=(0.5, -0.3, 2.0, 0.01, 0.02, -0.01),
+                                  start_pose=(0, 0, 0.1, 0, 0, 0))
+    ctrl = HybridController(tool=ToolLoad(mass=1.2))
+    ctrl.begin(sensor.read(), arm.state(), tare=True)
+    world.pose[3:] = (0.3, -0.4, 1.0)
+    world.target = world.pose.copy()
+    w = ctrl.contact_wrench(sensor.read(), arm.state())
+    assert np.allclose(w, 0.0, atol=1e-9)
+    raw_change = np.linalg.norm(world.reading()[:3] - world.offset[:3] - (0, 0, -1.2 * 9.81))
+    assert raw_change > 1.0  # the orientation did change what the sensor reads
+
+
+@pytest.mark.parametrize("kwargs, field", [({"max_speed": -1.0}, "Limits.max_speed"),
+                                           ({"max_force_rate": float("nan")}, "Limits.max_force_rate")])
+def test_bad_limits_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        Limits(**kwargs)
+
+
+def test_bad_gains_and_tool_name_the_field():
+    with pytest.raises(ValueError, match="Gains.force_p"):
+        Gains(force_p=-0.1)
+    with pytest.raises(ValueError, match="ToolLoad.mass"):
+        ToolLoad(mass=-1)
+    with pytest.raises(ValueError, match="output"):
+        HybridController(output="torque")
