@@ -1,0 +1,1 @@
+"""Offline evaluation: the paper's protocol and its metrics."""

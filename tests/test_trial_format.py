@@ -1,0 +1,171 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from introspection.datasets import Segment, Trial, TrialError, TrialWriter, load_trials, read_trial
+
+
+def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100), ("insert", 180)),
+            extra_columns=(), finish="success"):
+    rng = np.random.default_rng(7)
+    w = rng.normal(size=(n, 6))
+    p = rng.normal(size=(n, 6))
+    starts = dict((i, name) for name, i in skills)
+    writer = TrialWriter(folder, rate_hz=rate, extra_columns=extra_columns, meta={"seed": 7})
+    for i in range(n):
+        if i in starts:
+            writer.start_skill(starts[i])
+        extra = [float(i)] * len(extra_columns) if extra_columns else None
+        writer.append(i / rate, w[i], p[i], extra)
+    if finish:
+        writer.finish(finish)
+    return writer, w, p
+
+
+def test_round_trip_exact(tmp_path):
+    _, w, p = _record(tmp_path / "tr", extra_columns=("cmd_fz",))
+    tr = read_trial(tmp_path / "tr")
+    assert tr.name == "tr" and tr.rate_hz == 1000.0 and tr.outcome == "success"
+    np.testing.assert_array_equal(tr.wrench, w)           # repr round-trips floats exactly
+    np.testing.assert_array_equal(tr.pose, p)
+    np.testing.assert_array_equal(tr.extra["cmd_fz"], np.arange(250.0))
+    assert tr.skills == [Segment("approach", 0, 100), Segment("align", 100, 180),
+                         Segment("insert", 180, 250)]
+    assert tr.segment("align") == slice(100, 180)
+    t, ww, _ = tr.skill_arrays("insert")
+    assert len(t) == 70 and np.array_equal(ww, w[180:])
+    assert tr.meta["seed"] == 7 and tr.meta["finished"] is True
+    doc = json.loads((tmp_path / "tr" / "trial.json").read_text())
+    assert doc["format"] == "introspection-trial/1"
+    assert list(doc["skills"][0]) == ["name", "start", "end"]
+
+
+def test_anomaly_and_meta(tmp_path):
+    w = TrialWriter(tmp_path / "a", rate_hz=200)
+    w.start_skill("approach")
+    w.append(0.0, [0] * 6, [0] * 6)
+    w.set_anomaly("wedged", 12.5)
+    w.update_meta(reason="force limit", gain=float("nan"))
+    w.finish("failure")
+    tr = read_trial(tmp_path / "a")
+    assert tr.anomaly == {"kind": "wedged", "onset_s": 12.5}
+    assert tr.meta["reason"] == "force limit" and tr.meta["gain"] is None
+    assert tr.outcome == "failure"
+
+
+def test_killed_mid_way_reads_as_aborted(tmp_path):
+    # 350 rows at 1 kHz, never finished: everything up to the last 0.1 s flush is on disk
+    writer, w, _ = _record(tmp_path / "k", n=350, finish=None)
+    tr = read_trial(tmp_path / "k")
+    assert tr.outcome == "aborted" and tr.meta["finished"] is False
+    assert 350 - 100 <= len(tr) <= 350
+    np.testing.assert_array_equal(tr.wrench, w[:len(tr)])
+    assert tr.skills[-1] == Segment("insert", 180, len(tr))
+    # a row cut by the crash is dropped with a warning
+    csv = tmp_path / "k" / "signals.csv"
+    with open(csv, "a") as f:
+        f.write("0.9,1.0,2")
+    with pytest.warns(UserWarning, match="truncated last line"):
+        tr2 = read_trial(tmp_path / "k")
+    assert len(tr2) == len(tr)
+
+
+def test_context_manager_aborts_on_exception(tmp_path):
+    with pytest.raises(RuntimeError, match="sensor timeout"):
+        with TrialWriter(tmp_path / "x", rate_hz=100) as w:
+            w.start_skill("approach")
+            for i in range(30):
+                w.append(i / 100, [1] * 6, [2] * 6)
+            raise RuntimeError("sensor timeout")
+    tr = read_trial(tmp_path / "x")
+    assert tr.outcome == "aborted" and len(tr) == 30
+    assert "sensor timeout" in tr.meta["abort_reason"]
+    assert tr.skills == [Segment("approach", 0, 30)]
+
+
+def test_flush_at_most_every_tenth_of_a_second(tmp_path):
+    w = TrialWriter(tmp_path / "f", rate_hz=1000)
+    for i in range(101):
+        w.append(i / 1000, [0] * 6, [0] * 6)
+    rows = (tmp_path / "f" / "signals.csv").read_text().count("\n") - 1
+    assert rows == 100      # the 100th row (0.1 s) triggered a flush; the 101st is buffered
+    w.finish("success")
+
+
+def test_writer_rejects_bad_input(tmp_path):
+    w = TrialWriter(tmp_path / "b", rate_hz=100)
+    w.append(0.0, [0] * 6, [0] * 6)
+    with pytest.raises(ValueError, match="not after"):
+        w.append(0.0, [0] * 6, [0] * 6)
+    with pytest.raises(ValueError, match="6 values"):
+        w.append(0.1, [0] * 5, [0] * 6)
+    with pytest.raises(ValueError, match="outcome"):
+        w.finish("great")
+    w.finish("success")
+    with pytest.raises(RuntimeError, match="finished"):
+        w.append(0.2, [0] * 6, [0] * 6)
+    with pytest.raises(FileExistsError):
+        TrialWriter(tmp_path / "b", rate_hz=100)
+
+
+def _edit_json(folder, **changes):
+    p = folder / "trial.json"
+    doc = json.loads(p.read_text())
+    doc.update(changes)
+    p.write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"format": "introspection-trial/9"}, "format"),
+    ({"rate_hz": "fast"}, "rate_hz"),
+    ({"outcome": "meh"}, "outcome"),
+    ({"skills": [{"name": "approach", "start": 0, "end": 999}]}, r"skills\[0\]"),
+    ({"skills": [{"name": "a", "start": 0, "end": 100}, {"name": "b", "start": 50, "end": 120}]},
+     r"skills\[1\]"),
+    ({"skills": [{"name": "a", "start": 0}]}, "'end'"),
+    ({"anomaly": {"onset_s": 1.0}}, "anomaly"),
+])
+def test_read_trial_validation_names_field(tmp_path, change, message):
+    _record(tmp_path / "v")
+    _edit_json(tmp_path / "v", **change)
+    with pytest.raises(TrialError, match=message) as info:
+        read_trial(tmp_path / "v")
+    assert "trial.json" in str(info.value) or "v" in str(info.value)
+
+
+def test_read_trial_missing_field_and_bad_csv(tmp_path):
+    _record(tmp_path / "m")
+    doc = json.loads((tmp_path / "m" / "trial.json").read_text())
+    del doc["rate_hz"]
+    (tmp_path / "m" / "trial.json").write_text(json.dumps(doc))
+    with pytest.raises(TrialError, match="missing field 'rate_hz'"):
+        read_trial(tmp_path / "m")
+    _record(tmp_path / "c")
+    csv = tmp_path / "c" / "signals.csv"
+    lines = csv.read_text().split("\n")
+    lines[5] = lines[5].replace(",", ",abc,", 1)
+    csv.write_text("\n".join(lines))
+    with pytest.raises(TrialError, match="line 6"):
+        read_trial(tmp_path / "c")
+    csv.write_text("t,fx,fy\n0,1,2\n")
+    with pytest.raises(TrialError, match="header"):
+        read_trial(tmp_path / "c")
+
+
+def test_load_trials_tree_sorted_and_skip_bad(tmp_path):
+    for name in ("t3", "t1", "t2"):
+        _record(tmp_path / "ds" / "group" / name)
+    (tmp_path / "ds" / "group" / "t2" / "trial.json").write_text("{broken")
+    with pytest.raises(TrialError, match="t2"):
+        load_trials(tmp_path / "ds")
+    with pytest.warns(UserWarning, match="t2"):
+        trials = load_trials(tmp_path / "ds", skip_bad=True)
+    assert [t.name for t in trials] == ["t1", "t3"]
+    assert [t.name for t in load_trials(tmp_path / "ds" / "group" / "t1")] == ["t1"]
+    with pytest.raises(TrialError, match="no trial folders"):
+        (tmp_path / "empty").mkdir()
+        load_trials(tmp_path / "empty")
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        load_trials(tmp_path / "nowhere")
