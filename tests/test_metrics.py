@@ -1,0 +1,131 @@
+import itertools
+
+import numpy as np
+import pytest
+
+from introspection.evaluation.metrics import (ExpectedCurve, aggregate_identification, anomaly_score,
+                                              anomaly_score_curve, auc, expected_curve, first_alarm,
+                                              identify, roc_auc, roc_curve)
+
+
+def test_identify_decision_time():
+    T = 20
+    t = np.arange(T, dtype=float)
+    curves = {"approach": -t, "align": -2 * t, "insert": -t.copy()}
+    curves["approach"][:5] -= 10.0          # approach is behind until frame 5, leads after
+    curves["insert"][5:] -= 1.0
+    r = identify(curves, "approach")
+    assert r.correct and r.decision_index == 5 and r.decision_time_pct == pytest.approx(25.0)
+    r = identify(curves, "align")
+    assert not r.correct and r.identified == "approach" and r.decision_time_pct is None
+
+
+def test_identify_lead_lost_and_regained_counts_from_last_regain():
+    a = np.array([0, 1, 2, 0, 0, 5, 6, 7, 8, 9.0])
+    b = np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 0.0])
+    r = identify({"a": a, "b": b}, "a")
+    # tie at frame 0, b leads at 3-4: a stays largest from frame 5 on
+    assert r.correct and r.decision_index == 5 and r.decision_time_pct == 50.0
+
+
+def test_identify_tie_at_end_is_wrong():
+    z = np.zeros(4)
+    r = identify({"a": z, "b": z}, "a")
+    assert not r.correct and r.identified == ""
+    with pytest.raises(ValueError, match="different lengths"):
+        identify({"a": z, "b": np.zeros(3)}, "a")
+    with pytest.raises(KeyError, match="mate"):
+        identify({"a": z}, "mate")
+
+
+def test_aggregate():
+    t = np.arange(10.0)
+    res = [identify({"a": t, "b": -t}, "a"),                     # correct from frame 1: 10 %
+           identify({"a": t, "b": np.where(t < 3, 100, -t)}, "a"),  # correct from frame 3: 30 %
+           identify({"a": -t, "b": t}, "b"),
+           identify({"a": t, "b": -t}, "b")]                     # wrong
+    agg = aggregate_identification(res, skills=["a", "b", "c"])
+    assert agg["skills"]["a"] == {"accuracy": 1.0, "decision_time_pct": pytest.approx(20.0), "n": 2}
+    assert agg["skills"]["b"]["accuracy"] == 0.5 and agg["skills"]["b"]["n"] == 2
+    assert agg["skills"]["c"] == {"accuracy": None, "decision_time_pct": None, "n": 0}
+    assert agg["overall_accuracy"] == 0.75
+
+
+def test_expected_curve_equal_lengths():
+    rng = np.random.default_rng(0)
+    curves = [np.cumsum(rng.normal(-1, 0.1, 50)) for _ in range(8)]
+    e = expected_curve(curves, sigma_floor=1e-6)
+    stack = np.vstack(curves)
+    np.testing.assert_allclose(e.mu, stack.mean(0))
+    np.testing.assert_allclose(e.sigma, np.maximum(stack.std(0, ddof=1), 1e-6))
+    assert e.n_curves == 8 and len(e) == 50
+
+
+def test_expected_curve_extends_short_curves_at_their_slope():
+    long = -1.0 * np.arange(1, 21)             # slope -1
+    short = -3.0 * np.arange(1, 11)            # slope -3, ends at -30 after 10 frames
+    e = expected_curve([long, short], sigma_floor=0.5)
+    ext = -30 - 3.0 * np.arange(1, 11)
+    np.testing.assert_allclose(e.mu[10:], (long[10:] + ext) / 2)
+    assert e.sigma[0] == pytest.approx(np.std([-1, -3], ddof=1))
+    # past the longest: mean slope -2, sigma held
+    mu, sigma = e.extended(25)
+    np.testing.assert_allclose(mu[20:], e.mu[-1] - 2.0 * np.arange(1, 6))
+    assert (sigma[20:] == e.sigma[-1]).all()
+    np.testing.assert_allclose(e.threshold(2.0), e.mu - 2 * e.sigma)
+
+
+def test_sigma_floor_keeps_scores_finite():
+    z = np.zeros(10)
+    e = expected_curve([z, z, z], sigma_floor=2.0)
+    assert (e.sigma == 2.0).all()
+    s = anomaly_score_curve(z - 4.0, e)
+    np.testing.assert_array_equal(s, 2.0)
+    e2 = ExpectedCurve.from_dict(e.to_dict())
+    np.testing.assert_array_equal(e2.mu, e.mu)
+    with pytest.raises(ValueError, match="sigma"):
+        ExpectedCurve.from_dict({"mu": [0.0], "sigma": [0.0], "slope": 0, "n_curves": 1})
+
+
+def test_anomaly_score_and_first_alarm():
+    e = ExpectedCurve(mu=np.zeros(10), sigma=np.full(10, 2.0), slope=0.0, n_curves=5)
+    c = np.zeros(10)
+    c[6:] = [-1, -3, -7, -5]
+    assert anomaly_score([(c, e)]) == pytest.approx(3.5)
+    assert anomaly_score([(c, e), (np.full(4, -9.0), e)]) == pytest.approx(4.5)
+    assert first_alarm(c, e, k=1.0) == 7
+    assert first_alarm(c, e, k=5.0) is None
+
+
+def _mann_whitney(neg, pos):
+    return np.mean([1.0 if p > n else 0.5 if p == n else 0.0 for p, n in itertools.product(pos, neg)])
+
+
+def test_roc_perfect_and_worst():
+    fpr, tpr, thr = roc_curve([0, 1, 2], [3, 4])
+    assert auc(fpr, tpr) == 1.0 and (fpr[0], tpr[0]) == (0, 0) and (fpr[-1], tpr[-1]) == (1, 1)
+    assert np.isinf(thr[0])
+    assert roc_auc([3, 4], [0, 1])["auc"] == 0.0
+
+
+def test_roc_ties_count_half():
+    d = roc_auc([1, 1, 1], [1, 1])
+    assert d["auc"] == 0.5 and d["roc"] == [[0.0, 0.0], [1.0, 1.0]]
+    assert d["n_nominal"] == 3 and d["n_anomalous"] == 2
+
+
+def test_roc_auc_matches_mann_whitney_with_ties():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        neg = rng.integers(0, 6, size=rng.integers(1, 12)).astype(float)
+        pos = rng.integers(2, 8, size=rng.integers(1, 12)).astype(float)
+        assert roc_auc(neg, pos)["auc"] == pytest.approx(_mann_whitney(neg, pos))
+        fpr, tpr, _ = roc_curve(neg, pos)
+        assert (np.diff(fpr) >= 0).all() and (np.diff(tpr) >= 0).all()
+
+
+def test_roc_bad_input():
+    with pytest.raises(ValueError, match="NaN"):
+        roc_curve([0, np.nan], [1])
+    with pytest.raises(ValueError, match="need nominal and anomalous"):
+        roc_curve([], [1])
