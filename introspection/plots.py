@@ -1,0 +1,167 @@
+"""Figures and tables of the evaluation (matplotlib, Agg backend; files written atomically).
+
+- ``plot_loglik_curves``: per skill, the cumulative log-likelihood curves of nominal (and anomalous)
+  segments with the expected curve mu(t) and the band down to the threshold mu - k sigma (Fig. 3).
+- ``plot_roc``: ROC curves of several configurations on one plot (Fig. 4).
+- ``plot_trial``: the wrench of a trial with its skills as coloured bands, the labelled anomaly
+  onset and any alarm times.
+- ``results_table``: a Markdown table like the paper's Table I from the evaluate/crossval JSON.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+SKILL_COLOURS = {"approach": "tab:blue", "align": "tab:orange", "insert": "tab:green",
+                 "mate": "tab:purple"}
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def _colour(name: str, i: int) -> str:
+    return SKILL_COLOURS.get(name, f"C{i % 10}")
+
+
+def plot_loglik_curves(path, skills: Mapping[str, Mapping], k: float, rate_hz: float | None = None,
+                       title: str | None = None) -> Path:
+    """One panel per skill. ``skills[name]`` holds ``curves`` (list of nominal curves), ``mu`` and
+    ``sigma`` (the expected curve), optionally ``anomalous`` (list of curves). The x axis is
+    seconds since the skill started when ``rate_hz`` is given, else frames."""
+    if not skills:
+        raise ValueError("plot_loglik_curves: no skills to plot")
+    n = len(skills)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+    scale = 1.0 / rate_hz if rate_hz else 1.0
+    for i, (ax, (name, d)) in enumerate(zip(axes[0], skills.items())):
+        mu = np.asarray(d["mu"], float)
+        sigma = np.asarray(d["sigma"], float)
+        x = np.arange(len(mu)) * scale
+        for j, c in enumerate(d.get("curves", [])):
+            c = np.asarray(c, float)
+            ax.plot(np.arange(len(c)) * scale, c, color="0.55", lw=0.7,
+                    label="nominal" if j == 0 else None)
+        for j, c in enumerate(d.get("anomalous", [])):
+            c = np.asarray(c, float)
+            ax.plot(np.arange(len(c)) * scale, c, color="tab:red", lw=0.9,
+                    label="anomalous" if j == 0 else None)
+        ax.fill_between(x, mu - k * sigma, mu, color=_colour(name, i), alpha=0.2,
+                        label=f"mu - {k:g} sigma .. mu")
+        ax.plot(x, mu, color=_colour(name, i), lw=2, label="expected mu(t)")
+        ax.plot(x, mu - k * sigma, color=_colour(name, i), lw=1, ls="--", label="threshold")
+        ax.set_title(name)
+        ax.set_xlabel("time in skill (s)" if rate_hz else "frames in skill")
+        if i == 0:
+            ax.set_ylabel("cumulative log-likelihood")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="lower left")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_roc(path, rocs: Mapping[str, Mapping], title: str = "Anomaly detection ROC") -> Path:
+    """``rocs[config] = {"roc": [[fpr, tpr], ...], "auc": float}`` (the evaluate JSON's ``anomaly``)."""
+    if not rocs:
+        raise ValueError("plot_roc: no ROC curves")
+    fig, ax = plt.subplots(figsize=(4.8, 4.6))
+    for i, (name, d) in enumerate(rocs.items()):
+        pts = np.asarray(d["roc"], float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"plot_roc: {name!r} roc must be a list of [fpr, tpr] pairs")
+        ax.plot(pts[:, 0], pts[:, 1], lw=1.6, color=f"C{i % 10}", drawstyle="default",
+                label=f"{name} (AUC {d['auc']:.3f})")
+    ax.plot([0, 1], [0, 1], color="0.6", ls=":", lw=1)
+    ax.set_xlim(-0.01, 1.01)
+    ax.set_ylim(-0.01, 1.01)
+    ax.set_xlabel("false positive rate")
+    ax.set_ylabel("true positive rate")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_trial(path, trial, alarms_s: Sequence[float] = (), title: str | None = None) -> Path:
+    """Forces and torques of ``trial`` over time with skill bands, anomaly onset and alarms."""
+    fig, (axf, axm) = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    t = trial.t
+    for j, lab in enumerate(("fx", "fy", "fz")):
+        axf.plot(t, trial.wrench[:, j], lw=0.8, label=lab)
+    for j, lab in enumerate(("mx", "my", "mz")):
+        axm.plot(t, trial.wrench[:, 3 + j], lw=0.8, label=lab)
+    names = list(dict.fromkeys(trial.skill_names))
+    for i, s in enumerate(trial.skills):
+        if len(s) == 0:
+            continue
+        t0 = t[s.start]
+        t1 = t[s.end] if s.end < len(t) else t[-1]
+        for ax in (axf, axm):
+            ax.axvspan(t0, t1, color=_colour(s.name, names.index(s.name)), alpha=0.12, lw=0)
+        # staggered so the names of short neighbouring skills do not overlap
+        axf.text(t0, 1.01 + 0.07 * (i % 2), s.name, transform=axf.get_xaxis_transform(), fontsize=7,
+                 va="bottom", color=_colour(s.name, names.index(s.name)))
+    if trial.anomaly and trial.anomaly.get("onset_s") is not None:
+        for ax in (axf, axm):
+            ax.axvline(trial.anomaly["onset_s"], color="tab:red", lw=1.5,
+                       label=f"anomaly: {trial.anomaly['kind']}" if ax is axf else None)
+    for i, a in enumerate(alarms_s):
+        for ax in (axf, axm):
+            ax.axvline(a, color="black", ls="--", lw=1, label="alarm" if i == 0 and ax is axf else None)
+    axf.set_ylabel("force")
+    axm.set_ylabel("torque")
+    axm.set_xlabel("time (s)")
+    axf.legend(fontsize=7, ncol=5, loc="upper right")
+    axm.legend(fontsize=7, ncol=3, loc="upper right")
+    fig.suptitle(title or f"{trial.name} ({trial.outcome})", y=1.03)
+    return _save(fig, path)
+
+
+def _pct(x) -> str:
+    return "n/a" if x is None else f"{100 * x:.1f}"
+
+
+def _row(name: str, res: Mapping, skills: Sequence[str]) -> str:
+    cells = [name]
+    per = res.get("skills", {})
+    for s in skills:
+        r = per.get(s)
+        if not r:
+            cells.append("n/a")
+            continue
+        dt = r.get("decision_time_pct")
+        cells.append(f"{_pct(r.get('accuracy'))} ({'n/a' if dt is None else f'{dt:.2f}'})")
+    cells.append(_pct(res.get("overall_accuracy")))
+    an = res.get("anomaly")
+    cells.append("n/a" if not an or an.get("auc") is None else f"{an['auc']:.3f}")
+    return "| " + " | ".join(cells) + " |"
+
+
+def results_table(result: Mapping, skills: Sequence[str] | None = None,
+                  reference: Mapping[str, Mapping] | None = None) -> str:
+    """Markdown: one row per configuration (``result["configs"]``) or one row for an evaluate
+    result; cells are accuracy % (decision time % of the skill). ``reference`` maps more row names
+    to results of the same schema (for example the paper's numbers) appended below."""
+    configs = dict(result["configs"]) if "configs" in result else {"result": result}
+    if reference:
+        configs.update(reference)
+    if skills is None:
+        skills = list(dict.fromkeys(s for r in configs.values() for s in r.get("skills", {})))
+    head = ["configuration"] + [f"{s} acc % (decision %)" for s in skills] + ["overall acc %", "AUC"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+    lines += [_row(name, res, skills) for name, res in configs.items()]
+    return "\n".join(lines) + "\n"
