@@ -1,0 +1,201 @@
+"""End to end: the jr3-can driver against the emulated JR3 CAN node on python-can's virtual bus."""
+from __future__ import annotations
+
+import itertools
+import time
+
+import can
+import numpy as np
+import pytest
+
+from drivers import DriverError, SensorFault, SensorTimeout, open_sensor
+from drivers import jr3_can_protocol as proto
+from driver_streams import drain, read_until
+from sim_drivers.emulator_faults import FaultPlan
+from sim_drivers.jr3_can_node import Jr3CanNode
+
+FULL_SCALES = (200, 300, 500, 12.5, 15.0, 20.0)
+_channels = itertools.count()
+
+
+@pytest.fixture
+def channel(request):
+    return f"jr3-test-{request.node.name}-{next(_channels)}"
+
+
+def random_source(seed: int, n: int = 997) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.5, 1.5, size=(n, 6)) * np.asarray(FULL_SCALES)
+
+
+def open_driver(channel, **options):
+    return open_sensor("jr3-can", interface="virtual", channel=channel, node_id=options.pop("node_id", 3),
+                       period_us=1000, **options)
+
+
+def expected_values(table, seqs, counter_start=0):
+    """What the driver must report for these samples: the node's raw values times the scaling."""
+    fs_n = np.array(FULL_SCALES[:3])
+    fs_dnm = np.rint(np.array(FULL_SCALES[3:]) * 10)
+    raw_per_unit = np.concatenate([16384 / fs_n, 16384 * 10 / fs_dnm])
+    rows = table[(np.asarray(seqs) - counter_start) % len(table)]
+    raw = np.clip(np.rint(rows * raw_per_unit), -32768, 32767)
+    return np.concatenate([raw[:, :3] * fs_n / 16384, raw[:, 3:] * fs_dnm / (16384 * 10)], axis=1), rows
+
+
+def test_stream_is_complete_and_exact_to_the_scaling(channel):
+    table = random_source(1)
+    n = 1500
+    with Jr3CanNode(table, channel=channel, node_id=3, full_scales=FULL_SCALES):
+        sensor = open_driver(channel)
+        sensor.start()
+        try:
+            samples = read_until(sensor, n - 1)
+            stats = sensor.stats
+        finally:
+            sensor.close()
+    seqs = [s.seq for s in samples]
+    assert seqs == list(range(n))
+    got = np.array([s.wrench for s in samples])
+    expected, source = expected_values(table, seqs)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)
+    lsb = np.array(FULL_SCALES) / 16384
+    inside = np.abs(source) <= 2 * np.array(FULL_SCALES) * 0.999  # saturation aside, within half an LSB
+    assert np.all(np.abs(got - source)[inside] <= (lsb / 2 + 1e-12)[np.nonzero(inside)[1]])
+    assert stats["dropped"] == stats["out_of_order"] == stats["malformed"] == stats["duplicates"] == 0
+    np.testing.assert_allclose(sensor.full_scales, FULL_SCALES)
+    ts = np.array([s.t for s in samples])
+    assert np.all(np.diff(ts) >= 0)
+
+
+def test_every_injected_fault_is_detected_and_counted_across_the_counter_wrap(channel):
+    n = 1600
+    plan = FaultPlan.sampled(np.random.default_rng(7), n, drop=6, reorder=5, corrupt=8)
+    start = proto.COUNTER_MODULUS - 800  # the 16-bit counter wraps mid-test
+    table = random_source(2)
+    with Jr3CanNode(table, channel=channel, node_id=3, full_scales=FULL_SCALES, faults=plan,
+                    counter_start=start):
+        sensor = open_driver(channel)
+        sensor.start()
+        try:
+            samples = read_until(sensor, start + n - 1)
+            stats = sensor.stats
+        finally:
+            sensor.close()
+    seqs = [s.seq - start for s in samples]
+    lost = plan.drop | plan.reorder | plan.corrupt  # late samples are counted, not delivered
+    assert seqs == [k for k in range(n) if k not in lost]
+    assert stats["dropped"] == len(plan.drop) + len(plan.corrupt)
+    assert stats["out_of_order"] == len(plan.reorder)
+    assert stats["malformed"] == len(plan.corrupt)
+    expected, _ = expected_values(table, [s.seq for s in samples], counter_start=start)
+    np.testing.assert_allclose([s.wrench for s in samples], expected, rtol=1e-12, atol=0)
+
+
+def test_silent_node_raises_sensor_timeout_within_the_timeout_and_resumes(channel):
+    with Jr3CanNode(random_source(3), channel=channel, node_id=3, full_scales=FULL_SCALES) as node:
+        sensor = open_driver(channel)
+        sensor.start()
+        try:
+            before = read_until(sensor, 200)
+            assert len(before) == 201
+            node.set_silent(True)
+            last = drain(sensor) or before[-1]
+            t0 = time.monotonic()
+            with pytest.raises(SensorTimeout, match="jr3-can node 3"):
+                sensor.read(timeout=0.05)
+            assert 0.045 <= time.monotonic() - t0 < 0.2
+            silent_until = node.index
+            node.set_silent(False)
+            sample = sensor.read(timeout=0.5)
+            assert sample.seq >= silent_until
+            assert sample.seq > last.seq + 1
+            assert sensor.stats["dropped"] == sample.seq - last.seq - 1
+        finally:
+            sensor.close()
+
+
+def test_node_not_ready_is_a_sensor_fault(channel):
+    with Jr3CanNode(random_source(4), channel=channel, node_id=3, full_scales=FULL_SCALES,
+                    faults=FaultPlan(not_ready=True)) as node:
+        sensor = open_driver(channel)
+        with pytest.raises(SensorFault, match="not initialised"):
+            sensor.start()
+        node.set_not_ready(False)
+        sensor.start()
+        try:
+            sensor.read(timeout=0.5)
+            node.set_not_ready(True)
+            with pytest.raises(SensorFault, match="zero offsets"):
+                sensor.zero()
+        finally:
+            sensor.close()
+
+
+def test_zero_tares_the_current_load(channel):
+    load = ([10.0, -20.0, 30.0], [1.0, -2.0, 0.5])
+    with Jr3CanNode(lambda t: load, channel=channel, node_id=3, full_scales=FULL_SCALES):
+        sensor = open_driver(channel)
+        sensor.start()
+        try:
+            before = sensor.read(timeout=0.5)
+            assert np.all(np.abs(before.wrench - np.concatenate(load)) < 0.01)
+            sensor.zero()
+            drain(sensor, timeout=0.0)
+            after = sensor.read(timeout=0.5)
+        finally:
+            sensor.close()
+    np.testing.assert_array_equal(after.wrench, np.zeros(6))
+
+
+def test_stray_and_malformed_frames_are_skipped_and_counted(channel):
+    with Jr3CanNode(random_source(5), channel=channel, node_id=3, full_scales=FULL_SCALES):
+        sensor = open_driver(channel)
+        other = can.Bus(interface="virtual", channel=channel)
+        sensor.start()
+        try:
+            read_until(sensor, 50)
+            bad = [can.Message(arbitration_id=0x780 | 3, is_extended_id=False, data=b"\1\2"),   # unknown op
+                   can.Message(arbitration_id=proto.MOMENTS | 3, is_extended_id=False, data=b"\0" * 5),
+                   can.Message(arbitration_id=proto.ACK | 3, is_extended_id=False, data=b"\0" * 4)]
+            harmless = [can.Message(arbitration_id=proto.FORCES | 9, is_extended_id=False, data=b"\0" * 3),
+                        can.Message(arbitration_id=proto.FORCES | 3, is_extended_id=True, data=b"\0"),
+                        can.Message(arbitration_id=proto.GET_STATE | 3, is_extended_id=False)]
+            for msg in bad + harmless:
+                other.send(msg)
+            samples = read_until(sensor, 400)
+            stats = sensor.stats
+        finally:
+            other.shutdown()
+            sensor.close()
+    assert stats["malformed"] == len(bad)
+    assert stats["dropped"] == stats["out_of_order"] == 0
+    assert [s.seq for s in samples] == list(range(samples[0].seq, 401))
+
+
+def test_no_node_on_the_bus_times_out_on_the_first_acknowledgement(channel):
+    sensor = open_driver(channel, ack_timeout=0.1)
+    t0 = time.monotonic()
+    with pytest.raises(SensorTimeout, match="get state"):
+        sensor.start()
+    assert time.monotonic() - t0 < 0.5
+    with pytest.raises(DriverError, match="before start"):
+        sensor.read()
+    sensor.close()
+
+
+@pytest.mark.parametrize("options, message", [
+    (dict(node_id=0), "node_id"),
+    (dict(node_id=128), "node_id"),
+    (dict(period_us=0), "period_us"),
+    (dict(cutoff_hz=1000.0), "cut-off"),
+])
+def test_bad_options_are_rejected_by_name(channel, options, message):
+    args = dict(interface="virtual", channel=channel, node_id=1, period_us=1000) | options
+    with pytest.raises(ValueError, match=message):
+        open_sensor("jr3-can", **args)
+
+
+def test_unknown_interface_is_a_driver_error():
+    with pytest.raises(DriverError, match="no-such-interface"):
+        open_sensor("jr3-can", interface="no-such-interface", channel="x")
