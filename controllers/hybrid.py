@@ -119,12 +119,13 @@ class HybridController:
         self.watchdog.reset()
 
     # --- control ---------------------------------------------------------------------------------
-    def step(self, sample, state, setpoint: Setpoint) -> Command:
+    def step(self, sample, state, setpoint: Setpoint, wrench: np.ndarray | None = None) -> Command:
+        """One period; `wrench` may pass this sample's `contact_wrench` if already computed."""
         dt = self.period_s
         g = self.gains
         measured = np.asarray(state.pose, float)
         pose = self._lead_limited(measured)
-        w_base = self.contact_wrench(sample, state)
+        w_base = self.contact_wrench(sample, state) if wrench is None else wrench
         self.watchdog.check(w_base, sample.t)
 
         frame = np.eye(3) if setpoint.frame is None else setpoint.frame

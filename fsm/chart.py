@@ -1,0 +1,113 @@
+"""The task as a python-statemachine chart, and its export as a diagram.
+
+States: one per skill (the first is initial), `recovering`, and the final states `success` and
+`failure`. Events: `done` (a skill to the next, the last to success), `anomaly` (a skill to
+recovering), `recovered` (recovering back to the skill named by `chart.resume`), `failed`
+(anything not final to failure). The executor sends these events; the chart never sees ticks.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+from statemachine import State, StateMachine
+
+from fsm.task import Task
+
+
+def _union(transitions):
+    out = None
+    for t in transitions:
+        out = t if out is None else out | t
+    return out
+
+
+def chart_class(task: Task) -> type:
+    """A StateMachine subclass for `task` (built at run time, since skills are the task's)."""
+    names = task.skill_names
+    states = {n: State(n, initial=(i == 0)) for i, n in enumerate(names)}
+    states["recovering"] = State("recovering")
+    states["success"] = State("success", final=True)
+    states["failure"] = State("failure", final=True)
+    chain = names[1:] + ["success"]
+    attrs: dict = dict(states)
+    attrs["done"] = _union(states[a].to(states[b]) for a, b in zip(names, chain))
+    attrs["anomaly"] = _union(states[n].to(states["recovering"]) for n in names)
+    attrs["recovered"] = _union(states["recovering"].to(states[n], cond=f"_resume_{n}")
+                                for n in names)
+    attrs["failed"] = _union(states[n].to(states["failure"]) for n in names + ["recovering"])
+    for n in names:
+        attrs[f"_resume_{n}"] = (lambda n: lambda self: self.resume == n)(n)
+
+    def __init__(self, *args, **kwargs):
+        self.resume = None
+        self.state_id = names[0]
+        StateMachine.__init__(self, *args, **kwargs)
+
+    def after_transition(self, target):
+        self.state_id = target.id
+
+    attrs["__init__"] = __init__
+    attrs["after_transition"] = after_transition
+    attrs["__doc__"] = f"The chart of task {task.name!r}."
+    return type(f"{task.name.title().replace('_', '').replace(' ', '')}Chart", (StateMachine,), attrs)
+
+
+def build_chart(task: Task):
+    return chart_class(task)()
+
+
+def _edges(task: Task):
+    names = task.skill_names
+    for a, b in zip(names, names[1:] + ["success"]):
+        yield a, b, "done"
+    for n in names:
+        yield n, "recovering", "anomaly"
+    for n in names:
+        yield "recovering", n, "recovered"
+    for n in names + ["recovering"]:
+        yield n, "failure", "failed"
+
+
+def to_mermaid(task: Task) -> str:
+    """The chart as Mermaid `stateDiagram-v2` text."""
+    lines = ["stateDiagram-v2", f"    [*] --> {task.skill_names[0]}"]
+    lines += [f"    {a} --> {b} : {e}" for a, b, e in _edges(task)]
+    lines += ["    success --> [*]", "    failure --> [*]"]
+    return "\n".join(lines) + "\n"
+
+
+def to_dot(task: Task) -> str:
+    """The chart as Graphviz DOT text."""
+    lines = [f'digraph "{task.name}" {{', "    rankdir=LR;", '    node [shape=box, style=rounded];',
+             '    start [shape=point];', f"    start -> {task.skill_names[0]};",
+             "    success [shape=doublecircle];", "    failure [shape=doublecircle];"]
+    lines += [f'    {a} -> {b} [label="{e}"];' for a, b, e in _edges(task)]
+    return "\n".join(lines + ["}"]) + "\n"
+
+
+def write_diagram(task: Task, path) -> Path:
+    """Write the chart to `path`: `.mmd`/`.md` as Mermaid, `.dot` as DOT, `.png`/`.svg`/`.pdf`
+    rendered by Graphviz's `dot` (raises RuntimeError naming the path where it is not installed)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    tmp = path.with_name(path.name + ".tmp")
+    if suffix in (".mmd", ".md", ".mermaid"):
+        text = to_mermaid(task)
+        tmp.write_text(f"```mermaid\n{text}```\n" if suffix == ".md" else text, encoding="utf-8")
+    elif suffix == ".dot":
+        tmp.write_text(to_dot(task), encoding="utf-8")
+    elif suffix in (".png", ".svg", ".pdf"):
+        dot = shutil.which("dot")
+        if dot is None:
+            raise RuntimeError(f"cannot render {path}: Graphviz 'dot' is not installed "
+                               "(write a .mmd or .dot file instead)")
+        subprocess.run([dot, f"-T{suffix[1:]}", "-o", str(tmp)], input=to_dot(task).encode(),
+                       check=True, capture_output=True)
+    else:
+        raise ValueError(f"write_diagram: unknown diagram type {suffix!r} for {path} "
+                         "(use .mmd, .md, .dot, .png, .svg or .pdf)")
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,315 @@
+"""The executor: runs a task's chart on a sensor and an arm, one control tick at a time.
+
+One tick: read the sensor, read the arm, compute the contact wrench, get the skill's (or the
+recovery's) set-point, step the controller and command the arm, call the plugins, record the row,
+then turn the skill's completion test and the plugins' events into chart events. A sensor timeout,
+the force watchdog, a driver error or an exception in user code (skills, plugins, recoveries)
+stop the arm and end the trial as "failure" with the reason in the result and the recording.
+"""
+from __future__ import annotations
+
+import inspect
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from controllers import ForceLimitExceeded, HybridController
+from drivers import DriverError, SensorTimeout
+from fsm.chart import build_chart
+from fsm.observation import Observation
+from fsm.plugins import Event
+from fsm.recovery import RecoveryContext, RecoveryRegistry
+from fsm.scheduler import Lockstep
+
+
+class UserCodeError(RuntimeError):
+    """User code (a skill, plugin or recovery) raised; the message names where."""
+
+
+@dataclass
+class TrialLog:
+    """The trial's events so far and the recording (a TrialWriter, or None when not recording)."""
+
+    writer: object = None
+    events: list = field(default_factory=list)
+
+    def add(self, t: float, event: str, skill: str | None, **info) -> None:
+        self.events.append({"t": round(float(t), 6), "event": event, "skill": skill, **info})
+
+
+@dataclass
+class TrialResult:
+    outcome: str                 # "success" | "failure" | "aborted"
+    reason: str | None           # why it failed, None on success
+    final_state: str             # the chart's last state
+    skills: list                 # [(name, start_tick, end_tick)], recoveries as "recovering"
+    events: list                 # TrialLog.events
+    anomalies: int               # anomaly events acted on
+    recoveries: int              # recoveries that ended in a retry
+    ticks: int
+    duration_s: float            # trial time on the sensor clock
+    tick_us: np.ndarray          # wall time of each tick's work (excluding the scheduler wait)
+    overruns: int
+    path: Path | None = None
+
+    def tick_percentile_us(self, q: float) -> float:
+        return float(np.percentile(self.tick_us, q)) if len(self.tick_us) else float("nan")
+
+    def summary(self) -> dict:
+        return {"outcome": self.outcome, "reason": self.reason, "final_state": self.final_state,
+                "skills": [list(s) for s in self.skills], "anomalies": self.anomalies,
+                "recoveries": self.recoveries, "ticks": self.ticks, "duration_s": self.duration_s,
+                "tick_us": {"p50": self.tick_percentile_us(50), "p99": self.tick_percentile_us(99)},
+                "overruns": self.overruns, "events": self.events,
+                "path": None if self.path is None else str(self.path)}
+
+
+def _call(where: str, fn, *args):
+    try:
+        return fn(*args)
+    except (SensorTimeout, ForceLimitExceeded, DriverError, UserCodeError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # user code: name the culprit, the trial fails safe
+        raise UserCodeError(f"exception in {where}: {type(exc).__name__}: {exc}") from exc
+
+
+class Executor:
+    """Runs one trial; see `run_trial` for the arguments."""
+
+    def __init__(self, sensor, arm, task, plugins=(), recorder_path=None, controller=None,
+                 recoveries=None, scheduler=None, rate_hz=1000.0, max_duration_s=None,
+                 read_timeout=0.1, meta=None, anomaly=None):
+        self.sensor, self.arm, self.task = sensor, arm, task
+        self.plugins = list(plugins)
+        self.rate_hz = float(rate_hz)
+        self.controller = controller or HybridController(period_s=1.0 / self.rate_hz)
+        self.recoveries = recoveries or RecoveryRegistry()
+        self.scheduler = scheduler or Lockstep(self.rate_hz)
+        self.max_duration_s = max_duration_s
+        self.read_timeout = read_timeout
+        self.path = None if recorder_path is None else Path(recorder_path)
+        self.meta = dict(meta or {})
+        self.anomaly = anomaly        # ground truth label (kind, onset_s) for the recording
+
+    # --- set-up ----------------------------------------------------------------------------------
+    def _open_writer(self):
+        if self.path is None:
+            return None
+        from introspection.datasets import TrialWriter
+        columns = [c for p in self.plugins for c in p.columns]
+        if len(set(columns)) != len(columns):
+            raise ValueError(f"plugins declare repeated recording columns: {columns}")
+        meta = {"task": self.task.name, **self.task.meta, **self.meta}
+        w = TrialWriter(self.path, self.rate_hz, extra_columns=columns, meta=meta)
+        if self.anomaly is not None:
+            w.set_anomaly(*self.anomaly)
+        return w
+
+    def run(self) -> TrialResult:
+        chart = build_chart(self.task)
+        self.chart = chart
+        self.log = TrialLog(self._open_writer())
+        self._segments: list = []
+        self._attempts: dict = {}
+        self._anomalies = 0
+        self._recoveries = 0
+        self._tick_us: list = []
+        self._index = 0
+        self._t0 = None
+        self._t = 0.0
+        outcome, reason = "aborted", None
+        try:
+            outcome, reason = self._loop()
+        except (SensorTimeout, ForceLimitExceeded, DriverError, UserCodeError) as exc:
+            outcome = "failure"
+            reason = (f"sensor timeout: {exc}" if isinstance(exc, SensorTimeout)
+                      else f"driver error: {exc}" if isinstance(exc, DriverError) else str(exc))
+        except BaseException as exc:  # KeyboardInterrupt or a bug: stop, record, re-raise
+            self._fail_safe("aborted", f"{type(exc).__name__}: {exc}")
+            raise
+        if outcome != "success":
+            self._fail_safe(outcome, reason)
+        else:
+            self._close(outcome, None)
+        return self._result(outcome, reason)
+
+    # --- the loop --------------------------------------------------------------------------------
+    def _loop(self):
+        task, ctrl, writer = self.task, self.controller, self.log.writer
+        self.sensor.start()
+        self.scheduler.start()
+        skill = task.skills[0]
+        phase, recovery, rctx = "start", None, None
+        t_phase = 0.0
+        while True:
+            self.scheduler.wait()
+            tick_start = time.perf_counter()
+            sample = self.sensor.read(timeout=self.read_timeout)
+            state = self.arm.state()
+            if self._t0 is None:
+                self._t0 = sample.t
+            t = self._t = sample.t - self._t0
+            wrench = ctrl.contact_wrench(sample, state)
+            if phase == "start":  # (re)entering a skill on this tick
+                obs = Observation(self._index, t, 0.0, sample, state, wrench, skill.name, "skill")
+                _call(f"{skill.name}.start", skill.start, obs)
+                ctrl.begin(sample, state, tare=skill.tare)
+                self._start_segment(skill.name)
+                for p in self.plugins:
+                    _call(f"plugin {p.name}.on_skill_start", p.on_skill_start, skill.name, obs)
+                phase, t_phase = "skill", t
+            obs = Observation(self._index, t, t - t_phase, sample, state, wrench,
+                              skill.name if phase == "skill" else None, phase)
+            if phase == "skill":
+                sp = _call(f"{skill.name}.setpoint", skill.setpoint, obs)
+            else:
+                rctx.obs = obs
+                sp, result, finished = self._advance_recovery(recovery, skill)
+            if phase == "skill" or not finished:
+                obs.command = ctrl.step(sample, state, sp, wrench)
+                ctrl.send(self.arm, obs.command)
+            events = []
+            for p in self.plugins:
+                ev = _call(f"plugin {p.name}.on_tick", p.on_tick, obs)
+                if ev is not None:
+                    if not isinstance(ev, Event):
+                        raise UserCodeError(f"plugin {p.name}.on_tick returned {ev!r}, not an Event or None")
+                    events.append(ev)
+            if writer is not None:
+                extra = [v for p in self.plugins if p.columns for v in p.values()] or None
+                writer.append(t, sample.wrench, state.pose, extra)
+            self._index += 1
+
+            # decisions -> chart events
+            failed = next((e for e in events if e.name == "failed"), None)
+            anomaly = next((e for e in events if e.name == "anomaly"), None)
+            if failed is not None:
+                self._send("failed", skill.name, reason=failed.reason, source=failed.source)
+                return "failure", f"{failed.source}: {failed.reason}"
+            if phase == "skill":
+                if _call(f"{skill.name}.done", skill.done, obs):
+                    self._send("done", skill.name)
+                    if self.chart.state_id == "success":
+                        return "success", None
+                    skill = task.skill(self.chart.state_id)
+                    phase = "start"
+                elif anomaly is not None:
+                    attempt = self._attempts.get(skill.name, 0) + 1
+                    self._attempts[skill.name] = attempt
+                    self._anomalies += 1
+                    self._send("anomaly", skill.name, kind=anomaly.kind, reason=anomaly.reason,
+                               source=anomaly.source, attempt=attempt)
+                    if attempt > task.max_retries:
+                        self._send("failed", skill.name, reason="retries exhausted")
+                        return "failure", (f"anomaly in {skill.name} persisted after "
+                                           f"{task.max_retries} recoveries: {anomaly.reason}")
+                    fn = self.recoveries.lookup(skill.name, anomaly.kind)
+                    rctx = RecoveryContext(self.sensor, self.arm, ctrl, skill, anomaly, attempt,
+                                           self.log, obs, task, skill.start_pose.copy())
+                    recovery = _call(f"recovery {getattr(fn, '__name__', fn)}", fn, rctx)
+                    ctrl.begin(sample, state)
+                    self._start_segment("recovering")
+                    phase, t_phase = "recovering", t
+                elif t - t_phase > skill.timeout_s:
+                    self._send("failed", skill.name, reason="timeout")
+                    return "failure", f"skill {skill.name} not done within {skill.timeout_s} s"
+            elif finished:
+                if result is False:
+                    self._send("failed", skill.name, reason="recovery gave up")
+                    return "failure", f"recovery of {skill.name} gave up"
+                resume = skill.name if result is True or result is None else result
+                if resume not in task.skill_names:
+                    raise UserCodeError(f"recovery of {skill.name} returned {result!r}: not True, "
+                                        f"False, None or a skill of {task.skill_names}")
+                self.chart.resume = resume
+                self._recoveries += 1
+                self._send("recovered", skill.name, resume=resume)
+                skill = task.skill(resume)
+                phase = "start"
+            self._tick_us.append((time.perf_counter() - tick_start) * 1e6)
+            if self.max_duration_s is not None and t >= self.max_duration_s:
+                return "failure", f"trial not done within {self.max_duration_s} s"
+
+    def _advance_recovery(self, recovery, skill):
+        """(set-point, result, finished) for one recovery tick."""
+        if not inspect.isgenerator(recovery):
+            return None, recovery, True
+        try:
+            sp = _call(f"recovery of {skill.name}", next, recovery)
+            return sp, None, False
+        except StopIteration as stop:
+            return None, stop.value, True
+
+    # --- bookkeeping -----------------------------------------------------------------------------
+    def _send(self, event: str, skill: str, **info) -> None:
+        self.log.add(self._t, event, skill, **{k: v for k, v in info.items() if v is not None})
+        self.chart.send(event)
+
+    def _start_segment(self, name: str) -> None:
+        if self._segments:
+            self._segments[-1][2] = self._index
+        self._segments.append([name, self._index, None])
+        if self.log.writer is not None:
+            self.log.writer.update_meta(events=self.log.events)
+            self.log.writer.start_skill(name)
+
+    def _fail_safe(self, outcome: str, reason: str) -> None:
+        try:
+            self.arm.stop()
+        except Exception as exc:  # still record what happened
+            reason = f"{reason}; arm.stop raised {type(exc).__name__}: {exc}"
+        if getattr(self.chart, "state_id", None) not in ("success", "failure"):
+            try:
+                self.log.add(self._t, "failed", self.chart.state_id, reason=reason)
+                self.chart.send("failed")
+            except Exception:  # the chart may already be final
+                pass
+        self._close(outcome, reason)
+
+    def _close(self, outcome: str, reason: str | None) -> None:
+        w = self.log.writer
+        if w is not None:
+            w.update_meta(events=self.log.events, failure_reason=reason, ticks=self._index,
+                          anomalies=self._anomalies, recoveries=self._recoveries,
+                          sensor_stats=_safe_stats(self.sensor))
+            w.finish(outcome)
+
+    def _result(self, outcome, reason) -> TrialResult:
+        if self._segments:
+            self._segments[-1][2] = self._index
+        res = TrialResult(outcome, reason, self.chart.state_id, [tuple(s) for s in self._segments],
+                          self.log.events, self._anomalies, self._recoveries, self._index, self._t,
+                          np.asarray(self._tick_us), self.scheduler.overruns, self.path)
+        for p in self.plugins:
+            try:
+                p.on_trial_end(res)
+            except Exception as exc:
+                res.events.append({"t": self._t, "event": "plugin_error", "skill": None,
+                                   "reason": f"{p.name}.on_trial_end: {type(exc).__name__}: {exc}"})
+        return res
+
+
+def _safe_stats(sensor) -> dict:
+    try:
+        return dict(sensor.stats)
+    except Exception:
+        return {}
+
+
+def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None, recoveries=None,
+              scheduler=None, rate_hz=1000.0, max_duration_s=None, read_timeout=0.1, meta=None,
+              anomaly=None) -> TrialResult:
+    """Run `task` once on `sensor` and `arm` and return what happened.
+
+    plugins: per-tick Plugin objects (e.g. IntrospectionPlugin); recorder_path: a new folder to
+    record the trial into (project trial format), None for no recording; controller: a
+    HybridController (default gains at `rate_hz`); recoveries: a RecoveryRegistry (default: back off
+    and retry); scheduler: Lockstep (default, simulation) or FixedRate (real time);
+    max_duration_s: fail the trial if not done by then; read_timeout: seconds the sensor may stay
+    silent; meta: extra metadata for the recording; anomaly: (kind, onset_s) ground-truth label.
+    The arm is stopped on every failure; the sensor is started but not closed.
+    """
+    return Executor(sensor, arm, task, plugins, recorder_path, controller, recoveries, scheduler,
+                    rate_hz, max_duration_s, read_timeout, meta, anomaly).run()

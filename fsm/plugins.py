@@ -1,0 +1,99 @@
+"""Per-tick plugins: the executor calls every plugin at each skill start, each tick and at the end.
+
+A plugin may answer a tick with an `Event` ("anomaly" starts a recovery, "failed" ends the trial)
+and may add columns to the recording (`columns`, then `values()` after each tick).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+EVENTS = ("anomaly", "failed")
+
+
+@dataclass(frozen=True)
+class Event:
+    """A decision a plugin hands to the chart. kind: the anomaly kind if known (selects a
+    recovery registered for it); reason: free text for the log; verdict: the evidence."""
+
+    name: str
+    kind: str | None = None
+    reason: str = ""
+    verdict: object = None
+    source: str = ""
+
+    def __post_init__(self):
+        if self.name not in EVENTS:
+            raise ValueError(f"Event name must be one of {EVENTS}, got {self.name!r}")
+
+
+class Plugin:
+    """Base class; override what you need. `columns` names extra recorded columns."""
+
+    columns: tuple = ()
+
+    @property
+    def name(self) -> str:
+        return type(self).__name__
+
+    def on_skill_start(self, skill: str, obs) -> None:
+        """A skill starts (again, after a recovery)."""
+
+    def on_tick(self, obs) -> Event | None:
+        """Every tick, skill or recovery phase (`obs.phase`), after the controller ran."""
+        return None
+
+    def values(self):
+        """The values of `columns` for this tick (a sequence or a dict)."""
+        return ()
+
+    def on_trial_end(self, result) -> None:
+        """The trial ended; `result` is the TrialResult."""
+
+
+class IntrospectionPlugin(Plugin):
+    """Live introspection: feeds each skill tick's raw wrench and pose to an `Introspector`
+    (`reset(skill)`, `update(row, skill=...) -> verdict`) and raises an "anomaly" event after
+    `consecutive` anomalous verdicts in a row. Recovery ticks are not fed (the model knows only
+    skills). Records the columns `anomaly`, `loglik` (of the running skill), `threshold` and, if
+    `skills` are given, `loglik_<skill>` for each. `history` keeps (t, skill, verdict) per tick
+    when `keep_history` is set."""
+
+    def __init__(self, introspector, consecutive: int = 1, skills=(), keep_history: bool = False):
+        if int(consecutive) != consecutive or consecutive < 1:
+            raise ValueError(f"IntrospectionPlugin: consecutive must be an integer >= 1, got {consecutive!r}")
+        self.introspector = introspector
+        self.consecutive = int(consecutive)
+        self.skills = tuple(skills)
+        self.columns = ("anomaly", "loglik", "threshold") + tuple(f"loglik_{s}" for s in self.skills)
+        self.keep_history = keep_history
+        self.history: list = []
+        self.verdict = None
+        self._streak = 0
+        self._nan = (math.nan,) * len(self.columns)
+        self._values = self._nan
+
+    def on_skill_start(self, skill, obs):
+        self.introspector.reset(skill)
+        self._streak = 0
+
+    def on_tick(self, obs):
+        if obs.phase != "skill":
+            self._values = self._nan
+            return None
+        v = self.introspector.update(obs.row, skill=obs.skill)
+        self.verdict = v
+        if self.keep_history:
+            self.history.append((obs.t, obs.skill, v))
+        ll = v.loglik.get(obs.skill, math.nan)
+        self._values = (float(v.anomaly), ll, v.threshold) + tuple(
+            v.loglik.get(s, math.nan) for s in self.skills)
+        self._streak = self._streak + 1 if v.anomaly else 0
+        if self._streak == self.consecutive:
+            return Event("anomaly", kind=getattr(v, "kind", None), verdict=v, source=self.name,
+                         reason=f"introspection in {obs.skill}: log-likelihood {ll:.2f} below "
+                                f"threshold {v.threshold:.2f} (identified {v.identified})")
+        return None
+
+    def values(self):
+        return self._values

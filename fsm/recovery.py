@@ -1,0 +1,114 @@
+"""Recovery behaviours and the registry that picks one for an anomaly.
+
+A recovery is a function `fn(ctx) -> result` or a generator function that yields one `Setpoint`
+per tick (the executor runs the controller, records and calls the plugins meanwhile) and returns a
+result. Results: True or None -> retry the anomalous skill; a skill name -> resume at that skill;
+False -> give up, the trial fails safe (arm stopped).
+
+    registry = RecoveryRegistry()
+
+    @registry.register(kind="wedged")
+    def wiggle(ctx):
+        yield from ctx.move_to(ctx.start_pose, speed=0.005)
+        return "approach"
+
+Lookup order: (skill, kind), then skill, then kind, then the default (`back_off_and_retry`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers import Setpoint
+
+
+class RecoveryError(RuntimeError):
+    """A recovery behaviour could not do its job (e.g. a move did not arrive in time)."""
+
+
+@dataclass
+class RecoveryContext:
+    """What a recovery may use. obs is refreshed every tick before the generator resumes."""
+
+    sensor: object
+    arm: object
+    controller: object
+    skill: object           # the Skill object that was anomalous
+    event: object           # the plugin Event (with .verdict and .kind)
+    attempt: int            # 1 for the first recovery of this skill in this trial
+    log: object             # the TrialLog (events so far, the TrialWriter or None)
+    obs: object = None
+    task: object = None
+    start_pose: np.ndarray = field(default=None)
+
+    @property
+    def verdict(self):
+        return getattr(self.event, "verdict", None)
+
+    @property
+    def kind(self):
+        return getattr(self.event, "kind", None)
+
+    def move_to(self, pose, speed: float = 0.01, tolerance: float = 5e-4, timeout_s: float = 10.0):
+        """Yield pose set-points along a straight line to `pose` at `speed` m/s, until the arm is
+        within `tolerance` m of it; raises RecoveryError after `timeout_s`."""
+        goal = np.asarray(pose, float)
+        start = np.array(self.obs.state.pose, float)
+        t0 = self.obs.t
+        dist = max(float(np.linalg.norm(goal[:3] - start[:3])), 1e-9)
+        while True:
+            frac = min(1.0, speed * (self.obs.t - t0) / dist)
+            if frac >= 1.0 and np.linalg.norm(self.obs.state.pose[:3] - goal[:3]) <= tolerance:
+                return
+            if self.obs.t - t0 > timeout_s:
+                raise RecoveryError(f"move_to {np.round(goal[:3], 4).tolist()} did not arrive within "
+                                    f"{timeout_s} s (at {np.round(self.obs.state.pose[:3], 4).tolist()})")
+            yield Setpoint(pose=start + frac * (goal - start), max_speed=2 * speed)
+
+    def hold(self, seconds: float):
+        """Yield set-points that hold the current pose for `seconds`."""
+        pose = np.array(self.obs.state.pose, float)
+        t0 = self.obs.t
+        while self.obs.t - t0 < seconds:
+            yield Setpoint(pose=pose)
+
+
+def back_off_and_retry(ctx: RecoveryContext, clearance: float = 0.005, speed: float = 0.01):
+    """The default: lift `clearance` m straight up, go to the skill's start pose (raised by the
+    clearance), lower onto it, then retry the skill."""
+    up = np.array(ctx.obs.state.pose, float)
+    up[2] = max(up[2], ctx.start_pose[2]) + clearance
+    yield from ctx.move_to(up, speed)
+    above = ctx.start_pose.copy()
+    above[2] = up[2]
+    yield from ctx.move_to(above, speed)
+    yield from ctx.move_to(ctx.start_pose, speed)
+    return True
+
+
+class RecoveryRegistry:
+    def __init__(self, default=back_off_and_retry):
+        self.default = default
+        self._table: dict = {}
+
+    def register(self, skill: str | None = None, kind: str | None = None):
+        """Decorator: use the function for anomalies in `skill` and/or of `kind`."""
+        def deco(fn):
+            self.add(fn, skill=skill, kind=kind)
+            return fn
+        return deco
+
+    def add(self, fn, skill: str | None = None, kind: str | None = None) -> None:
+        if not callable(fn):
+            raise TypeError(f"RecoveryRegistry: {fn!r} is not callable")
+        if skill is None and kind is None:
+            self.default = fn
+        else:
+            self._table[(skill, kind)] = fn
+
+    def lookup(self, skill: str, kind: str | None):
+        for key in ((skill, kind), (skill, None), (None, kind)):
+            if key in self._table:
+                return self._table[key]
+        return self.default

@@ -1,0 +1,136 @@
+"""The chart, its diagrams, skills and tasks, the plugins and the scheduler."""
+import time
+
+import numpy as np
+import pytest
+
+from controllers import HybridController
+from fsm import (Event, FixedRate, GuardedMove, IntrospectionPlugin, Observation, RecoveryRegistry,
+                 Task, back_off_and_retry, build_chart, to_dot, to_mermaid, write_diagram)
+from fsm_helpers import FakeIntrospector, floor_task
+from fake_world import fake_rig
+
+
+def test_chart_walks_skills_recovers_to_the_named_skill_and_fails():
+    chart = build_chart(floor_task())
+    assert chart.state_id == "approach"
+    chart.send("done")
+    assert chart.state_id == "press"
+    chart.send("anomaly")
+    assert chart.state_id == "recovering"
+    chart.resume = "approach"
+    chart.send("recovered")
+    assert chart.state_id == "approach"
+    chart.send("done")
+    chart.send("done")
+    assert chart.state_id == "success"
+    other = build_chart(floor_task())
+    other.send("anomaly")
+    other.send("failed")
+    assert other.state_id == "failure"
+
+
+def test_mermaid_and_dot_list_every_transition(tmp_path):
+    task = floor_task()
+    text = to_mermaid(task)
+    assert text.startswith("stateDiagram-v2\n    [*] --> approach\n")
+    for edge in ("approach --> press : done", "press --> success : done",
+                 "press --> recovering : anomaly", "recovering --> approach : recovered",
+                 "recovering --> failure : failed"):
+        assert edge in text
+    assert 'press -> success [label="done"]' in to_dot(task)
+    out = write_diagram(task, tmp_path / "chart.mmd")
+    assert out.read_text() == text
+    assert not list(tmp_path.glob("*.tmp"))
+    with pytest.raises(ValueError, match="chart.gif"):
+        write_diagram(task, tmp_path / "chart.gif")
+
+
+def test_task_rejects_bad_skill_names_and_retries():
+    g = lambda n: GuardedMove(n, (0, 0, -1))
+    with pytest.raises(ValueError, match="repeat"):
+        Task("t", [g("a"), g("a")])
+    with pytest.raises(ValueError, match="'recovering'"):
+        Task("t", [g("recovering")])
+    with pytest.raises(ValueError, match="max_retries"):
+        Task("t", [g("a")], max_retries=-1)
+    with pytest.raises(ValueError, match="direction"):
+        GuardedMove("a", (0, 0, 0))
+
+
+def test_guarded_move_stops_on_contact_not_before():
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.003, 0, 0, 0))
+    ctrl = HybridController()
+    skill = GuardedMove("approach", (0, 0, -1), speed=0.02, contact_force=2.0)
+    s = sensor.read()
+    obs = Observation(0, 0.0, 0.0, s, arm.state(), ctrl.contact_wrench(s, arm.state()), "approach", "skill")
+    skill.start(obs)
+    ctrl.begin(s, arm.state(), tare=True)
+    for i in range(1, 2000):
+        s = sensor.read()
+        st = arm.state()
+        obs = Observation(i, i * 1e-3, i * 1e-3, s, st, ctrl.contact_wrench(s, st), "approach", "skill")
+        ctrl.send(arm, ctrl.step(s, st, skill.setpoint(obs)))
+        if skill.done(obs):
+            break
+    assert world.contact_force_base()[2] > 2.0
+    assert 0.1 < i * 1e-3 < 0.3  # 3 mm at 20 mm/s, plus the arm's lag
+
+
+def test_recovery_registry_lookup_order():
+    reg = RecoveryRegistry()
+    assert reg.lookup("insert", "wedged") is back_off_and_retry
+
+    @reg.register(kind="wedged")
+    def by_kind(ctx): return True
+
+    @reg.register(skill="insert")
+    def by_skill(ctx): return True
+
+    @reg.register(skill="insert", kind="wedged")
+    def both(ctx): return True
+
+    assert reg.lookup("insert", "wedged") is both
+    assert reg.lookup("insert", "collision") is by_skill
+    assert reg.lookup("insert", None) is by_skill
+    assert reg.lookup("mate", "wedged") is by_kind
+    assert reg.lookup("mate", None) is back_off_and_retry
+    with pytest.raises(TypeError):
+        reg.add(3, skill="x")
+
+
+def test_introspection_plugin_resets_feeds_raw_rows_and_debounces():
+    intro = FakeIntrospector(skill="press", anomalous_calls=(3, 5, 6))
+    plugin = IntrospectionPlugin(intro, consecutive=2, skills=("press", "other"))
+    world, sensor, arm = fake_rig()
+    plugin.on_skill_start("press", None)
+    events = []
+    for i in range(8):
+        s, st = sensor.read(), arm.state()
+        obs = Observation(i, i * 1e-3, i * 1e-3, s, st, np.zeros(6), "press", "skill")
+        events.append(plugin.on_tick(obs))
+        vals = plugin.values()
+        assert len(vals) == len(plugin.columns) == 5
+        assert np.array_equal(intro.rows[-1], np.concatenate([s.wrench, st.pose]))
+    assert intro.resets == ["press"]
+    assert [i for i, e in enumerate(events) if e is not None] == [6]
+    assert events[6].name == "anomaly" and "press" in events[6].reason
+    rec = Observation(9, 0.01, 0.0, s, st, np.zeros(6), None, "recovering")
+    assert plugin.on_tick(rec) is None and len(intro.rows) == 8
+    assert all(np.isnan(plugin.values()))
+    with pytest.raises(ValueError, match="Event name"):
+        Event("explode")
+
+
+def test_fixed_rate_scheduler_keeps_period_and_counts_an_overrun():
+    sched = FixedRate(1000.0)
+    sched.start()
+    stamps = []
+    for i in range(60):
+        sched.wait()
+        stamps.append(time.perf_counter())
+        if i == 30:
+            time.sleep(0.005)
+    assert sched.overruns == 1
+    periods = np.diff(stamps[:30])
+    assert abs(np.median(periods) - 1e-3) < 2e-4
