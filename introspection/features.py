@@ -75,39 +75,43 @@ class FeatureStream:
         self.reset()
 
     def reset(self) -> None:
-        self._prev: np.ndarray | None = None
+        self._prev: list[float] | None = None
         self._gap = 0
+
+    @staticmethod
+    def _values(name: str, x) -> list[float]:
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64):
+            x = np.asarray(x, dtype=float)
+        if x.shape != (6,):
+            raise ValueError(f"FeatureStream: {name} must have 6 values, got shape {x.shape}")
+        return x.tolist()
 
     def update(self, wrench, pose=None) -> np.ndarray:
         """The feature row of this tick (a new array); all NaN if the wrench is not finite."""
-        w = np.asarray(wrench, dtype=float)
-        if w.shape != (6,):
-            raise ValueError(f"FeatureStream: wrench must have 6 values, got shape {w.shape}")
-        row = np.empty(self.dim)
+        # plain Python floats: far cheaper than numpy calls on 6 values, and the same IEEE
+        # operations in the same order as the vectorised `features`, so the rows are identical
+        w = self._values("wrench", wrench)
         if self.with_pose:
             if pose is None:
                 raise ValueError("FeatureStream: this stream includes the pose, pass pose=")
-            p = np.asarray(pose, dtype=float)
-            if p.shape != (6,):
-                raise ValueError(f"FeatureStream: pose must have 6 values, got shape {p.shape}")
+            p = self._values("pose", pose)
         self._gap += 1
-        if not np.isfinite(w).all():
-            row.fill(np.nan)
-            return row
-        row[:6] = w
-        if self._prev is None:
-            row[6:12] = 0.0
-        elif self._gap == 1:
-            row[6:12] = (w - self._prev) * self.rate_hz
+        if not all(map(math.isfinite, w)):
+            return np.full(self.dim, np.nan)
+        rate, prev, gap = self.rate_hz, self._prev, self._gap
+        if prev is None:
+            d = [0.0] * 6
+        elif gap == 1:
+            d = [(a - b) * rate for a, b in zip(w, prev)]
         else:
-            row[6:12] = (w - self._prev) * self.rate_hz / self._gap
+            d = [(a - b) * rate / gap for a, b in zip(w, prev)]
         if self.with_pose:
-            if not np.isfinite(p).all():
-                raise ValueError(f"FeatureStream: pose holds non-finite values {p.tolist()}")
-            row[12:] = p
-        self._prev = w.copy()
+            if not all(map(math.isfinite, p)):
+                raise ValueError(f"FeatureStream: pose holds non-finite values {p}")
+            d += p
+        self._prev = w
         self._gap = 0
-        return row
+        return np.array(w + d)
 
 
 def trial_features(trial, skill: str | None = None, with_pose: bool = False) -> np.ndarray:

@@ -58,6 +58,13 @@ def _json_safe(value):
     return value
 
 
+def _floats(values) -> list:
+    """Python floats (``repr`` of a numpy scalar is not a plain number)."""
+    if isinstance(values, np.ndarray):
+        return values.astype(float, copy=False).tolist()
+    return [float(v) for v in values]
+
+
 class TrialWriter:
     """Record a trial into ``path`` (a new or empty folder), one ``append`` per control tick.
 
@@ -111,6 +118,9 @@ class TrialWriter:
         if len(wrench) != 6 or len(pose) != 6:
             raise ValueError(f"TrialWriter: wrench and pose need 6 values each, got "
                              f"{len(wrench)} and {len(pose)}")
+        values = [t]
+        values += _floats(wrench)
+        values += _floats(pose)
         if self._n_extra:
             if extra is None:
                 extra = (math.nan,) * self._n_extra
@@ -118,13 +128,11 @@ class TrialWriter:
                 extra = [extra.get(c, math.nan) for c in self.extra_columns]
             elif len(extra) != self._n_extra:
                 raise ValueError(f"TrialWriter: {len(extra)} extra values for columns {self.extra_columns}")
-            values = (t, *wrench, *pose, *extra)
+            values += _floats(extra)
         elif extra:
             raise ValueError("TrialWriter: extra values given but no extra_columns declared")
-        else:
-            values = (t, *wrench, *pose)
         # repr of a Python float is the shortest string that reads back to the same value
-        self._buf.append(",".join([repr(float(v)) for v in values]) + "\n")
+        self._buf.append(",".join(map(repr, values)) + "\n")
         self._last_t = t
         self._n += 1
         if len(self._buf) >= self._flush_rows:
