@@ -1,0 +1,112 @@
+"""The driver registry: entry points, lazy loading, clear errors; and the sequence tracker."""
+from __future__ import annotations
+
+from importlib.metadata import entry_points
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivers import DriverError, ForceTorqueSensor, open_arm, open_sensor, sensor_names
+from drivers import registry
+from drivers.jr3_can import Jr3CanSensor
+from drivers.jr3_udp import Jr3UdpSensor
+from drivers.sequence import SequenceTracker
+from sim_drivers.rdt_server import RdtServer
+
+
+def test_builtin_drivers_are_declared_as_entry_points():
+    sensors = {ep.name: ep.value for ep in entry_points(group=registry.SENSOR_GROUP)}
+    arms = {ep.name: ep.value for ep in entry_points(group=registry.ARM_GROUP)}
+    if not sensors:
+        pytest.skip("package metadata not installed (pip install -e .)")
+    assert sensors == registry._BUILTIN[registry.SENSOR_GROUP]
+    assert arms == registry._BUILTIN[registry.ARM_GROUP]
+
+
+def test_open_sensor_builds_the_named_drivers_with_the_design_calls():
+    can_sensor = open_sensor("jr3-can", interface="virtual", channel="registry-test", node_id=1, period_us=1000)
+    try:
+        assert isinstance(can_sensor, Jr3CanSensor) and can_sensor.node_id == 1
+    finally:
+        can_sensor.close()
+    udp_sensor = open_sensor("jr3-udp", host="127.0.0.1", port=49152, counts_per_force=1e6, counts_per_torque=1e6)
+    try:
+        assert isinstance(udp_sensor, Jr3UdpSensor) and udp_sensor.address == ("127.0.0.1", 49152)
+    finally:
+        udp_sensor.close()
+
+
+def test_registry_driver_streams_end_to_end():
+    with RdtServer(lambda t: ([1.0, 2.0, 3.0], [0.25, 0.5, 0.75])) as server:
+        with open_sensor("jr3-udp", host="127.0.0.1", port=server.address[1]) as sensor:
+            sample = sensor.read(timeout=0.5)
+    np.testing.assert_array_equal(sample.wrench, [1.0, 2.0, 3.0, 0.25, 0.5, 0.75])
+
+
+def test_unknown_names_list_the_known_ones():
+    with pytest.raises(DriverError, match=r"unknown sensor driver 'jr4-can'.*jr3-can, jr3-udp"):
+        open_sensor("jr4-can")
+    with pytest.raises(DriverError, match=r"unknown arm driver 'ur5'; known: .*sim"):
+        open_arm("ur5")
+    assert {"jr3-can", "jr3-udp", "sim"} <= set(sensor_names())
+
+
+def test_a_driver_that_fails_to_load_is_named(monkeypatch):
+    monkeypatch.setitem(registry._BUILTIN[registry.SENSOR_GROUP], "broken", "no_such_package.module:Driver")
+    with pytest.raises(DriverError, match=r"sensor driver 'broken' \(no_such_package.module:Driver\) failed to load"):
+        open_sensor("broken")
+    monkeypatch.setitem(registry._BUILTIN[registry.SENSOR_GROUP], "missing-attr", "drivers.jr3_can:NoSuchClass")
+    with pytest.raises(DriverError, match="missing-attr.*NoSuchClass"):
+        open_sensor("missing-attr")
+
+
+def test_bad_options_and_wrong_types_are_driver_errors(monkeypatch):
+    with pytest.raises(DriverError, match=r"'jr3-udp': bad options \['hots'\]"):
+        open_sensor("jr3-udp", hots="127.0.0.1")
+    monkeypatch.setitem(registry._BUILTIN[registry.SENSOR_GROUP], "not-a-sensor", "builtins:dict")
+    with pytest.raises(DriverError, match="returned dict, not a ForceTorqueSensor"):
+        open_sensor("not-a-sensor")
+    assert issubclass(Jr3CanSensor, ForceTorqueSensor)
+
+
+def _stream(draws, n):
+    """A sample order with drops and swaps of neighbours, and what the tracker must count."""
+    order, dropped, swapped = [], 0, 0
+    k = 0
+    while k < n:
+        action = draws[k % len(draws)]
+        if action == "drop" and 0 < k < n - 2:
+            dropped += 1
+            k += 1
+        elif action == "swap" and 0 < k < n - 3:
+            order += [k + 1, k]
+            swapped += 1
+            k += 2
+        else:
+            order.append(k)
+            k += 1
+    return order, dropped, swapped
+
+
+@settings(max_examples=60, deadline=None)
+@given(draws=st.lists(st.sampled_from(["ok", "ok", "ok", "drop", "swap"]), min_size=1, max_size=50),
+       offset=st.integers(0, 2**16 - 1), n=st.integers(5, 300))
+def test_sequence_tracker_counts_drops_and_reorders_through_the_wrap(draws, offset, n):
+    order, dropped, swapped = _stream(draws, n)
+    tracker = SequenceTracker(2**16)
+    accepted = [tracker.accept((offset + k) % 2**16) for k in order]
+    delivered = [a - offset for a in accepted if a is not None]
+    assert delivered == sorted(delivered) and len(set(delivered)) == len(delivered)
+    assert tracker.dropped == dropped
+    assert tracker.out_of_order == swapped
+    assert tracker.duplicates == 0
+    assert len(delivered) == n - dropped - swapped
+
+
+def test_sequence_tracker_counts_repeats_as_duplicates():
+    tracker = SequenceTracker(256)
+    for counter in [5, 6, 6, 7, 6, 8]:
+        tracker.accept(counter)
+    assert (tracker.dropped, tracker.out_of_order, tracker.duplicates) == (0, 0, 2)
