@@ -16,6 +16,8 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "synthetic": ("introspection.commands.synthetic",
                   "fit the sticky HDP VAR(r) HMM to synthetic switching data and print what it learned"),
+    "sensor": ("introspection.commands.sensor",
+               "stream a force-torque sensor's readings to the terminal (rate, wrench, drops) for a bench check"),
 }
 
 
