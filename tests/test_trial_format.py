@@ -1,5 +1,10 @@
 import json
-import math
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,3 +174,36 @@ def test_load_trials_tree_sorted_and_skip_bad(tmp_path):
         load_trials(tmp_path / "empty")
     with pytest.raises(FileNotFoundError, match="nowhere"):
         load_trials(tmp_path / "nowhere")
+
+
+def test_process_killed_while_recording_leaves_readable_trial(tmp_path):
+    folder = tmp_path / "killed"
+    code = (
+        "import sys, numpy as np\n"
+        "from introspection.datasets import TrialWriter\n"
+        "w = TrialWriter(sys.argv[1], rate_hz=1000)\n"
+        "w.start_skill('approach')\n"
+        "i = 0\n"
+        "while True:\n"
+        "    if i == 500: w.start_skill('align')\n"
+        "    w.append(i / 1000, np.full(6, float(i)), np.zeros(6)); i += 1\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen([sys.executable, "-c", code, str(folder)], cwd=root)
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            csv = folder / "signals.csv"
+            if csv.exists() and csv.stat().st_size > 200_000:
+                break
+            time.sleep(0.05)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # the last line may or may not be cut
+        tr = read_trial(folder)
+    assert tr.outcome == "aborted" and tr.meta["finished"] is False
+    assert len(tr) > 500
+    np.testing.assert_array_equal(tr.wrench[:, 0], np.arange(len(tr)))
+    assert [(s.name, s.start, s.end) for s in tr.skills] == [("approach", 0, 500), ("align", 500, len(tr))]
