@@ -115,8 +115,11 @@ class FeatureStream:
 
 
 def trial_features(trial, skill: str | None = None, with_pose: bool = False) -> np.ndarray:
-    """Features of a whole trial, or of one skill segment (derivative restarting at its start)."""
-    sl = slice(None) if skill is None else trial.segment(skill)
+    """Features of a whole trial, or of its one segment of ``skill`` (derivative restarting there)."""
+    if skill is None:
+        sl = slice(None)
+    else:
+        sl = trial.segment(skill)
     pose = trial.pose[sl] if with_pose else None
     if with_pose and not np.isfinite(pose).all():
         raise ValueError(f"trial {trial.name!r}: pose is missing or non-finite, cannot build pose features")
@@ -171,3 +174,19 @@ class Standardizer:
         if not isinstance(d, dict) or "mean" not in d or "std" not in d:
             raise ValueError(f"Standardizer.from_dict: expected keys 'mean' and 'std', got {d!r:.80}")
         return cls(d["mean"], d["std"])
+
+
+def skill_features(trials, skill: str, with_pose: bool = False, min_samples: int = 1) -> list[np.ndarray]:
+    """Feature arrays of every segment of ``skill`` in ``trials`` (each restarts the derivative),
+    leaving out segments shorter than ``min_samples``."""
+    out = []
+    for trial in trials:
+        for seg in trial.segments(skill):
+            if len(seg) < min_samples:
+                continue
+            pose = trial.pose[seg.slice] if with_pose else None
+            if with_pose and not np.isfinite(pose).all():
+                raise ValueError(f"trial {trial.name!r}: pose is missing or non-finite, "
+                                 "cannot build pose features")
+            out.append(features(trial.wrench[seg.slice], trial.rate_hz, pose))
+    return out

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from introspection.features import FeatureStream, Standardizer, feature_names, features
+from introspection.features import (FeatureStream, Standardizer, feature_names, features, skill_features,
+                                   trial_features)
 
 
 def test_shapes_and_causal_derivative():
@@ -86,3 +87,20 @@ def test_standardizer_constant_column_and_round_trip():
         Standardizer.from_dict({"mean": [0.0], "std": [0.0]})
     with pytest.raises(ValueError, match="infinite"):
         Standardizer.fit(np.array([[1.0], [np.inf]]))
+
+
+def test_skill_features_from_trials():
+    from introspection.datasets import Segment, Trial
+    rng = np.random.default_rng(2)
+    n = 50
+    w = rng.normal(size=(n, 6))
+    tr = Trial("t", 100.0, np.arange(n) / 100, w, np.zeros((n, 6)),
+               [Segment("a", 0, 20), Segment("b", 20, 21), Segment("a", 21, n)])
+    fs = skill_features([tr], "a", with_pose=True)
+    assert [f.shape for f in fs] == [(20, 18), (29, 18)]
+    np.testing.assert_array_equal(fs[1], features(w[21:], 100.0, np.zeros((29, 6))))
+    assert skill_features([tr], "b", min_samples=2) == []
+    np.testing.assert_array_equal(trial_features(tr, "b"), features(w[20:21], 100.0))
+    tr.pose[:] = np.nan
+    with pytest.raises(ValueError, match="pose is missing"):
+        skill_features([tr], "a", with_pose=True)
