@@ -1,0 +1,353 @@
+"""The numba kernel of the world: arm servo, compliant tool, part contact and snaps, sensor filter.
+
+One call of `advance` runs `n_ticks` internal sensor ticks (8 kHz by default); every
+sensor_hz / physics_hz ticks it takes one explicit (semi-implicit Euler) physics step. Everything
+lives in two float arrays so the kernel allocates nothing: `state` (layout `S_*` below) and
+`hooks` (4 x `H_N`, one row per snap: front +y, front -y, back +y, back -y).
+
+Model, per physics step:
+- servo: each pose coordinate of the reference moves towards the command with a first-order lag,
+  its speed limited by the velocity limit and by braking distance, its change by the acceleration
+  limit (twist mode: the reference speed follows the commanded twist within the same limits).
+- the TCP translation hangs on the servo reference through a spring-damper (the compliance of the
+  arm and its mount); the orientation follows the reference rigidly.
+- each snap hook is a point of the male part. Outside its slot it touches the female top: a flat
+  plateau `chamfer` above the rim, a 45 deg lead-in funnel from radius capture + chamfer down to
+  the rim at radius `capture`; penalty contact with damping and regularised Coulomb friction.
+  A hook over its slot while the part is tilted more than `engage_tilt` rests on the slot's edge
+  (rim height); entering its slot within `capture` and upright, a hook is engaged: the lead ramp deflects the beam by
+  y = depth tan(a); P = k_beam y pushes the part inwards and the axial resistance is
+  W = P (mu + tan a) / (1 - mu tan a) when pushing ((tan a - mu) / (1 + mu tan a) when backing
+  out). Past the undercut the hook releases: the axial force drops, the beam rings (a damped
+  oscillation of its lateral force), the back face (retention angle) resists withdrawal, and the
+  seat stops the part `seat_gap` further down.
+- the gripper holds the part axially up to `grip_force`; beyond, the part slides (slip); beyond
+  `max_slip` it drops out.
+- the sensor reads the wrench the environment exerts on the tool (contact, impact, weight, minus
+  the tool's inertia) about the sensor origin in sensor axes, adds white noise at the internal rate
+  and low-pass filters it (first order, `filter_hz`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sim_drivers.geometry import FEMALE_ORIGIN, SENSOR_OFFSET, TOOL_COM
+from sim_drivers.params import INDEX
+
+# state layout
+S_TICK, S_T = 0, 1
+S_REF, S_REFV = 2, 8          # servo reference pose and its velocity (6 each)
+S_X, S_V = 14, 17             # TCP position and velocity (3 each)
+S_FILT = 20                   # filtered wrench, sensor frame (6)
+S_RAW = 26                    # unfiltered noiseless wrench, sensor frame (6)
+S_SLIP, S_PRESENT, S_JAM, S_ONSET, S_CONTACT, S_MODE, S_KIND = 32, 33, 34, 35, 36, 37, 38
+S_CMD = 39                    # last command (6): pose target (mode 0) or twist (mode 1)
+S_N = 45
+# hook layout
+H_ENG, H_REL, H_TREL, H_DJAM, H_N = 0, 1, 2, 3, 4
+# anomaly codes
+KIND_CODES = {None: 0, "misaligned": 1, "wedged": 2, "missing_part": 3, "collision": 4, "slip": 5}
+
+_G = 9.81
+_V_EPS = 1e-3                 # m/s, friction and ramp-direction regularisation
+_FX, _FY, _FZ = float(FEMALE_ORIGIN[0]), float(FEMALE_ORIGIN[1]), float(FEMALE_ORIGIN[2])
+_SX, _SY, _SZ = float(SENSOR_OFFSET[0]), float(SENSOR_OFFSET[1]), float(SENSOR_OFFSET[2])
+_CX, _CY, _CZ = float(TOOL_COM[0]), float(TOOL_COM[1]), float(TOOL_COM[2])
+
+_I = {k: v for k, v in INDEX.items()}
+P_WIDTH, P_SNAPY, P_BL, P_BW, P_BH, P_E = (_I["width"], _I["snap_y"], _I["beam_length"],
+                                           _I["beam_width"], _I["beam_thickness"], _I["youngs_modulus"])
+P_UNDER, P_LEAD, P_RET, P_MU, P_BMASS, P_BZETA, P_PMASS = (
+    _I["undercut"], _I["lead_angle"], _I["retention_angle"], _I["friction"], _I["beam_mass"],
+    _I["beam_damping"], _I["part_mass"])
+P_TILT = _I["engage_tilt"]
+P_CAP, P_CHAM, P_TOPR, P_GAP, P_KC, P_CC, P_KSEAT, P_CSEAT = (
+    _I["capture"], _I["chamfer"], _I["top_radius"], _I["seat_gap"], _I["contact_stiffness"],
+    _I["contact_damping"], _I["seat_stiffness"], _I["seat_damping"])
+P_FEMX = _I["female_x"]
+P_LAG, P_VL, P_VA, P_AL, P_AA = (_I["servo_lag"], _I["max_lin_vel"], _I["max_ang_vel"],
+                                 _I["max_lin_acc"], _I["max_ang_acc"])
+P_KA, P_CA, P_MA, P_MT = _I["arm_stiffness"], _I["arm_damping"], _I["arm_mass"], _I["tool_mass"]
+P_GRIP, P_CSLIP, P_MAXSLIP = _I["grip_force"], _I["slip_damping"], _I["max_slip"]
+P_FROM, P_JAMD, P_KJAM = _I["active_from"], _I["jam_depth"], _I["jam_stiffness"]
+P_CF, P_CDUR, P_CDIR = _I["collision_force"], _I["collision_duration"], _I["collision_dir"]
+P_SHZ, P_FHZ, P_NF, P_NT, P_PHZ = (_I["sensor_hz"], _I["filter_hz"], _I["noise_force"],
+                                   _I["noise_torque"], _I["physics_hz"])
+
+
+@njit(cache=True)
+def _clip(v, lo, hi):
+    return lo if v < lo else (hi if v > hi else v)
+
+
+@njit(cache=True)
+def _rotation(r, p, y, out):
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    out[0, 0] = cy * cp
+    out[0, 1] = cy * sp * sr - sy * cr
+    out[0, 2] = cy * sp * cr + sy * sr
+    out[1, 0] = sy * cp
+    out[1, 1] = sy * sp * sr + cy * cr
+    out[1, 2] = sy * sp * cr - cy * sr
+    out[2, 0] = -sp
+    out[2, 1] = cp * sr
+    out[2, 2] = cp * cr
+
+
+@njit(cache=True)
+def _servo(st, p, dt):
+    for i in range(6):
+        vmax = p[P_VL] if i < 3 else p[P_VA]
+        amax = p[P_AL] if i < 3 else p[P_AA]
+        if st[S_MODE] == 0.0:
+            err = st[S_CMD + i] - st[S_REF + i]
+            speed = min(abs(err) / p[P_LAG], vmax, math.sqrt(2.0 * amax * abs(err)))
+            vd = speed if err >= 0 else -speed
+        else:
+            vd = _clip(st[S_CMD + i], -vmax, vmax)
+        dv = _clip(vd - st[S_REFV + i], -amax * dt, amax * dt)
+        st[S_REFV + i] += dv
+        st[S_REF + i] += st[S_REFV + i] * dt
+
+
+@njit(cache=True)
+def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
+    """Force on the male part from an engaged hook (base axes, into f); may change hook state."""
+    kb = p[P_BW] * p[P_BH] ** 3 * p[P_E] / (4.0 * p[P_BL] ** 3)
+    mu, ta, tr = p[P_MU], math.tan(p[P_LEAD]), math.tan(p[P_RET])
+    ymax = p[P_UNDER]
+    drel = ymax / ta
+    inward = -1.0 if h < 2 else 1.0
+    if r > p[P_CAP]:  # slot walls
+        wall = p[P_KC] * (r - p[P_CAP])
+        f[0] -= wall * ex / r
+        f[1] -= wall * ey / r
+    if hk[h, H_REL] == 0.0:
+        if st[S_JAM] == 1.0:
+            dj = hk[h, H_DJAM]
+            y = min(d, dj) * ta
+            f[2] += (kb * y * (mu + ta) / (1.0 - mu * ta) + p[P_KJAM] * max(d - dj, 0.0))
+            f[0] += inward * kb * y
+            return
+        if d >= drel:
+            hk[h, H_REL] = 1.0
+            hk[h, H_TREL] = t
+        else:
+            pb = kb * max(d, 0.0) * ta
+            w_down = pb * (mu + ta) / (1.0 - mu * ta)
+            w_up = pb * (ta - mu) / (1.0 + mu * ta)
+            s = math.tanh(-vz / _V_EPS)
+            f[2] += 0.5 * (w_down + w_up) + 0.5 * s * (w_down - w_up)
+            f[0] += inward * pb
+            return
+    # released: ringing, retention, seat
+    tau = t - hk[h, H_TREL]
+    wn = math.sqrt(kb / p[P_BMASS])
+    zeta = min(p[P_BZETA], 0.99)
+    decay = math.exp(-zeta * wn * tau)
+    if decay > 1e-4:
+        f[0] += inward * kb * ymax * decay * math.cos(wn * math.sqrt(1.0 - zeta * zeta) * tau)
+    if d < drel:
+        y = (drel - d) * tr
+        if y >= ymax:  # pulled back over the undercut: the hook is on its ramp again
+            hk[h, H_REL] = 0.0
+            return
+        den = 1.0 - mu * tr
+        w = kb * y * (mu + tr) / den if den > 0.05 else p[P_KC] * (drel - d)
+        f[2] -= w
+        f[0] += inward * kb * y
+    pen = d - drel - p[P_GAP]
+    if pen > 0.0:
+        f[2] += max(p[P_KSEAT] * pen - p[P_CSEAT] * vz, 0.0)
+
+
+@njit(cache=True)
+def _surface_force(p, ex, ey, r, height, vh, f):
+    """Penalty contact of a free hook with the female top: the slot's edge at the rim (a tilted
+    hook over its slot), the lead-in funnel or the plateau."""
+    cap, cham = p[P_CAP], p[P_CHAM]
+    nx, ny, nz, pen = 0.0, 0.0, 1.0, 0.0
+    if r <= cap:
+        pen = -height
+    elif r < cap + cham:
+        s = 1.0 / math.sqrt(2.0)
+        nx, ny, nz = -ex / r * s, -ey / r * s, s
+        pen = (r - cap - height) * s
+    elif r < p[P_TOPR]:
+        pen = cham - height
+    if pen <= 0.0:
+        return
+    vn = vh[0] * nx + vh[1] * ny + vh[2] * nz
+    fn = max(p[P_KC] * pen - p[P_CC] * vn, 0.0)
+    tx, ty, tz = vh[0] - vn * nx, vh[1] - vn * ny, vh[2] - vn * nz
+    scale = p[P_MU] * fn / math.sqrt(tx * tx + ty * ty + tz * tz + _V_EPS * _V_EPS)
+    f[0] += fn * nx - scale * tx
+    f[1] += fn * ny - scale * ty
+    f[2] += fn * nz - scale * tz
+
+
+@njit(cache=True)
+def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
+    t = st[S_T]
+    kind = st[S_KIND]
+    armed = t >= p[P_FROM]
+    _servo(st, p, dt)
+    _rotation(st[S_REF + 3], st[S_REF + 4], st[S_REF + 5], rot)
+    wx, wy, wz = st[S_REFV + 3], st[S_REFV + 4], st[S_REFV + 5]  # small-angle body rate
+    sbx = st[S_X] + rot[0, 0] * _SX + rot[0, 1] * _SY + rot[0, 2] * _SZ
+    sby = st[S_X + 1] + rot[1, 0] * _SX + rot[1, 1] * _SY + rot[1, 2] * _SZ
+    sbz = st[S_X + 2] + rot[2, 0] * _SX + rot[2, 1] * _SY + rot[2, 2] * _SZ
+    ox, oy, oz = _FX + p[P_FEMX], _FY + p[P_FEMX + 1], _FZ + p[P_FEMX + 2]
+    drel = p[P_UNDER] / math.tan(p[P_LEAD])
+    for i in range(3):
+        fsum[i] = 0.0
+        msum[i] = 0.0
+    present = st[S_PRESENT] > 0.5
+    upright = rot[2, 2] >= math.cos(p[P_TILT])
+    all_engaged, min_depth = True, 1e9
+    if present:
+        for h in range(4):
+            hx = 0.0 if h < 2 else -p[P_WIDTH]
+            hy = p[P_SNAPY] if h % 2 == 0 else -p[P_SNAPY]
+            hz = st[S_SLIP]
+            rx = rot[0, 0] * hx + rot[0, 1] * hy + rot[0, 2] * hz
+            ry = rot[1, 0] * hx + rot[1, 1] * hy + rot[1, 2] * hz
+            rz = rot[2, 0] * hx + rot[2, 1] * hy + rot[2, 2] * hz
+            pbx, pby, pbz = st[S_X] + rx, st[S_X + 1] + ry, st[S_X + 2] + rz
+            vh[0] = st[S_V] + wy * rz - wz * ry
+            vh[1] = st[S_V + 1] + wz * rx - wx * rz
+            vh[2] = st[S_V + 2] + wx * ry - wy * rx
+            ex, ey = pbx - ox - hx, pby - oy - hy
+            r = math.sqrt(ex * ex + ey * ey)
+            d = oz - pbz
+            f[0] = 0.0
+            f[1] = 0.0
+            f[2] = 0.0
+            if hk[h, H_ENG] == 0.0 and r <= p[P_CAP] and d >= 0.0 and upright:
+                hk[h, H_ENG] = 1.0
+            if hk[h, H_ENG] == 1.0 and d < 0.0 and hk[h, H_REL] == 0.0:
+                hk[h, H_ENG] = 0.0
+            if hk[h, H_ENG] == 1.0:
+                _engaged_force(st, hk, h, p, ex, ey, r, d, vh[2], t, f)
+            else:
+                _surface_force(p, ex, ey, r, -d, vh, f)
+            if hk[h, H_ENG] == 0.0 or hk[h, H_REL] == 1.0:
+                all_engaged = False
+            min_depth = min(min_depth, d)
+            fsum[0] += f[0]
+            fsum[1] += f[1]
+            fsum[2] += f[2]
+            ax, ay, az = pbx - sbx, pby - sby, pbz - sbz
+            msum[0] += ay * f[2] - az * f[1]
+            msum[1] += az * f[0] - ax * f[2]
+            msum[2] += ax * f[1] - ay * f[0]
+        if (fsum[0] != 0.0 or fsum[1] != 0.0 or fsum[2] != 0.0) and st[S_CONTACT] < 0.0:
+            st[S_CONTACT] = t
+            if kind == 1.0 and armed and st[S_ONSET] < 0.0:
+                st[S_ONSET] = t
+        # the gripper: axial load along tool z
+        fax = fsum[0] * rot[0, 2] + fsum[1] * rot[1, 2] + fsum[2] * rot[2, 2]
+        grip = p[P_GRIP] if armed else 1e12
+        if abs(fax) > grip:
+            excess = abs(fax) - grip
+            st[S_SLIP] += (excess if fax > 0 else -excess) / p[P_CSLIP] * dt
+            if kind == 5.0 and st[S_ONSET] < 0.0:
+                st[S_ONSET] = t
+            if abs(st[S_SLIP]) > p[P_MAXSLIP]:
+                st[S_PRESENT] = 0.0
+    # wedging: jams once every hook is on its ramp deep enough, clears when all are withdrawn
+    if kind == 2.0 and present:
+        if st[S_JAM] == 0.0 and armed and all_engaged and p[P_JAMD] > 0.0 and min_depth >= p[P_JAMD]:
+            st[S_JAM] = 1.0
+            for h in range(4):
+                hk[h, H_DJAM] = min_depth
+            if st[S_ONSET] < 0.0:
+                st[S_ONSET] = t
+        elif st[S_JAM] == 1.0 and hk[0, H_ENG] + hk[1, H_ENG] + hk[2, H_ENG] + hk[3, H_ENG] == 0.0:
+            st[S_JAM] = 2.0
+    if kind == 3.0 and armed and st[S_ONSET] < 0.0 and st[S_X + 2] <= oz:
+        st[S_ONSET] = t
+    # impact on the tool (half sine), at the tool's centre of mass
+    cfx, cfy, cfz = 0.0, 0.0, 0.0
+    t0 = p[P_FROM]
+    if p[P_CF] > 0.0 and t0 <= t < t0 + p[P_CDUR]:
+        a = p[P_CF] * math.sin(math.pi * (t - t0) / p[P_CDUR])
+        cfx, cfy, cfz = a * p[P_CDIR], a * p[P_CDIR + 1], a * p[P_CDIR + 2]
+        if kind == 4.0 and st[S_ONSET] < 0.0:
+            st[S_ONSET] = t
+    # compliant TCP translation
+    acc = np.empty(3)
+    extf = (fsum[0] + cfx, fsum[1] + cfy, fsum[2] + cfz)
+    for i in range(3):
+        spring = p[P_KA] * (st[S_REF + i] - st[S_X + i]) + p[P_CA] * (st[S_REFV + i] - st[S_V + i])
+        acc[i] = (spring + extf[i]) / p[P_MA]
+        st[S_V + i] += acc[i] * dt
+        st[S_X + i] += st[S_V + i] * dt
+    # sensor wrench: contact + impact + weight - inertia of the tool below the sensor
+    mt = p[P_MT] + (p[P_PMASS] if st[S_PRESENT] > 0.5 else 0.0)
+    bx = extf[0] - mt * acc[0]
+    by = extf[1] - mt * acc[1]
+    bz = extf[2] - mt * acc[2] - mt * _G
+    cx = rot[0, 0] * (_CX - _SX) + rot[0, 1] * (_CY - _SY) + rot[0, 2] * (_CZ - _SZ)
+    cy = rot[1, 0] * (_CX - _SX) + rot[1, 1] * (_CY - _SY) + rot[1, 2] * (_CZ - _SZ)
+    cz = rot[2, 0] * (_CX - _SX) + rot[2, 1] * (_CY - _SY) + rot[2, 2] * (_CZ - _SZ)
+    gx, gy, gz = bx - fsum[0], by - fsum[1], bz - fsum[2]  # forces applied at the centre of mass
+    mx = msum[0] + cy * gz - cz * gy
+    my = msum[1] + cz * gx - cx * gz
+    mz = msum[2] + cx * gy - cy * gx
+    for i in range(3):
+        st[S_RAW + i] = rot[0, i] * bx + rot[1, i] * by + rot[2, i] * bz
+        st[S_RAW + 3 + i] = rot[0, i] * mx + rot[1, i] * my + rot[2, i] * mz
+
+
+@njit(cache=True)
+def advance(st, hk, p, noise):
+    """Run len(noise) sensor ticks; noise is standard normal (n, 6), scaled here."""
+    ratio = int(round(p[P_SHZ] / p[P_PHZ]))
+    dt = 1.0 / p[P_PHZ]
+    alpha = 1.0 - math.exp(-2.0 * math.pi * p[P_FHZ] / p[P_SHZ])
+    rot = np.empty((3, 3))
+    fsum, msum, f, vh = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for k in range(noise.shape[0]):
+        if int(st[S_TICK]) % ratio == 0:
+            _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh)
+        st[S_TICK] += 1.0
+        st[S_T] = st[S_TICK] / p[P_SHZ]
+        for i in range(6):
+            sd = p[P_NF] if i < 3 else p[P_NT]
+            st[S_FILT + i] += alpha * (st[S_RAW + i] + sd * noise[k, i] - st[S_FILT + i])
+
+
+# sensor read-out layout (`sens` array): bias, drift sd per sqrt(s), full scales, tare offset
+# (counts), last counts, saturated-sample counter
+R_BIAS, R_DRIFT, R_FS, R_OFFSET, R_LAST, R_SAT, R_N = 0, 6, 12, 18, 24, 30, 31
+COUNTS = 16384
+STATUS_SATURATED = 0x1
+
+
+@njit(cache=True)
+def period(st, hk, p, noise, k0, n, sens, dt_period, ws_lo, ws_hi, out):
+    """One control period: `n` ticks from noise row k0, then the JR3 read-out into `out` (6,).
+
+    Noise rows have 12 columns: 6 for the wrench noise of each tick, and the first row's last 6
+    drive the bias drift. Returns the status flags."""
+    advance(st, hk, p, noise[k0:k0 + n, :6])
+    for i in range(6):  # the servo reference stays in the workspace even under twist commands
+        st[S_REF + i] = _clip(st[S_REF + i], ws_lo[i], ws_hi[i])
+    status = 0
+    sq = math.sqrt(dt_period)
+    for i in range(6):
+        sens[R_BIAS + i] += sens[R_DRIFT + i] * sq * noise[k0, 6 + i]
+        fs = sens[R_FS + i]
+        c = float(round((st[S_FILT + i] + sens[R_BIAS + i]) / fs * COUNTS))
+        if c > COUNTS or c < -COUNTS:
+            c = _clip(c, -COUNTS, COUNTS)
+            status |= STATUS_SATURATED
+        sens[R_LAST + i] = c
+        out[i] = (c - sens[R_OFFSET + i]) * fs / COUNTS
+    if status:
+        sens[R_SAT] += 1.0
+    return status
