@@ -36,7 +36,8 @@ class ToolLoad:
 
 @dataclass
 class Compensator:
-    """Turns raw sensor wrenches into contact wrenches (sensor frame)."""
+    """The tool load and the sensor offset; the controller subtracts both from every reading
+    (`controllers.kernels.contact_wrench_base`)."""
 
     tool: ToolLoad = field(default_factory=ToolLoad)
     offset: np.ndarray = field(default_factory=lambda: np.zeros(6))
@@ -44,6 +45,3 @@ class Compensator:
     def tare(self, raw_wrench: np.ndarray, sensor_rotation: np.ndarray) -> None:
         """Take the current reading as free of contact (call only when nothing touches the tool)."""
         self.offset = np.asarray(raw_wrench, float) - self.tool.wrench(sensor_rotation)
-
-    def contact(self, raw_wrench: np.ndarray, sensor_rotation: np.ndarray) -> np.ndarray:
-        return np.asarray(raw_wrench, float) - self.offset - self.tool.wrench(sensor_rotation)

@@ -1,46 +1,64 @@
-"""Rotations: roll-pitch-yaw (Z-Y-X, R = Rz(yaw) Ry(pitch) Rx(roll)) and rotation vectors."""
+"""Rotations: roll-pitch-yaw (Z-Y-X, R = Rz(yaw) Ry(pitch) Rx(roll)) and rotation vectors.
+
+Compiled with numba: the controller calls these every tick, where numpy's per-call overhead on
+3x3 arrays would dominate the tick. Arguments are float arrays.
+"""
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
-def rpy_to_matrix(rpy) -> np.ndarray:
-    r, p, y = (float(v) for v in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+@njit(cache=True)
+def rpy_to_matrix(rpy):
+    cr, sr = np.cos(rpy[0]), np.sin(rpy[0])
+    cp, sp = np.cos(rpy[1]), np.sin(rpy[1])
+    cy, sy = np.cos(rpy[2]), np.sin(rpy[2])
+    m = np.empty((3, 3))
+    m[0, 0], m[0, 1], m[0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    m[1, 0], m[1, 1], m[1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    m[2, 0], m[2, 1], m[2, 2] = -sp, cp * sr, cp * cr
+    return m
 
 
-def matrix_to_rpy(m: np.ndarray) -> np.ndarray:
-    pitch = np.arctan2(-m[2, 0], np.hypot(m[0, 0], m[1, 0]))
+@njit(cache=True)
+def matrix_to_rpy(m):
+    out = np.empty(3)
+    pitch = np.arctan2(-m[2, 0], np.sqrt(m[0, 0] ** 2 + m[1, 0] ** 2))
+    out[1] = pitch
     if abs(np.cos(pitch)) < 1e-9:  # gimbal lock: put the whole rotation into yaw
-        return np.array([0.0, pitch, np.arctan2(-m[0, 1], m[1, 1])])
-    return np.array([np.arctan2(m[2, 1], m[2, 2]), pitch, np.arctan2(m[1, 0], m[0, 0])])
+        out[0] = 0.0
+        out[2] = np.arctan2(-m[0, 1], m[1, 1])
+    else:
+        out[0] = np.arctan2(m[2, 1], m[2, 2])
+        out[2] = np.arctan2(m[1, 0], m[0, 0])
+    return out
 
 
-def rotation_vector(m: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def rotation_vector(m):
     """The axis times angle (rad) of a rotation matrix (log map)."""
-    cos_a = np.clip((np.trace(m) - 1.0) / 2.0, -1.0, 1.0)
+    cos_a = min(1.0, max(-1.0, (m[0, 0] + m[1, 1] + m[2, 2] - 1.0) / 2.0))
     angle = np.arccos(cos_a)
     w = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
     if angle < 1e-7:
         return 0.5 * w
     if np.pi - angle < 1e-4:  # near half a turn the antisymmetric part vanishes; use the diagonal
         axis = np.sqrt(np.maximum((np.diag(m) + 1.0) / 2.0, 0.0))
-        k = int(np.argmax(axis))
-        axis[np.arange(3) != k] *= np.sign(m[k, np.arange(3) != k] + m[np.arange(3) != k, k])
-        return angle * axis / np.linalg.norm(axis)
+        k = np.argmax(axis)
+        for i in range(3):
+            if i != k and m[k, i] + m[i, k] < 0:
+                axis[i] = -axis[i]
+        return angle * axis / np.sqrt(np.sum(axis ** 2))
     return angle * w / (2.0 * np.sin(angle))
 
 
-def rotation_matrix(v: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def rotation_matrix(v):
     """Exponential map: the rotation of angle |v| about v."""
-    angle = float(np.linalg.norm(v))
+    angle = np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
     if angle < 1e-12:
         return np.eye(3)
-    k = np.asarray(v, dtype=float) / angle
+    k = v / angle
     kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
     return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)

@@ -18,11 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.compensation import Compensator, ToolLoad
-from controllers.frames import matrix_to_rpy, rotation_matrix, rotation_vector, rpy_to_matrix
+from controllers.compensation import GRAVITY, Compensator, ToolLoad
+from controllers.frames import rpy_to_matrix
+from controllers.kernels import contact_wrench_base, hybrid_step
 from controllers.limits import ForceWatchdog, Limits
 
 _NO_FORCE = (False,) * 6
+_IDENTITY = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -94,19 +96,26 @@ class HybridController:
         self.compensator = Compensator(tool or ToolLoad())
         self.sensor_rotation = np.eye(3) if sensor_rotation is None else np.asarray(sensor_rotation, float)
         self.output = output
+        tool = self.compensator.tool
+        self._weight = np.array([0.0, 0.0, -tool.mass * GRAVITY])
+        self._com = np.asarray(tool.com, float)
+        g = self.gains
+        self._gains = np.array([g.pose, g.rotation, g.force_p, g.force_i, g.torque_p, g.torque_i])
+        self._limits = self.limits.as_array()
         self._integral = np.zeros(6)
-        self._ramp: np.ndarray | None = None
+        self._ramp = np.zeros(6)
+        self._fresh = True
         self._reference: np.ndarray | None = None
 
     # --- measurement -----------------------------------------------------------------------------
     def _sensor_in_base(self, pose: np.ndarray) -> np.ndarray:
-        return rpy_to_matrix(pose[3:]) @ self.sensor_rotation
+        return rpy_to_matrix(np.asarray(pose[3:], float)) @ self.sensor_rotation
 
     def contact_wrench(self, sample, state) -> np.ndarray:
         """Contact wrench (6,) in the base frame: offset and tool weight removed."""
-        rot = self._sensor_in_base(state.pose)
-        w = self.compensator.contact(sample.wrench, rot)
-        return np.concatenate([rot @ w[:3], rot @ w[3:]])
+        return contact_wrench_base(np.asarray(sample.wrench, float), np.asarray(state.pose, float),
+                                   self.sensor_rotation, self.compensator.offset, self._weight,
+                                   self._com)
 
     def begin(self, sample, state, tare: bool = False) -> None:
         """Start a new skill: clear the integrators and ramps; with `tare`, take the current
@@ -114,46 +123,23 @@ class HybridController:
         if tare:
             self.compensator.tare(sample.wrench, self._sensor_in_base(state.pose))
         self._integral[:] = 0.0
-        self._ramp = None
+        self._fresh = True
         self._reference = None
         self.watchdog.reset()
 
     # --- control ---------------------------------------------------------------------------------
     def step(self, sample, state, setpoint: Setpoint, wrench: np.ndarray | None = None) -> Command:
         """One period; `wrench` may pass this sample's `contact_wrench` if already computed."""
-        dt = self.period_s
-        g = self.gains
-        measured = np.asarray(state.pose, float)
-        pose = self._lead_limited(measured)
         w_base = self.contact_wrench(sample, state) if wrench is None else wrench
         self.watchdog.check(w_base, sample.t)
-
-        frame = np.eye(3) if setpoint.frame is None else setpoint.frame
-        w_task = np.concatenate([frame.T @ w_base[:3], frame.T @ w_base[3:]])
-        force_axes = np.asarray(setpoint.force_axes, bool)
-        target = self.limits.clip_wrench(setpoint.wrench)
-        # the ramp starts from what is measured so that switching an axis to force is bumpless
-        self._ramp = self.limits.ramp_wrench(w_task if self._ramp is None else self._ramp, target, dt)
-
-        target_pose = np.asarray(setpoint.pose, float)
-        rot = rpy_to_matrix(pose[3:])
-        pose_err = np.concatenate([
-            frame.T @ (target_pose[:3] - pose[:3]),
-            frame.T @ rotation_vector(rpy_to_matrix(target_pose[3:]) @ rot.T),
-        ])
-        kp = np.array([g.pose] * 3 + [g.rotation] * 3)
-        kf = np.array([g.force_p] * 3 + [g.torque_p] * 3)
-        ki = np.array([g.force_i] * 3 + [g.torque_i] * 3)
-        force_err = w_task - self._ramp
-        self._integral[~force_axes] = 0.0
-        v_task = np.where(force_axes, kf * force_err + ki * self._integral, kp * pose_err)
-        twist = np.concatenate([frame @ v_task[:3], frame @ v_task[3:]])
-        twist, saturated = self.limits.clip_twist(twist, setpoint.max_speed)
-        if not saturated:  # conditional integration: no windup while the output is clipped
-            self._integral[force_axes] += force_err[force_axes] * dt
-
-        next_rot = rotation_matrix(twist[3:] * dt) @ rot
-        next_pose = np.concatenate([pose[:3] + twist[:3] * dt, matrix_to_rpy(next_rot)])
+        pose = self._lead_limited(np.asarray(state.pose, float))
+        frame = _IDENTITY if setpoint.frame is None else np.asarray(setpoint.frame, float)
+        next_pose, twist, w_task, saturated = hybrid_step(
+            pose, np.asarray(setpoint.pose, float), w_base, frame,
+            np.asarray(setpoint.force_axes, np.bool_), np.asarray(setpoint.wrench, float),
+            self._ramp, self._fresh, self._integral, self._gains, self._limits,
+            setpoint.max_speed or self.limits.max_speed, self.period_s)
+        self._fresh = False
         self._reference = next_pose
         return Command(next_pose, twist, w_task, self._ramp.copy(), saturated)
 

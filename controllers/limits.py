@@ -1,6 +1,7 @@
 """Limits on what the controller commands and the force watchdog on what the sensor measures."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,35 +42,10 @@ class Limits:
                      "max_force_rate", "max_torque_rate", "max_lead"):
             _positive("Limits", name, getattr(self, name))
 
-    def clip_twist(self, twist: np.ndarray, max_speed: float | None = None) -> tuple[np.ndarray, bool]:
-        """The twist scaled into the speed limits, and whether it had to be scaled."""
-        out = np.array(twist, dtype=float)
-        saturated = False
-        for part, bound in ((slice(0, 3), max_speed or self.max_speed),
-                            (slice(3, 6), self.max_angular_speed)):
-            norm = np.linalg.norm(out[part])
-            if norm > bound:
-                out[part] *= bound / norm
-                saturated = True
-        return out, saturated
-
-    def clip_wrench(self, wrench: np.ndarray) -> np.ndarray:
-        out = np.array(wrench, dtype=float)
-        for part, bound in ((slice(0, 3), self.max_force), (slice(3, 6), self.max_torque)):
-            norm = np.linalg.norm(out[part])
-            if norm > bound:
-                out[part] *= bound / norm
-        return out
-
-    def ramp_wrench(self, current: np.ndarray, target: np.ndarray, dt: float) -> np.ndarray:
-        """One step of `current` towards `target` at the wrench-rate limits."""
-        step = np.asarray(target, float) - current
-        out = np.array(current, dtype=float)
-        for part, rate in ((slice(0, 3), self.max_force_rate), (slice(3, 6), self.max_torque_rate)):
-            norm = np.linalg.norm(step[part])
-            bound = rate * dt
-            out[part] += step[part] * (bound / norm if norm > bound else 1.0)
-        return out
+    def as_array(self) -> np.ndarray:
+        """The bounds the compiled step reads, in its order."""
+        return np.array([self.max_force, self.max_torque, self.max_force_rate,
+                         self.max_torque_rate, self.max_angular_speed])
 
 
 class ForceWatchdog:
@@ -92,8 +68,9 @@ class ForceWatchdog:
 
     def check(self, wrench: np.ndarray, t: float) -> None:
         """Raise ForceLimitExceeded, naming the excess, once it has lasted `samples` ticks."""
-        force = float(np.linalg.norm(wrench[:3]))
-        torque = float(np.linalg.norm(wrench[3:]))
+        fx, fy, fz, mx, my, mz = (float(v) for v in wrench)
+        force = math.sqrt(fx * fx + fy * fy + fz * fz)
+        torque = math.sqrt(mx * mx + my * my + mz * mz)
         if force <= self.max_force and torque <= self.max_torque:
             self._over = 0
             return

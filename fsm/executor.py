@@ -137,110 +137,129 @@ class Executor:
 
     # --- the loop --------------------------------------------------------------------------------
     def _loop(self):
-        task, ctrl, writer = self.task, self.controller, self.log.writer
         self.sensor.start()
         self.scheduler.start()
-        skill = task.skills[0]
-        phase, recovery, rctx = "start", None, None
-        t_phase = 0.0
+        self._skill = self.task.skills[0]
+        self._phase, self._recovery, self._rctx, self._t_phase = "start", None, None, 0.0
         while True:
             self.scheduler.wait()
             tick_start = time.perf_counter()
-            sample = self.sensor.read(timeout=self.read_timeout)
-            state = self.arm.state()
-            if self._t0 is None:
-                self._t0 = sample.t
-            t = self._t = sample.t - self._t0
-            wrench = ctrl.contact_wrench(sample, state)
-            if phase == "start":  # (re)entering a skill on this tick
-                obs = Observation(self._index, t, 0.0, sample, state, wrench, skill.name, "skill")
-                _call(f"{skill.name}.start", skill.start, obs)
-                ctrl.begin(sample, state, tare=skill.tare)
-                self._start_segment(skill.name)
-                for p in self.plugins:
-                    _call(f"plugin {p.name}.on_skill_start", p.on_skill_start, skill.name, obs)
-                phase, t_phase = "skill", t
-            obs = Observation(self._index, t, t - t_phase, sample, state, wrench,
-                              skill.name if phase == "skill" else None, phase)
-            if phase == "skill":
-                sp = _call(f"{skill.name}.setpoint", skill.setpoint, obs)
-            else:
-                rctx.obs = obs
-                sp, result, finished = self._advance_recovery(recovery, skill)
-            if phase == "skill" or not finished:
-                obs.command = ctrl.step(sample, state, sp, wrench)
-                ctrl.send(self.arm, obs.command)
-            events = []
-            for p in self.plugins:
-                ev = _call(f"plugin {p.name}.on_tick", p.on_tick, obs)
-                if ev is not None:
-                    if not isinstance(ev, Event):
-                        raise UserCodeError(f"plugin {p.name}.on_tick returned {ev!r}, not an Event or None")
-                    events.append(ev)
-            if writer is not None:
-                extra = [v for p in self.plugins if p.columns for v in p.values()] or None
-                writer.append(t, sample.wrench, state.pose, extra)
-            self._index += 1
-
-            # decisions -> chart events
-            failed = next((e for e in events if e.name == "failed"), None)
-            anomaly = next((e for e in events if e.name == "anomaly"), None)
-            if failed is not None:
-                self._send("failed", skill.name, reason=failed.reason, source=failed.source)
-                return "failure", f"{failed.source}: {failed.reason}"
-            if phase == "skill":
-                if _call(f"{skill.name}.done", skill.done, obs):
-                    self._send("done", skill.name)
-                    if self.chart.state_id == "success":
-                        return "success", None
-                    skill = task.skill(self.chart.state_id)
-                    phase = "start"
-                elif anomaly is not None:
-                    attempt = self._attempts.get(skill.name, 0) + 1
-                    self._attempts[skill.name] = attempt
-                    self._anomalies += 1
-                    self._send("anomaly", skill.name, kind=anomaly.kind, reason=anomaly.reason,
-                               source=anomaly.source, attempt=attempt)
-                    if attempt > task.max_retries:
-                        self._send("failed", skill.name, reason="retries exhausted")
-                        return "failure", (f"anomaly in {skill.name} persisted after "
-                                           f"{task.max_retries} recoveries: {anomaly.reason}")
-                    fn = self.recoveries.lookup(skill.name, anomaly.kind)
-                    rctx = RecoveryContext(self.sensor, self.arm, ctrl, skill, anomaly, attempt,
-                                           self.log, obs, task, skill.start_pose.copy())
-                    recovery = _call(f"recovery {getattr(fn, '__name__', fn)}", fn, rctx)
-                    ctrl.begin(sample, state)
-                    self._start_segment("recovering")
-                    phase, t_phase = "recovering", t
-                elif t - t_phase > skill.timeout_s:
-                    self._send("failed", skill.name, reason="timeout")
-                    return "failure", f"skill {skill.name} not done within {skill.timeout_s} s"
-            elif finished:
-                if result is False:
-                    self._send("failed", skill.name, reason="recovery gave up")
-                    return "failure", f"recovery of {skill.name} gave up"
-                resume = skill.name if result is True or result is None else result
-                if resume not in task.skill_names:
-                    raise UserCodeError(f"recovery of {skill.name} returned {result!r}: not True, "
-                                        f"False, None or a skill of {task.skill_names}")
-                self.chart.resume = resume
-                self._recoveries += 1
-                self._send("recovered", skill.name, resume=resume)
-                skill = task.skill(resume)
-                phase = "start"
+            ended = self._tick()
             self._tick_us.append((time.perf_counter() - tick_start) * 1e6)
-            if self.max_duration_s is not None and t >= self.max_duration_s:
+            if ended is not None:
+                return ended
+            if self.max_duration_s is not None and self._t >= self.max_duration_s:
+                self._send("failed", self._skill.name, reason="trial timeout")
                 return "failure", f"trial not done within {self.max_duration_s} s"
+
+    def _tick(self):
+        """One tick; (outcome, reason) once the trial has ended, else None."""
+        ctrl, writer, skill = self.controller, self.log.writer, self._skill
+        sample = self.sensor.read(timeout=self.read_timeout)
+        state = self.arm.state()
+        if self._t0 is None:
+            self._t0 = sample.t
+        t = self._t = sample.t - self._t0
+        wrench = ctrl.contact_wrench(sample, state)
+        if self._phase == "start":  # (re)entering a skill on this tick
+            obs = Observation(self._index, t, 0.0, sample, state, wrench, skill.name, "skill")
+            _call(f"{skill.name}.start", skill.start, obs)
+            ctrl.begin(sample, state, tare=skill.tare)
+            self._start_segment(skill.name)
+            for p in self.plugins:
+                _call(f"plugin {p.name}.on_skill_start", p.on_skill_start, skill.name, obs)
+            self._phase, self._t_phase = "skill", t
+        in_skill = self._phase == "skill"
+        obs = Observation(self._index, t, t - self._t_phase, sample, state, wrench,
+                          skill.name if in_skill else None, self._phase)
+        finished, result = False, None
+        if in_skill:
+            sp = _call(f"{skill.name}.setpoint", skill.setpoint, obs)
+        else:
+            self._rctx.obs = obs
+            sp, result, finished = self._advance_recovery(self._recovery, skill)
+        if not finished:
+            obs.command = ctrl.step(sample, state, sp, wrench)
+            ctrl.send(self.arm, obs.command)
+        events = []
+        for p in self.plugins:
+            ev = _call(f"plugin {p.name}.on_tick", p.on_tick, obs)
+            if ev is not None:
+                if not isinstance(ev, Event):
+                    raise UserCodeError(f"plugin {p.name}.on_tick returned {ev!r}, not an Event or None")
+                events.append(ev)
+        if writer is not None:
+            extra = [v for p in self.plugins if p.columns for v in p.values()] or None
+            writer.append(t, sample.wrench, state.pose, extra)
+        self._index += 1
+        return self._decide(obs, events, finished, result)
+
+    def _decide(self, obs, events, finished, result):
+        """Turn this tick's completion test, plugin events and recovery result into chart events."""
+        task, skill = self.task, self._skill
+        failed = next((e for e in events if e.name == "failed"), None)
+        anomaly = next((e for e in events if e.name == "anomaly"), None)
+        if failed is not None:
+            self._send("failed", skill.name, reason=failed.reason, source=failed.source)
+            return "failure", f"{failed.source}: {failed.reason}"
+        if self._phase == "skill":
+            if _call(f"{skill.name}.done", skill.done, obs):
+                self._send("done", skill.name)
+                if self.chart.state_id == "success":
+                    return "success", None
+                self._skill, self._phase = task.skill(self.chart.state_id), "start"
+            elif anomaly is not None:
+                return self._start_recovery(obs, anomaly)
+            elif obs.t_skill > skill.timeout_s:
+                self._send("failed", skill.name, reason="timeout")
+                return "failure", f"skill {skill.name} not done within {skill.timeout_s} s"
+        elif finished:
+            if result is False:
+                self._send("failed", skill.name, reason="recovery gave up")
+                return "failure", f"recovery of {skill.name} gave up"
+            resume = skill.name if result is True or result is None else result
+            if resume not in task.skill_names:
+                raise UserCodeError(f"recovery of {skill.name} returned {result!r}: not True, "
+                                    f"False, None or a skill of {task.skill_names}")
+            self.chart.resume = resume
+            self._recoveries += 1
+            self._send("recovered", skill.name, resume=resume)
+            self._skill, self._phase = task.skill(resume), "start"
+        return None
+
+    def _start_recovery(self, obs, anomaly):
+        skill, task = self._skill, self.task
+        attempt = self._attempts.get(skill.name, 0) + 1
+        self._attempts[skill.name] = attempt
+        self._anomalies += 1
+        self._send("anomaly", skill.name, kind=anomaly.kind, reason=anomaly.reason,
+                   source=anomaly.source, attempt=attempt)
+        if attempt > task.max_retries:
+            self._send("failed", skill.name, reason="retries exhausted")
+            return "failure", (f"anomaly in {skill.name} persisted after {task.max_retries} "
+                               f"recoveries: {anomaly.reason}")
+        fn = self.recoveries.lookup(skill.name, anomaly.kind)
+        self._rctx = RecoveryContext(self.sensor, self.arm, self.controller, skill, anomaly,
+                                     attempt, self.log, obs, task, skill.start_pose.copy())
+        self._recovery = _call(f"recovery {getattr(fn, '__name__', fn)}", fn, self._rctx)
+        self.controller.begin(obs.sample, obs.state)
+        self._start_segment("recovering")
+        self._phase, self._t_phase = "recovering", obs.t
+        return None
 
     def _advance_recovery(self, recovery, skill):
         """(set-point, result, finished) for one recovery tick."""
         if not inspect.isgenerator(recovery):
             return None, recovery, True
         try:
-            sp = _call(f"recovery of {skill.name}", next, recovery)
-            return sp, None, False
+            return next(recovery), None, False
         except StopIteration as stop:
             return None, stop.value, True
+        except (SensorTimeout, ForceLimitExceeded, DriverError, UserCodeError):
+            raise
+        except Exception as exc:
+            raise UserCodeError(f"exception in recovery of {skill.name}: "
+                                f"{type(exc).__name__}: {exc}") from exc
 
     # --- bookkeeping -----------------------------------------------------------------------------
     def _send(self, event: str, skill: str, **info) -> None:

@@ -28,7 +28,7 @@ def run_force(world, sensor, arm, ctrl, target_n, seconds, pose=None):
 @given(st.floats(-3.0, 3.0), st.floats(-1.5, 1.5), st.floats(-3.0, 3.0))
 @settings(max_examples=50, deadline=None)
 def test_rpy_and_rotation_vector_round_trip(r, p, y):
-    m = rpy_to_matrix([r, p, y])
+    m = rpy_to_matrix(np.array([r, p, y]))
     assert np.allclose(m @ m.T, np.eye(3), atol=1e-12)
     assert np.allclose(rpy_to_matrix(matrix_to_rpy(m)), m, atol=1e-9)
     assert np.allclose(rotation_matrix(rotation_vector(m)), m, atol=1e-6)

@@ -1,0 +1,181 @@
+"""The executor end to end on the fake spring floor: recording, recovery, failures, crash."""
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers import HybridController, ForceWatchdog
+from fsm import IntrospectionPlugin, RecoveryRegistry, run_trial
+from fsm_helpers import FakeIntrospector, RaisingPlugin, floor_task
+from fake_world import fake_rig
+from introspection.datasets import read_trial
+
+START = (0, 0, 0.004, 0, 0, 0)
+
+
+def test_nominal_trial_succeeds_and_recording_matches_result(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START, noise=0.05)
+    intro = FakeIntrospector()
+    plugin = IntrospectionPlugin(intro)
+    res = run_trial(sensor, arm, floor_task(), plugins=[plugin], recorder_path=tmp_path / "t",
+                    meta={"seed": 0})
+    assert res.outcome == "success" and res.reason is None and res.final_state == "success"
+    assert [s[0] for s in res.skills] == ["approach", "press"]
+    assert intro.resets == ["approach", "press"]
+    assert abs(world.contact_force_base()[2] - 8.0) < 0.5
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "success"
+    assert [(s.name, s.start, s.end) for s in trial.skills] == [tuple(s) for s in res.skills]
+    assert len(trial.t) == res.ticks == len(res.tick_us) == res.skills[-1][2]
+    assert trial.meta["seed"] == 0 and trial.meta["task"] == "floor_press"
+    assert np.all(np.isfinite(res.tick_us)) and res.tick_percentile_us(99) > 0
+
+
+def test_anomaly_runs_default_recovery_and_retries_the_skill(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START)
+    intro = FakeIntrospector(skill="press", anomalous_calls=(20,))
+    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
+                    recorder_path=tmp_path / "t")
+    assert res.outcome == "success"
+    assert [s[0] for s in res.skills] == ["approach", "press", "recovering", "press"]
+    assert res.anomalies == 1 and res.recoveries == 1
+    assert [e["event"] for e in res.events] == ["done", "anomaly", "recovered", "done"]
+    assert intro.resets == ["approach", "press", "press"]
+    trial = read_trial(tmp_path / "t")
+    assert [s.name for s in trial.skills] == ["approach", "press", "recovering", "press"]
+    # the recovery lifted the tool off the floor before going back to the start of "press"
+    rec = trial.skills[2]
+    z = trial.pose[rec.start:rec.end, 2]
+    assert z.max() > trial.pose[rec.start, 2] + 0.004
+
+
+def test_custom_recovery_per_kind_sees_context_and_resumes_at_named_skill():
+    world, sensor, arm = fake_rig(start_pose=START)
+    registry = RecoveryRegistry()
+    seen = {}
+
+    @registry.register(kind="wedged")
+    def lift_and_restart(ctx):
+        seen.update(skill=ctx.skill.name, kind=ctx.kind, attempt=ctx.attempt,
+                    verdict=ctx.verdict, events=list(e["event"] for e in ctx.log.events),
+                    controller=ctx.controller, arm=ctx.arm)
+        goal = ctx.obs.state.pose.copy()
+        goal[2] += 0.004
+        yield from ctx.move_to(goal, speed=0.02)
+        return "approach"
+
+    intro = FakeIntrospector(skill="press", anomalous_calls=(5,), kind="wedged")
+    ctrl = HybridController()
+    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
+                    recoveries=registry, controller=ctrl)
+    assert res.outcome == "success"
+    assert [s[0] for s in res.skills] == ["approach", "press", "recovering", "approach", "press"]
+    assert seen["skill"] == "press" and seen["kind"] == "wedged" and seen["attempt"] == 1
+    assert seen["verdict"].anomaly and seen["controller"] is ctrl and seen["arm"] is arm
+    assert seen["events"] == ["done", "anomaly"]
+
+
+def test_retries_exhausted_fail_safe_with_arm_stopped():
+    world, sensor, arm = fake_rig(start_pose=START)
+    intro = FakeIntrospector(skill="press", anomalous_calls=tuple(range(0, 100000, 10)))
+    res = run_trial(sensor, arm, floor_task(max_retries=1), plugins=[IntrospectionPlugin(intro)])
+    assert res.outcome == "failure" and res.final_state == "failure"
+    assert "persisted after 1 recoveries" in res.reason
+    assert res.anomalies == 2 and res.recoveries == 1
+    assert world.stopped
+
+
+def test_exception_in_recovery_hook_fails_safe_and_is_recorded(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START)
+    registry = RecoveryRegistry()
+
+    @registry.register(skill="press")
+    def broken(ctx):
+        yield from ctx.hold(0.01)
+        raise KeyError("gripper")
+
+    intro = FakeIntrospector(skill="press", anomalous_calls=(3,))
+    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
+                    recoveries=registry, recorder_path=tmp_path / "t")
+    assert res.outcome == "failure"
+    assert res.reason == "exception in recovery of press: KeyError: 'gripper'"
+    assert world.stopped
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "failure" and trial.meta["failure_reason"] == res.reason
+    assert trial.skills[-1].name == "recovering"
+    assert trial.meta["events"][-1]["event"] == "failed"
+
+
+def test_exception_in_a_plugin_names_it():
+    world, sensor, arm = fake_rig(start_pose=START)
+    res = run_trial(sensor, arm, floor_task(), plugins=[RaisingPlugin(at_tick=50)])
+    assert res.outcome == "failure" and world.stopped
+    assert res.reason == "exception in plugin RaisingPlugin.on_tick: ZeroDivisionError: boom"
+    assert res.ticks == 50
+
+
+def test_sensor_falling_silent_mid_trial_fails_safe(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START, silent_after=120)
+    res = run_trial(sensor, arm, floor_task(), recorder_path=tmp_path / "t")
+    assert res.outcome == "failure" and res.reason.startswith("sensor timeout: ")
+    assert world.stopped and res.ticks == 120
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "failure" and len(trial.t) == 120
+    assert "sensor timeout" in trial.meta["failure_reason"]
+
+
+def test_force_watchdog_fails_safe_with_reason():
+    world, sensor, arm = fake_rig(start_pose=START)
+    ctrl = HybridController(watchdog=ForceWatchdog(max_force=30.0))
+    world.stiffness = 20000.0
+    task = floor_task()
+    task.skills[1].force = 8.0
+
+    class Shove(RaisingPlugin):
+        def on_tick(self, obs):
+            if obs.index == self.at_tick:
+                world.extra_force[:] = (40.0, 0, 0)
+
+    res = run_trial(sensor, arm, task, plugins=[Shove(at_tick=150)], controller=ctrl)
+    assert res.outcome == "failure" and world.stopped
+    assert res.reason.startswith("force watchdog") and "limit 30 N" in res.reason
+    assert res.ticks == 153  # three samples over the limit
+
+
+def test_skill_timeout_fails():
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.2, 0, 0, 0))  # the floor is out of reach
+    res = run_trial(sensor, arm, floor_task())
+    assert res.outcome == "failure" and "approach not done within 5.0 s" in res.reason
+
+
+CRASH = textwrap.dedent("""
+    import os, sys
+    sys.path[:0] = [{tests!r}, {root!r}]
+    from fake_world import fake_rig
+    from fsm import Plugin, run_trial
+    from fsm_helpers import floor_task
+
+    class Crash(Plugin):
+        def on_tick(self, obs):
+            if obs.index == 400:
+                os._exit(3)  # dies like a killed process: no cleanup, no finally
+
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.004, 0, 0, 0))
+    run_trial(sensor, arm, floor_task(hold_s=5.0), plugins=[Crash()], recorder_path={out!r})
+""")
+
+
+def test_crash_mid_trial_leaves_a_readable_recording(tmp_path):
+    tests = Path(__file__).resolve().parent
+    code = CRASH.format(tests=str(tests), root=str(tests.parent), out=str(tmp_path / "t"))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 3, proc.stderr
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "aborted" and trial.meta["finished"] is False
+    assert [s.name for s in trial.skills] == ["approach", "press"]
+    assert 300 <= len(trial.t) <= 400  # at most the last 0.1 s of rows is lost
+    assert trial.skills[-1].end == len(trial.t)
