@@ -131,6 +131,24 @@ def plot_trial(path, trial, alarms_s: Sequence[float] = (), title: str | None = 
     return _save(fig, path)
 
 
+def _paper_row(acc, dt) -> dict:
+    skills = {s: {"accuracy": a / 100, "decision_time_pct": d, "n": 20}
+              for s, a, d in zip(("approach", "align", "insert", "mate"), acc, dt)}
+    return {"skills": skills, "overall_accuracy": sum(acc) / 400}
+
+
+# Table I of the paper (leave-one-out, 44 nominal trials), in the evaluate JSON schema, to print
+# beside our results: ``results_table(ours, reference=PAPER_TABLE_I)``. The paper gives no AUC values.
+PAPER_TABLE_I = {
+    "paper: shdp-hmm-wrench": _paper_row((80, 100, 0, 100), (27.53, 1.20, 98.60, 8.13)),
+    "paper: shdp-hmm-wrench-pose": _paper_row((85, 90, 60, 100), (18.42, 3.26, 10.70, 7.26)),
+    "paper: shdp-var1-wrench": _paper_row((100, 100, 70, 100), (1.42, 1.20, 10.60, 1.34)),
+    "paper: shdp-var1-wrench-pose": _paper_row((100, 100, 90, 100), (16.73, 1.20, 10.60, 1.34)),
+    "paper: shdp-var2-wrench": _paper_row((100, 100, 80, 100), (1.42, 1.20, 10.70, 1.48)),
+    "paper: shdp-var2-wrench-pose": _paper_row((100, 100, 95, 100), (1.42, 1.20, 10.64, 1.53)),
+}
+
+
 def _pct(x) -> str:
     return "n/a" if x is None else f"{100 * x:.1f}"
 
@@ -145,7 +163,8 @@ def _row(name: str, res: Mapping, skills: Sequence[str]) -> str:
             continue
         dt = r.get("decision_time_pct")
         cells.append(f"{_pct(r.get('accuracy'))} ({'n/a' if dt is None else f'{dt:.2f}'})")
-    cells.append(_pct(res.get("overall_accuracy")))
+    overall = res.get("overall_accuracy")
+    cells.append("n/a" if overall is None else f"{100 * overall:.2f}")
     an = res.get("anomaly")
     cells.append("n/a" if not an or an.get("auc") is None else f"{an['auc']:.3f}")
     return "| " + " | ".join(cells) + " |"

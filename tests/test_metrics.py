@@ -129,3 +129,16 @@ def test_roc_bad_input():
         roc_curve([0, np.nan], [1])
     with pytest.raises(ValueError, match="need nominal and anomalous"):
         roc_curve([], [1])
+
+
+def test_summary_schema_is_json():
+    import json
+    from introspection.evaluation.metrics import summary
+    t = np.arange(5.0)
+    res = [identify({"approach": t, "mate": -t}, "approach"), identify({"approach": t, "mate": -t}, "mate")]
+    d = json.loads(json.dumps(summary(res, [0.1, 0.5], [0.7, 0.2], skills=["approach", "mate"])))
+    assert set(d) == {"skills", "overall_accuracy", "anomaly"}
+    assert d["skills"]["approach"] == {"accuracy": 1.0, "decision_time_pct": 20.0, "n": 1}
+    assert d["overall_accuracy"] == 0.5
+    assert d["anomaly"]["auc"] == 0.75 and d["anomaly"]["n_nominal"] == 2
+    assert summary(res)["anomaly"] is None

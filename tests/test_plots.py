@@ -38,7 +38,14 @@ def test_results_table_from_crossval_json():
                        "overall_accuracy": 0.8}}}
     lines = results_table(res).strip().split("\n")
     assert lines[0].startswith("| configuration | approach acc % (decision %) | insert acc % (decision %)")
-    assert lines[2] == "| shdp-var2-wrench-pose | 100.0 (1.42) | 95.0 (10.60) | 97.5 | 0.931 |"
-    assert lines[3] == "| hmm-wrench | 80.0 (n/a) | n/a | 80.0 | n/a |"
+    assert lines[2] == "| shdp-var2-wrench-pose | 100.0 (1.42) | 95.0 (10.60) | 97.50 | 0.931 |"
+    assert lines[3] == "| hmm-wrench | 80.0 (n/a) | n/a | 80.00 | n/a |"
     one = results_table(res["configs"]["hmm-wrench"]).strip().split("\n")
     assert len(one) == 3 and one[2].startswith("| result | 80.0")
+
+
+def test_paper_reference_rows():
+    from introspection.plots import PAPER_TABLE_I
+    table = results_table({"configs": {}}, reference=PAPER_TABLE_I)
+    row = [l for l in table.split("\n") if l.startswith("| paper: shdp-var2-wrench-pose ")][0]
+    assert row == "| paper: shdp-var2-wrench-pose | 100.0 (1.42) | 100.0 (1.20) | 95.0 (10.64) | 100.0 (1.53) | 98.75 | n/a |"

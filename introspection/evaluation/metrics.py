@@ -211,3 +211,13 @@ def roc_auc(nominal_scores, anomalous_scores) -> dict:
     fpr, tpr, _ = roc_curve(nominal_scores, anomalous_scores)
     return {"auc": auc(fpr, tpr), "roc": [[float(a), float(b)] for a, b in zip(fpr, tpr)],
             "n_nominal": int(np.size(nominal_scores)), "n_anomalous": int(np.size(anomalous_scores))}
+
+
+def summary(identifications: Iterable[Identification], nominal_scores=None, anomalous_scores=None,
+            skills: Iterable[str] | None = None) -> dict:
+    """The evaluate JSON of DESIGN.md: per-skill accuracy and decision time, overall accuracy and,
+    when both score sets are given, the anomaly ROC and AUC (else ``"anomaly": None``)."""
+    out = aggregate_identification(identifications, skills)
+    have = nominal_scores is not None and anomalous_scores is not None
+    out["anomaly"] = roc_auc(nominal_scores, anomalous_scores) if have else None
+    return out
