@@ -16,8 +16,9 @@ How the quirks of the real recordings are handled:
   pose features then refuse the trial.
 - ``R_State.dat``: one start time per line for approach, rotation (= align), insertion, mating.
   Times map to the nearest sample by sorted search, never by float equality. Fewer lines give
-  fewer skills; more than four: the fifth time ends the mate skill (the rest belongs to no skill)
-  and the extra times are kept in ``meta["extra_state_times"]``. An empty file gives a trial with
+  fewer skills; more than four (2016 S-49 and S-51): the fifth time ends the mate skill (there the
+  pose jumps and then stays frozen: the controller stopped; the rest belongs to no skill) and the
+  extra times are kept in ``meta["extra_state_times"]``. An empty file gives a trial with
   no skills (``meta["skills_missing"]``, with a warning): it can still serve whole-trial anomaly
   scoring but not segmentation. A line holding more than one value, a non-number, decreasing
   times or times outside the recording mean the file is garbled: the trial is rejected, naming it.
