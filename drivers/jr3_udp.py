@@ -58,6 +58,8 @@ class Jr3UdpSensor(StreamingSensor):
         if local_host is None:
             local_host = "127.0.0.1" if ipaddress.ip_address(ip).is_loopback else ""
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # room for a few hundred ms of records if the reader thread is held up (the kernel may cap it)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         try:
             self._sock.bind((local_host, local_port))
         except OSError as exc:
