@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from introspection.datasets import Segment, Trial, TrialError, TrialWriter, load_trials, read_trial
+from introspection.datasets import Segment, TrialError, TrialWriter, load_trials, read_trial
 
 
 def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100), ("insert", 180)),
