@@ -34,11 +34,11 @@ class WorldParams:
     top_radius: float = 0.020        # m, extent of the female top around a slot
     engage_tilt: float = math.radians(3.0)  # rad, a hook enters its slot only this upright;
                                              # tilted more, it rests on the slot's edge (rim)
-    seat_gap: float = 0.0008         # m, from release to the seat
+    seat_gap: float = 0.0004         # m, from release to the seat
     contact_stiffness: float = 2e5   # N/m per hook, penalty contact and slot walls
     contact_damping: float = 40.0    # N s/m per hook
-    seat_stiffness: float = 6e4      # N/m per hook, the seated parts
-    seat_damping: float = 30.0       # N s/m per hook
+    seat_stiffness: float = 2.5e4    # N/m per hook, the seated parts
+    seat_damping: float = 40.0       # N s/m per hook
     female_x: float = 0.0            # m, female pose error (part located off), base axes
     female_y: float = 0.0
     female_z: float = 0.0
@@ -48,8 +48,10 @@ class WorldParams:
     max_ang_vel: float = 1.5         # rad/s
     max_lin_acc: float = 2.0         # m/s^2
     max_ang_acc: float = 10.0        # rad/s^2
-    arm_stiffness: float = 2e4       # N/m, servo reference to TCP (translation)
-    arm_damping: float = 25.0        # N s/m
+    arm_stiffness: float = 2e4       # N/m, servo reference to TCP along base z
+    arm_damping: float = 25.0        # N s/m, along base z
+    arm_lateral_stiffness: float = 1e5   # N/m, along base x and y
+    arm_lateral_damping: float = 60.0    # N s/m
     arm_mass: float = 2.5            # kg, effective moving mass at the TCP
     tool_mass: float = 0.60          # kg, gripper below the sensor (the part adds part_mass)
     workspace_lo: tuple = (0.15, -0.45, 0.05, -math.pi, -math.pi / 2, -math.pi)
@@ -83,14 +85,14 @@ class WorldParams:
         positive = ["width", "snap_y", "beam_length", "beam_width", "beam_thickness",
                     "youngs_modulus", "undercut", "beam_mass", "part_mass", "capture",
                     "top_radius", "engage_tilt", "seat_gap", "contact_stiffness", "seat_stiffness", "servo_lag",
-                    "max_lin_vel", "max_ang_vel", "max_lin_acc", "max_ang_acc", "arm_stiffness",
+                    "max_lin_vel", "max_ang_vel", "max_lin_acc", "max_ang_acc", "arm_stiffness", "arm_lateral_stiffness",
                     "arm_mass", "tool_mass", "grip_force", "slip_damping", "max_slip",
                     "jam_stiffness", "collision_duration", "sensor_hz", "filter_hz", "physics_hz"]
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"WorldParams.{name} must be > 0, got {getattr(self, name)!r}")
         nonneg = ["friction", "beam_damping", "chamfer", "contact_damping", "seat_damping",
-                  "arm_damping", "noise_force", "noise_torque", "collision_force", "active_from"]
+                  "arm_damping", "arm_lateral_damping", "noise_force", "noise_torque", "collision_force", "active_from"]
         for name in nonneg:
             if getattr(self, name) < 0:
                 raise ValueError(f"WorldParams.{name} must be >= 0, got {getattr(self, name)!r}")

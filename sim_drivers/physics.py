@@ -71,6 +71,7 @@ P_FEMX = _I["female_x"]
 P_LAG, P_VL, P_VA, P_AL, P_AA = (_I["servo_lag"], _I["max_lin_vel"], _I["max_ang_vel"],
                                  _I["max_lin_acc"], _I["max_ang_acc"])
 P_KA, P_CA, P_MA, P_MT = _I["arm_stiffness"], _I["arm_damping"], _I["arm_mass"], _I["tool_mass"]
+P_KAL, P_CAL = _I["arm_lateral_stiffness"], _I["arm_lateral_damping"]
 P_GRIP, P_CSLIP, P_MAXSLIP = _I["grip_force"], _I["slip_damping"], _I["max_slip"]
 P_FROM, P_JAMD, P_KJAM = _I["active_from"], _I["jam_depth"], _I["jam_stiffness"]
 P_CF, P_CDUR, P_CDIR = _I["collision_force"], _I["collision_duration"], _I["collision_dir"]
@@ -282,7 +283,8 @@ def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
     acc = np.empty(3)
     extf = (fsum[0] + cfx, fsum[1] + cfy, fsum[2] + cfz)
     for i in range(3):
-        spring = p[P_KA] * (st[S_REF + i] - st[S_X + i]) + p[P_CA] * (st[S_REFV + i] - st[S_V + i])
+        k, c = (p[P_KAL], p[P_CAL]) if i < 2 else (p[P_KA], p[P_CA])
+        spring = k * (st[S_REF + i] - st[S_X + i]) + c * (st[S_REFV + i] - st[S_V + i])
         acc[i] = (spring + extf[i]) / p[P_MA]
         st[S_V + i] += acc[i] * dt
         st[S_X + i] += st[S_V + i] * dt
