@@ -82,7 +82,8 @@ class Jr3CanSensor(StreamingSensor):
                 raise SensorTimeout(f"{self.description}: no acknowledgement to {what} within "
                                     f"{self.ack_timeout:g} s (node powered? node id and bitrate right?)") from None
             if reply[0] != proto.STATE_READY:
-                raise SensorFault(f"{self.description}: node reports state {reply[0]} (not initialised) to {what}")
+                meaning = "not initialised" if reply[0] == proto.STATE_NOT_INITIALISED else "not ready"
+                raise SensorFault(f"{self.description}: node reports state {reply[0]} ({meaning}) to {what}")
             if len(reply) == reply_len:
                 return reply
             # else a late acknowledgement of an earlier command: keep waiting for ours
