@@ -49,7 +49,7 @@ class WorldParams:
     max_lin_acc: float = 2.0         # m/s^2
     max_ang_acc: float = 10.0        # rad/s^2
     arm_stiffness: float = 2e4       # N/m, servo reference to TCP along base z
-    arm_damping: float = 25.0        # N s/m, along base z
+    arm_damping: float = 8.0         # N s/m, along base z (lightly damped: the snap rings)
     arm_lateral_stiffness: float = 1e5   # N/m, along base x and y
     arm_lateral_damping: float = 60.0    # N s/m
     arm_mass: float = 2.5            # kg, effective moving mass at the TCP

@@ -8,7 +8,7 @@ recovery behaviour for the recoverable anomalies.
 
 The script is a plain open-loop-plus-admittance motion, not the project's controller: approach
 down at 10 mm/s until Fz > 3 N; align: rotate pitch to 0 at 10 deg/s about the TCP while holding
-Fz at 8 N, then settle 0.5 s; insert: down at 4 mm/s until the snaps release (Fz falls below 60 %
+Fz at 10 N, then settle 0.5 s; insert: down at 4 mm/s until the snaps release (Fz falls below 60 %
 of its running peak after a peak above 15 N), never pushing beyond 80 N; mate: hold 25 N for 5 s.
 
 Reference recovery (`recover=True`), what a recovery behaviour has to do in this world:
@@ -32,7 +32,7 @@ from sim_drivers.scenario import Scenario
 from sim_drivers.world import World
 
 CONTACT_N = 3.0
-ALIGN_N = 8.0
+ALIGN_N = 10.0
 MATE_N = 25.0
 FORCE_LIMIT_N = 80.0
 WEDGE_N = 55.0
