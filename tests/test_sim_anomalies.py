@@ -1,0 +1,72 @@
+"""Each anomaly kind differs measurably from nominal at its onset; recoverable kinds can be
+recovered, unrecoverable ones cannot."""
+import numpy as np
+import pytest
+
+from sim_drivers.scenario import ANOMALY_KINDS, Scenario
+from sim_drivers.scripted import run_scripted_trial
+
+SEED = 5
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return run_scripted_trial(Scenario(), seed=SEED)
+
+
+def _window(trial, t0, seconds):
+    m = (trial["t"] >= t0) & (trial["t"] < t0 + seconds)
+    return trial["wrench"][m]
+
+
+def _peak(trial, name, col):
+    s = next(s for s in trial["skills"] if s["name"] == name)
+    return np.max(np.abs(trial["wrench"][s["start"]:s["end"], col]))
+
+
+@pytest.mark.parametrize("kind", ANOMALY_KINDS)
+def test_anomaly_differs_from_nominal_at_onset(kind, nominal):
+    trial = run_scripted_trial(Scenario(anomaly=kind), seed=SEED)
+    onset = trial["anomaly"]["onset_s"]
+    assert onset is not None and trial["t"][0] <= onset <= trial["t"][-1]
+    a, n = _window(trial, onset, 1.0), _window(nominal, onset, 1.0)
+    lateral = lambda w: np.max(np.hypot(w[:, 0], w[:, 1]))  # noqa: E731
+    if kind == "misaligned":   # contact on the lead-in: lateral force and torque far above nominal
+        assert lateral(a) > 2 * lateral(n) + 3.0
+        assert np.max(np.abs(a[:, 3:5])) > 2 * np.max(np.abs(n[:, 3:5]))
+    elif kind == "wedged":     # no release, the force keeps rising past the nominal snap peak
+        assert _peak(trial, "insert", 2) > 1.5 * _peak(nominal, "insert", 2)
+        assert trial["meta"]["insert"] != "released"
+    elif kind == "missing_part":   # no contact where nominal touches
+        assert np.max(np.abs(a[:, 2])) < 1.0 and np.max(n[:, 2]) > 3.0
+    elif kind == "collision":  # an impact of tens of newtons
+        assert np.max(np.abs(a[:, :3] - n[:len(a), :3])) > 15.0
+    elif kind == "slip":       # the grip caps the insertion force far below the snap peak
+        assert _peak(trial, "insert", 2) < 0.5 * _peak(nominal, "insert", 2)
+    assert trial["outcome"] == ("success" if kind == "collision" else "failure")
+
+
+@pytest.mark.parametrize("kind", ["misaligned", "wedged", "collision"])
+def test_recoverable_kinds_succeed_with_the_reference_recovery(kind):
+    for seed in (SEED, SEED + 1):
+        trial = run_scripted_trial(Scenario(anomaly=kind), seed=seed, recover=True)
+        assert trial["outcome"] == "success", (kind, seed, trial["meta"])
+    if kind != "collision":
+        assert kind in trial["meta"]["recoveries"]
+
+
+@pytest.mark.parametrize("kind", ["missing_part", "slip"])
+def test_unrecoverable_kinds_fail_even_with_recovery(kind):
+    trial = run_scripted_trial(Scenario(anomaly=kind), seed=SEED, recover=True)
+    assert trial["outcome"] == "failure"
+
+
+def test_collision_fires_at_the_requested_onset():
+    trial = run_scripted_trial(Scenario(anomaly="collision", onset_s=3.0), seed=SEED)
+    assert trial["anomaly"]["onset_s"] == pytest.approx(3.0, abs=2e-3)
+
+
+def test_anomaly_draws_vary_with_the_seed():
+    offsets = {Scenario(anomaly="misaligned").world_params(np.random.default_rng(s)).female_x
+               for s in range(5)}
+    assert len(offsets) == 5
