@@ -124,6 +124,13 @@ class HybridController:
             self.compensator.tare(sample.wrench, self._sensor_in_base(state.pose))
         self._integral[:] = 0.0
         self._fresh = True
+        self.watchdog.reset()
+
+    def reset(self) -> None:
+        """Forget everything of the last trial (the reference pose included); `begin` keeps the
+        reference, so a skill switch does not jump the command back to the measured pose."""
+        self._integral[:] = 0.0
+        self._fresh = True
         self._reference = None
         self.watchdog.reset()
 

@@ -80,7 +80,7 @@ class Executor:
 
     def __init__(self, sensor, arm, task, plugins=(), recorder_path=None, controller=None,
                  recoveries=None, scheduler=None, rate_hz=1000.0, max_duration_s=None,
-                 read_timeout=0.1, meta=None, anomaly=None):
+                 read_timeout=0.1, meta=None, anomaly=None, zero_sensor=True):
         self.sensor, self.arm, self.task = sensor, arm, task
         self.plugins = list(plugins)
         self.rate_hz = float(rate_hz)
@@ -92,6 +92,7 @@ class Executor:
         self.path = None if recorder_path is None else Path(recorder_path)
         self.meta = dict(meta or {})
         self.anomaly = anomaly        # ground truth label (kind, onset_s) for the recording
+        self.zero_sensor = zero_sensor
 
     # --- set-up ----------------------------------------------------------------------------------
     def _open_writer(self):
@@ -138,6 +139,9 @@ class Executor:
     # --- the loop --------------------------------------------------------------------------------
     def _loop(self):
         self.sensor.start()
+        if self.zero_sensor:
+            self.sensor.zero()
+        self.controller.reset()
         self.scheduler.start()
         self._skill = self.task.skills[0]
         self._phase, self._recovery, self._rctx, self._t_phase = "start", None, None, 0.0
@@ -165,6 +169,8 @@ class Executor:
             obs = Observation(self._index, t, 0.0, sample, state, wrench, skill.name, "skill")
             _call(f"{skill.name}.start", skill.start, obs)
             ctrl.begin(sample, state, tare=skill.tare)
+            if skill.tare:
+                wrench = obs.wrench = ctrl.contact_wrench(sample, state)
             self._start_segment(skill.name)
             for p in self.plugins:
                 _call(f"plugin {p.name}.on_skill_start", p.on_skill_start, skill.name, obs)
@@ -198,7 +204,9 @@ class Executor:
         """Turn this tick's completion test, plugin events and recovery result into chart events."""
         task, skill = self.task, self._skill
         failed = next((e for e in events if e.name == "failed"), None)
-        anomaly = next((e for e in events if e.name == "anomaly"), None)
+        # an anomaly that names its kind wins over one that does not (it selects the recovery)
+        anomalies = sorted((e for e in events if e.name == "anomaly"), key=lambda e: e.kind is None)
+        anomaly = anomalies[0] if anomalies else None
         if failed is not None:
             self._send("failed", skill.name, reason=failed.reason, source=failed.source)
             return "failure", f"{failed.source}: {failed.reason}"
@@ -319,7 +327,7 @@ def _safe_stats(sensor) -> dict:
 
 def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None, recoveries=None,
               scheduler=None, rate_hz=1000.0, max_duration_s=None, read_timeout=0.1, meta=None,
-              anomaly=None) -> TrialResult:
+              anomaly=None, zero_sensor=True) -> TrialResult:
     """Run `task` once on `sensor` and `arm` and return what happened.
 
     plugins: per-tick Plugin objects (e.g. IntrospectionPlugin); recorder_path: a new folder to
@@ -327,8 +335,9 @@ def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None
     HybridController (default gains at `rate_hz`); recoveries: a RecoveryRegistry (default: back off
     and retry); scheduler: Lockstep (default, simulation) or FixedRate (real time);
     max_duration_s: fail the trial if not done by then; read_timeout: seconds the sensor may stay
-    silent; meta: extra metadata for the recording; anomaly: (kind, onset_s) ground-truth label.
+    silent; meta: extra metadata for the recording; anomaly: (kind, onset_s) ground-truth label;
+    zero_sensor: tare the sensor before the first tick (the recording then starts near zero).
     The arm is stopped on every failure; the sensor is started but not closed.
     """
     return Executor(sensor, arm, task, plugins, recorder_path, controller, recoveries, scheduler,
-                    rate_hz, max_duration_s, read_timeout, meta, anomaly).run()
+                    rate_hz, max_duration_s, read_timeout, meta, anomaly, zero_sensor).run()

@@ -89,11 +89,12 @@ class RotateInContact(Skill):
     while pressing with `press_force` N against `press_direction` (force control on that axis,
     pose control on the others). Done once the angle is within `tolerance` of the target, or,
     if `contact_torque` is set, when the torque magnitude about the base axes exceeds it after at
-    least `min_rotation` rad (the far side has touched)."""
+    least `min_rotation` rad (the far side has touched). With `settle_s`, the end condition must
+    hold that long."""
 
     def __init__(self, name, target, angle_index=4, rate=0.1, press_direction=(0, 0, -1),
                  press_force=5.0, tolerance=0.005, contact_torque=None, min_rotation=0.0,
-                 timeout_s=30.0):
+                 settle_s=0.0, timeout_s=30.0):
         _positive(f"RotateInContact {name!r}", rate=rate, tolerance=tolerance)
         if angle_index not in (3, 4, 5):
             raise ValueError(f"RotateInContact {name!r}: angle_index must be 3, 4 or 5, got {angle_index!r}")
@@ -101,6 +102,11 @@ class RotateInContact(Skill):
         self.frame = _frame_with_z(-_unit(f"RotateInContact {name!r}", press_direction))
         self.press_force, self.tolerance = press_force, tolerance
         self.contact_torque, self.min_rotation, self.timeout_s = contact_torque, min_rotation, timeout_s
+        self.settle_s = settle_s
+
+    def start(self, obs):
+        super().start(obs)
+        self._since = None
 
     def setpoint(self, obs):
         pose = self.start_pose.copy()
@@ -111,6 +117,14 @@ class RotateInContact(Skill):
                         force_axes=(False, False, True, False, False, False), frame=self.frame)
 
     def done(self, obs):
+        if not self._reached(obs):
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = obs.t
+        return obs.t - self._since >= self.settle_s
+
+    def _reached(self, obs) -> bool:
         angle = obs.state.pose[self.angle_index]
         if abs(angle - self.target) <= self.tolerance:
             return True
@@ -121,17 +135,19 @@ class RotateInContact(Skill):
 
 
 class PushUntilSnap(Skill):
-    """Push along `direction` with a force target of `force` N (force control on that axis) until a
-    snap: the force against the motion, having exceeded `min_peak` N, drops by `drop` (a fraction of
-    its peak), or the tool has travelled `depth` metres."""
+    """Push along `direction` with a force target of `force` N (force control on that axis) at
+    most at `speed` m/s until a snap: the force against the motion, having exceeded `min_peak` N,
+    drops by `drop` (a fraction of its peak), or the tool has travelled `depth` metres. While the
+    force is well below the target the speed bound holds, so the push is a slow constant-speed
+    descent capped at `force`."""
 
     def __init__(self, name, direction=(0, 0, -1), force=20.0, min_peak=10.0, drop=0.3,
-                 depth=None, timeout_s=30.0):
+                 depth=None, speed=None, timeout_s=30.0):
         _positive(f"PushUntilSnap {name!r}", force=force, min_peak=min_peak, drop=drop)
         self.name, self.direction = name, _unit(f"PushUntilSnap {name!r}", direction)
         self.frame = _frame_with_z(-self.direction)
         self.force, self.min_peak, self.drop, self.depth = force, min_peak, drop, depth
-        self.timeout_s = timeout_s
+        self.speed, self.timeout_s = speed, timeout_s
 
     def start(self, obs):
         super().start(obs)
@@ -139,7 +155,8 @@ class PushUntilSnap(Skill):
 
     def setpoint(self, obs):
         return Setpoint(pose=self.start_pose, wrench=np.array([0, 0, self.force, 0, 0, 0.0]),
-                        force_axes=(False, False, True, False, False, False), frame=self.frame)
+                        force_axes=(False, False, True, False, False, False), frame=self.frame,
+                        max_speed=self.speed)
 
     def done(self, obs):
         push = -float(obs.wrench[:3] @ self.direction)
