@@ -130,7 +130,9 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
         if st[S_JAM] == 1.0:
             dj = hk[h, H_DJAM]
             y = min(d, dj) * ta
-            f[2] += (kb * y * (mu + ta) / (1.0 - mu * ta) + p[P_KJAM] * max(d - dj, 0.0))
+            f[2] += kb * y * (mu + ta) / (1.0 - mu * ta)
+            if d > dj:  # jammed: a stiff, damped stop
+                f[2] += max(p[P_KJAM] * (d - dj) - p[P_CC] * vz, 0.0)
             f[0] += inward * kb * y
             return
         if d >= drel:
@@ -353,3 +355,20 @@ def period(st, hk, p, noise, k0, n, sens, dt_period, ws_lo, ws_hi, out):
     if status:
         sens[R_SAT] += 1.0
     return status
+
+
+@njit(cache=True)
+def set_command(st, v, mode, lo, hi):
+    """Store a pose (mode 0) or twist (mode 1) command clipped to [lo, hi]; returns -1 (and
+    stores nothing) if a value is not finite, else 1 if anything was clipped, 0 if not."""
+    for i in range(6):
+        if not math.isfinite(v[i]):
+            return -1
+    clipped = 0
+    for i in range(6):
+        c = _clip(v[i], lo[i], hi[i])
+        if c != v[i]:
+            clipped = 1
+        st[S_CMD + i] = c
+    st[S_MODE] = mode
+    return clipped

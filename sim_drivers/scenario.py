@@ -14,8 +14,8 @@ for a collision, when it fires, drawn in 2..14 s if not given):
   direction, so the front snaps land on the 45 deg lead-in instead of in their slots: contact
   2 to 5 mm higher than nominal, a lateral force about as large as the normal force and a torque.
   Onset: first contact.
-- wedged (recoverable): once all four hooks are 35 to 60 % of the way down their ramps the
-  insertion jams: no release, the axial force keeps rising (4e4 N/m per hook). Onset: the jam.
+- wedged (recoverable): once all four hooks are 50 to 75 % of the way down their ramps (deeper
+  than a 10 N alignment force pushes them) the insertion jams: no release, the axial force keeps rising (4e4 N/m per hook). Onset: the jam.
 - missing_part (unrecoverable): nothing in the gripper; no contact ever. Onset: when the TCP
   passes the rim height where contact was expected.
 - collision (recoverable): a half-sine impact of 25 to 50 N for 60 to 150 ms on the tool,
@@ -85,7 +85,7 @@ class Scenario:
             ch["female_y"] = ch.get("female_y", 0.0) + off * math.sin(phi)
         elif kind == "wedged":
             undercut = ch.get("undercut", base.undercut)
-            ch["jam_depth"] = (0.35 + 0.25 * a[0]) * undercut / math.tan(base.lead_angle)
+            ch["jam_depth"] = (0.5 + 0.25 * a[0]) * undercut / math.tan(base.lead_angle)
         elif kind == "missing_part":
             ch["part_present"] = 0.0
         elif kind == "collision":

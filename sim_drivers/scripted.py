@@ -20,8 +20,9 @@ Reference recovery (`recover=True`), what a recovery behaviour has to do in this
 - wedged (detected when Fz exceeds 55 N in insert without a release): back off until the TCP is
   3 mm above the rim (every hook out of its slot), approach again with the same target, insert
   again; the jam does not recur.
-- collision (detected as a wrench jump of more than 12 N from the skill's running level): hold
-  the pose, wait until the wrench has settled (0.5 s), then resume the interrupted skill.
+- collision (detected as a jump of the horizontal (base frame) force of more than 6 N from the skill's running
+  level, larger than the jump of Fz: an impact is mostly horizontal, contacts mostly vertical):
+  hold the pose, wait until the wrench has settled (0.5 s), then resume the interrupted skill.
 """
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ class _Recorder:
         self.t, self.wrench, self.pose, self.skills = [], [], [], []
         self.target = world.pose.copy()
         self.last = np.zeros(6)
+        self.recoveries = []
 
     def tick(self):
         t, wr, _ = self.w.step()
@@ -72,9 +74,12 @@ def _hold(rec: _Recorder, seconds: float):
 
 def _collision_guard(rec: _Recorder, level: np.ndarray, recover: bool) -> bool:
     """True if a collision was detected and ridden out (the caller then resumes)."""
-    if not recover or np.max(np.abs(rec.last[:3] - level[:3])) <= 12.0:
+    jump = sensor_to_base(rec.last - level, rec.w.pose)  # in base axes
+    lateral = np.hypot(jump[0], jump[1])
+    if not recover or lateral <= 6.0 or lateral <= abs(jump[2]):
         return False
     hold = rec.target.copy()
+    rec.recoveries.append("collision")
     _hold(rec, 0.5)
     rec.target = hold
     return True
@@ -159,7 +164,7 @@ def run_scripted_trial(scenario: Scenario | None = None, seed: int = 0, rate_hz:
     rec.t, rec.wrench, rec.pose = [], [], []  # the trial starts at the tare
     rim_z = FEMALE_ORIGIN[2]
     xy = START_POSE[:2].copy()
-    recoveries = []
+    recoveries = rec.recoveries
     contact = _approach(rec, xy, recover)
     for _ in range(3):
         if not (recover and contact):

@@ -35,8 +35,6 @@ def _vector6(value, what: str) -> np.ndarray:
     v = np.asarray(value, dtype=float)
     if v.shape != (6,):
         raise ValueError(f"{what}: expected 6 numbers, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{what}: non-finite value in {v.tolist()}")
     return v
 
 
@@ -61,7 +59,11 @@ class World:
         self._p = p.as_array()
         self._lo, self._hi = np.array(p.workspace_lo), np.array(p.workspace_hi)
         self._vmax = np.array([p.max_lin_vel] * 3 + [p.max_ang_vel] * 3)
-        start = self._clip_pose(_vector6(start_pose, "World.start_pose"))
+        self._vmin = -self._vmax
+        start = _vector6(start_pose, "World.start_pose")
+        if not np.all(np.isfinite(start)):
+            raise ValueError(f"World.start_pose: non-finite value in {start.tolist()}")
+        start = np.clip(start, self._lo, self._hi)
         st = np.zeros(ph.S_N)
         st[ph.S_REF:ph.S_REF + 6] = start
         st[ph.S_X:ph.S_X + 3] = start[:3]
@@ -88,24 +90,19 @@ class World:
         m = np.cross(rot @ (TOOL_COM - SENSOR_OFFSET), f)
         return np.concatenate([rot.T @ f, rot.T @ m])
 
-    def _clip_pose(self, pose):
-        clipped = np.clip(pose, self._lo, self._hi)
-        return clipped
-
     # commands -------------------------------------------------------------------------------
+    def _command(self, value, mode: float, lo, hi, what: str) -> None:
+        v = _vector6(value, what)
+        flag = ph.set_command(self._st, v, mode, lo, hi)
+        if flag < 0:
+            raise ValueError(f"{what}: non-finite value in {v.tolist()}")
+        self.clipped_commands += flag
+
     def command_pose(self, pose) -> None:
-        pose = _vector6(pose, "pose command")
-        clipped = self._clip_pose(pose)
-        self.clipped_commands += int(np.any(clipped != pose))
-        self._st[ph.S_MODE] = 0.0
-        self._st[ph.S_CMD:ph.S_CMD + 6] = clipped
+        self._command(pose, 0.0, self._lo, self._hi, "pose command")
 
     def command_twist(self, twist) -> None:
-        twist = _vector6(twist, "twist command")
-        clipped = np.clip(twist, -self._vmax, self._vmax)
-        self.clipped_commands += int(np.any(clipped != twist))
-        self._st[ph.S_MODE] = 1.0
-        self._st[ph.S_CMD:ph.S_CMD + 6] = clipped
+        self._command(twist, 1.0, self._vmin, self._vmax, "twist command")
 
     def stop(self) -> None:
         """Brake at the acceleration limits and hold (a zero twist command)."""
