@@ -50,20 +50,29 @@ class TrialResult:
     recoveries: int              # recoveries that ended in a retry
     ticks: int
     duration_s: float            # trial time on the sensor clock
-    tick_us: np.ndarray          # wall time of each tick's work (excluding the scheduler wait)
-    overruns: int
+    tick_us: np.ndarray          # wall time of each tick from the sensor read on (the scheduler's
+                                 # wait excluded; a streaming sensor's read includes its wait)
+    work_us: np.ndarray          # the same from the sample's arrival on (controller, plugins,
+                                 # recording, chart)
+    overruns: int                # ticks released late by a FixedRate scheduler
+    late_ticks: int              # ticks whose work took longer than the control period
     path: Path | None = None
 
     def tick_percentile_us(self, q: float) -> float:
-        return float(np.percentile(self.tick_us, q)) if len(self.tick_us) else float("nan")
+        return _percentile(self.tick_us, q)
 
     def summary(self) -> dict:
         return {"outcome": self.outcome, "reason": self.reason, "final_state": self.final_state,
                 "skills": [list(s) for s in self.skills], "anomalies": self.anomalies,
                 "recoveries": self.recoveries, "ticks": self.ticks, "duration_s": self.duration_s,
                 "tick_us": {"p50": self.tick_percentile_us(50), "p99": self.tick_percentile_us(99)},
-                "overruns": self.overruns, "events": self.events,
+                "work_us": {"p50": _percentile(self.work_us, 50), "p99": _percentile(self.work_us, 99)},
+                "overruns": self.overruns, "late_ticks": self.late_ticks, "events": self.events,
                 "path": None if self.path is None else str(self.path)}
+
+
+def _percentile(values, q: float) -> float:
+    return float(np.percentile(values, q)) if len(values) else float("nan")
 
 
 def _call(where: str, fn, *args):
@@ -117,6 +126,7 @@ class Executor:
         self._anomalies = 0
         self._recoveries = 0
         self._tick_us: list = []
+        self._work_us: list = []
         self._index = 0
         self._t0 = None
         self._t = 0.0
@@ -148,18 +158,21 @@ class Executor:
         while True:
             self.scheduler.wait()
             tick_start = time.perf_counter()
-            ended = self._tick()
-            self._tick_us.append((time.perf_counter() - tick_start) * 1e6)
+            sample = self.sensor.read(timeout=self.read_timeout)
+            read_end = time.perf_counter()
+            ended = self._tick(sample)
+            tick_end = time.perf_counter()
+            self._tick_us.append((tick_end - tick_start) * 1e6)
+            self._work_us.append((tick_end - read_end) * 1e6)
             if ended is not None:
                 return ended
             if self.max_duration_s is not None and self._t >= self.max_duration_s:
                 self._send("failed", self._skill.name, reason="trial timeout")
                 return "failure", f"trial not done within {self.max_duration_s} s"
 
-    def _tick(self):
-        """One tick; (outcome, reason) once the trial has ended, else None."""
+    def _tick(self, sample):
+        """One tick after the sensor read; (outcome, reason) once the trial has ended, else None."""
         ctrl, writer, skill = self.controller, self.log.writer, self._skill
-        sample = self.sensor.read(timeout=self.read_timeout)
         state = self.arm.state()
         if self._t0 is None:
             self._t0 = sample.t
@@ -306,9 +319,11 @@ class Executor:
     def _result(self, outcome, reason) -> TrialResult:
         if self._segments:
             self._segments[-1][2] = self._index
+        work = np.asarray(self._work_us)
         res = TrialResult(outcome, reason, self.chart.state_id, [tuple(s) for s in self._segments],
                           self.log.events, self._anomalies, self._recoveries, self._index, self._t,
-                          np.asarray(self._tick_us), self.scheduler.overruns, self.path)
+                          np.asarray(self._tick_us), work, self.scheduler.overruns,
+                          int(np.sum(work > 1e6 / self.rate_hz)), self.path)
         for p in self.plugins:
             try:
                 p.on_trial_end(res)

@@ -5,8 +5,10 @@ import time
 
 
 class Lockstep:
-    """No waiting: a lockstep simulation advances one period per sensor read, so the loop runs
-    as fast as the computer allows."""
+    """No waiting: the sensor paces the loop. A lockstep simulation advances one period per read,
+    so the loop runs as fast as the computer allows; a device streaming at the control rate blocks
+    each read until its next sample, which keeps the loop on the device's clock with no backlog
+    building up behind a fixed-period timer."""
 
     overruns = 0
 
@@ -21,7 +23,8 @@ class Lockstep:
 
 
 class FixedRate:
-    """Releases one tick per period on the monotonic clock. A tick that starts more than a period
+    """Releases one tick per period on the monotonic clock (for a simulation run in real time, or
+    a sensor that is polled or samples faster than the loop). A tick that starts more than a period
     late counts as an overrun, and the schedule restarts from now instead of bursting to catch up.
     Sleeps until `spin_s` before the deadline, then spins, since sleep wakes up late."""
 

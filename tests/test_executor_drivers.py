@@ -1,0 +1,97 @@
+"""The executor end to end over the protocol emulators: JR3 on a python-can virtual bus and the
+RDT UDP server on loopback, in real time at 1 kHz, with the fake spring floor behind them. The
+stream paces the loop (the default scheduler does not wait; each read blocks for the next sample).
+
+The emulators stream whatever the floor pushes back; the arm is the fake arm, advanced one period
+per tick, so the loop closes through the real driver, protocol and socket or bus.
+"""
+import itertools
+
+import numpy as np
+import pytest
+
+from drivers import open_sensor
+from fsm import Plugin, run_trial
+from fake_world import FakeArm, FakeWorld
+from fsm_helpers import floor_task
+from introspection.datasets import read_trial
+from sim_drivers.jr3_can_node import Jr3CanNode
+from sim_drivers.rdt_server import RdtServer
+
+_channels = itertools.count()
+START = (0, 0, 0.004, 0, 0, 0)
+
+
+class LiveArm(FakeArm):
+    """The fake arm, advanced one period each time the executor reads it (once per tick)."""
+
+    def state(self):
+        self.world.advance()
+        return super().state()
+
+
+def live_world():
+    world = FakeWorld(start_pose=START)
+    world.reading()  # compile the numba kernels now, not in the emulator's thread
+    source = lambda t: (world.reading()[:3], world.reading()[3:])
+    return world, source, LiveArm(world)
+
+
+class SilenceAt(Plugin):
+    def __init__(self, emulator, tick):
+        self.emulator, self.tick = emulator, tick
+
+    def on_tick(self, obs):
+        if obs.index == self.tick:
+            self.emulator.set_silent(True)
+
+
+def check_recording(path, res):
+    trial = read_trial(path)
+    assert trial.outcome == res.outcome
+    assert len(trial.t) == res.ticks
+    assert np.all(np.diff(trial.t) > 0)
+    return trial
+
+
+def test_executor_over_jr3_can_emulator(tmp_path):
+    world, source, arm = live_world()
+    channel = f"fsm-e2e-{next(_channels)}"
+    with Jr3CanNode(source, channel=channel, node_id=2, full_scales=(200, 200, 400, 12, 12, 12)):
+        sensor = open_sensor("jr3-can", interface="virtual", channel=channel, node_id=2, period_us=1000)
+        try:
+            res = run_trial(sensor, arm, floor_task(),
+                            recorder_path=tmp_path / "t", read_timeout=0.2)
+            stats = sensor.stats
+        finally:
+            sensor.close()
+    assert res.outcome == "success", res.reason
+    assert [s[0] for s in res.skills] == ["approach", "press"]
+    assert abs(world.contact_force_base()[2] - 8.0) < 0.5
+    assert stats["malformed"] == 0 and stats["received"] >= res.ticks
+    trial = check_recording(tmp_path / "t", res)
+    assert trial.meta["sensor_stats"]["received"] >= res.ticks
+
+
+def test_executor_over_udp_emulator_and_a_sensor_that_falls_silent(tmp_path):
+    world, source, arm = live_world()
+    with RdtServer(source, counts_per_force=1e6, counts_per_torque=1e6) as server:
+        sensor = open_sensor("jr3-udp", host="127.0.0.1", port=server.address[1],
+                             counts_per_force=1e6, counts_per_torque=1e6)
+        try:
+            ok = run_trial(sensor, arm, floor_task(), read_timeout=0.2)
+            world.pose[:] = START
+            world.target[:] = START
+            world.stopped = False
+            silent = run_trial(sensor, arm, floor_task(), plugins=[SilenceAt(server, 150)],
+                               recorder_path=tmp_path / "t",
+                               read_timeout=0.05)
+        finally:
+            sensor.close()
+    assert ok.outcome == "success", ok.reason
+    assert silent.outcome == "failure" and silent.reason.startswith("sensor timeout")
+    assert world.stopped
+    # the tick that silenced the server is the last one; samples already in flight may follow
+    assert 151 <= silent.ticks <= 160
+    trial = check_recording(tmp_path / "t", silent)
+    assert "sensor timeout" in trial.meta["failure_reason"]
