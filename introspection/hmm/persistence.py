@@ -1,0 +1,98 @@
+"""Saving and loading fitted models: one .npz of plain arrays (no pickle) with a JSON header."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "sticky-hdp-hmm/1"
+_SAMPLE_FIELDS = ("W", "lognorm", "log_pi0", "log_Pi", "beta", "concentrations")
+
+
+def _settings(model) -> dict:
+    return {
+        "emission": model.emission, "order": model.order, "truncation": model.truncation,
+        "seed": model.seed if isinstance(model.seed, (int, type(None))) else None,
+        "fixed": model.fixed, "gamma_prior": model.gamma_prior,
+        "alpha_kappa_prior": model.alpha_kappa_prior, "rho_prior": model.rho_prior,
+        "S0_scale": model.S0_scale, "S0_source": model.S0_source, "kappa0": model.kappa0,
+        "burn_in": model.burn_in, "thin": model.thin,
+    }
+
+
+def save_model(model, path) -> None:
+    """Write `model` to `path` (a .npz file), atomically: a crash never leaves half a file."""
+    samples = model._fitted()
+    path = Path(path)
+    header = {"format": FORMAT, "settings": _settings(model), "dim": model.dim_,
+              "nu0": model.prior_.nu0}
+    arrays = {f"sample_{name}": getattr(samples, name) for name in _SAMPLE_FIELDS}
+    arrays.update(
+        prior_M=model.prior_.M, prior_K=model.prior_.K, prior_S0=model.prior_.S0,
+        state_lengths=np.array([len(z) for z in model.state_sequences_], dtype=np.int64),
+        states=np.concatenate(model.state_sequences_).astype(np.int64),
+        **{f"trace_{k}": v for k, v in model.trace_.items()},
+        header=np.array(json.dumps(header)),
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def load_model(cls, path):
+    """Read a model written by `save_model`; a foreign or inconsistent file raises ValueError."""
+    from introspection.hmm.emissions import RegressionPrior
+    from introspection.hmm.model import PosteriorSamples
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, EOFError) as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        raise ValueError(f"{path}: not a readable model file ({exc})") from exc
+    if "header" not in data:
+        raise ValueError(f"{path}: not a model file (no header)")
+    header = json.loads(str(data["header"]))
+    if header.get("format") != FORMAT:
+        raise ValueError(f"{path}: model format {header.get('format')!r}, this version reads {FORMAT!r}")
+    st = header["settings"]
+    model = cls(st["emission"], order=st["order"] or 1, truncation=st["truncation"], seed=st["seed"],
+                gamma=st["fixed"]["gamma"], alpha_plus_kappa=st["fixed"]["alpha_plus_kappa"],
+                rho=st["fixed"]["rho"], gamma_prior=st["gamma_prior"],
+                alpha_kappa_prior=st["alpha_kappa_prior"], rho_prior=st["rho_prior"],
+                S0_scale=st["S0_scale"], S0_source=st["S0_source"], kappa0=st["kappa0"],
+                burn_in=st["burn_in"], thin=st["thin"])
+    try:
+        samples = PosteriorSamples(*(data[f"sample_{name}"] for name in _SAMPLE_FIELDS))
+    except KeyError as exc:
+        raise ValueError(f"{path}: missing array {exc.args[0]}") from exc
+    d, L = int(header["dim"]), model.truncation
+    m = d * model.order if model.emission == "ar" else 1
+    S = samples.W.shape[0]
+    expected = {"W": (S, L, d, m + d), "lognorm": (S, L), "log_pi0": (S, L), "log_Pi": (S, L, L),
+                "beta": (S, L), "concentrations": (S, 3)}
+    for name, shape in expected.items():
+        if getattr(samples, name).shape != shape:
+            raise ValueError(f"{path}: array {name} has shape {getattr(samples, name).shape}, "
+                             f"expected {shape}")
+    model.samples_ = samples
+    model.dim_ = d
+    model.prior_ = RegressionPrior(M=data["prior_M"], K=data["prior_K"], nu0=header["nu0"],
+                                   S0=data["prior_S0"])
+    lengths = data["state_lengths"]
+    if lengths.sum() != len(data["states"]):
+        raise ValueError(f"{path}: state sequences do not match their lengths")
+    model.state_sequences_ = np.split(data["states"], np.cumsum(lengths)[:-1])
+    model.trace_ = {k[len("trace_"):]: v for k, v in data.items() if k.startswith("trace_")}
+    return model
