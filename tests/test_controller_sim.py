@@ -96,10 +96,11 @@ def test_watchdog_stops_the_arm_when_the_force_crosses_its_limit():
     # the trip comes on the second sample over the limit (|F| includes the small lateral part)
     assert res.ticks - 1 <= over[0] + 2
     assert np.all(f[:over[0]] <= 30.0)
-    # the arm was stopped: 0.2 s later the force has not gone on towards the 60 N asked for
+    # the arm was stopped: 0.2 s later the force has not gone on to the 60 N asked for (the
+    # controller left running is at 64 N by then; the stopped arm coasts on its 30 ms servo lag)
     for _ in range(40):
         _, wrench, _ = world.step()
-    assert wrench[2] < 36.0
+    assert wrench[2] < 45.0
 
 
 def test_wrench_limit_clips_the_set_point():
