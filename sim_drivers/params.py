@@ -38,7 +38,7 @@ class WorldParams:
     contact_stiffness: float = 2e5   # N/m per hook, penalty contact and slot walls
     contact_damping: float = 40.0    # N s/m per hook
     seat_stiffness: float = 2.5e4    # N/m per hook, the seated parts
-    seat_damping: float = 40.0       # N s/m per hook
+    seat_damping: float = 15.0       # N s/m per hook (light: the seated parts ring)
     female_x: float = 0.0            # m, female pose error (part located off), base axes
     female_y: float = 0.0
     female_z: float = 0.0

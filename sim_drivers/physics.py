@@ -52,7 +52,7 @@ H_ENG, H_REL, H_TREL, H_DJAM, H_N = 0, 1, 2, 3, 4
 KIND_CODES = {None: 0, "misaligned": 1, "wedged": 2, "missing_part": 3, "collision": 4, "slip": 5}
 
 _G = 9.81
-_V_EPS = 1e-3                 # m/s, friction and ramp-direction regularisation
+_V_EPS = 1e-3                 # m/s, least friction and ramp-direction regularisation
 _FX, _FY, _FZ = float(FEMALE_ORIGIN[0]), float(FEMALE_ORIGIN[1]), float(FEMALE_ORIGIN[2])
 _SX, _SY, _SZ = float(SENSOR_OFFSET[0]), float(SENSOR_OFFSET[1]), float(SENSOR_OFFSET[2])
 _CX, _CY, _CZ = float(TOOL_COM[0]), float(TOOL_COM[1]), float(TOOL_COM[2])
@@ -82,6 +82,13 @@ P_SHZ, P_FHZ, P_NF, P_NT, P_PHZ = (_I["sensor_hz"], _I["filter_hz"], _I["noise_f
 @njit(cache=True)
 def _clip(v, lo, hi):
     return lo if v < lo else (hi if v > hi else v)
+
+
+@njit(cache=True)
+def _v_eps(p, force):
+    """Regularisation speed of a friction-like force: near rest it acts as a damper of
+    force / v_eps, kept below half the critical value of an explicit step (c dt / m < 0.5)."""
+    return max(_V_EPS, 2.0 * force / (p[P_PHZ] * p[P_MA]))
 
 
 @njit(cache=True)
@@ -142,8 +149,11 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
             pb = kb * max(d, 0.0) * ta
             w_down = pb * (mu + ta) / (1.0 - mu * ta)
             w_up = pb * (ta - mu) / (1.0 + mu * ta)
-            s = math.tanh(-vz / _V_EPS)
-            f[2] += 0.5 * (w_down + w_up) + 0.5 * s * (w_down - w_up)
+            s = math.tanh(-vz / _v_eps(p, 0.5 * (w_down - w_up)))
+            w = 0.5 * (w_down + w_up) + 0.5 * s * (w_down - w_up)
+            if pb > 0.0:  # the ramp contact is damped like the other contacts
+                w = max(w - p[P_CC] * vz, 0.0)
+            f[2] += w
             f[0] += inward * pb
             return
     # released: ringing, retention, seat
@@ -186,7 +196,8 @@ def _surface_force(p, ex, ey, r, height, vh, f):
     vn = vh[0] * nx + vh[1] * ny + vh[2] * nz
     fn = max(p[P_KC] * pen - p[P_CC] * vn, 0.0)
     tx, ty, tz = vh[0] - vn * nx, vh[1] - vn * ny, vh[2] - vn * nz
-    scale = p[P_MU] * fn / math.sqrt(tx * tx + ty * ty + tz * tz + _V_EPS * _V_EPS)
+    eps = _v_eps(p, p[P_MU] * fn)
+    scale = p[P_MU] * fn / math.sqrt(tx * tx + ty * ty + tz * tz + eps * eps)
     f[0] += fn * nx - scale * tx
     f[1] += fn * ny - scale * ty
     f[2] += fn * nz - scale * tz

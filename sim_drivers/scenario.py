@@ -20,9 +20,9 @@ for a collision, when it fires, drawn in 2..14 s if not given):
   passes the rim height where contact was expected.
 - collision (recoverable): a half-sine impact of 25 to 50 N for 60 to 150 ms on the tool,
   mostly horizontal, in any skill. Onset: onset_s.
-- slip (unrecoverable): the grip holds only 8 to 12 N axially, less than the insertion needs
-  (about 33 N), so the part slides in the fingers during the insertion and drops out after
-  15 mm. Onset: the first slide.
+- slip (unrecoverable): the grip holds only 14 to 20 N axially: more than approach and align
+  need (keep them below 12 N), less than the insertion (about 33 N), so the part slides in the
+  fingers during the insertion and drops out after 15 mm. Onset: the first slide.
 """
 from __future__ import annotations
 
@@ -96,6 +96,6 @@ class Scenario:
                       collision_dir=(math.cos(elev) * math.cos(phi), math.cos(elev) * math.sin(phi),
                                      math.sin(elev)))
         elif kind == "slip":
-            ch["grip_force"] = 8.0 + 4.0 * a[0]
+            ch["grip_force"] = 14.0 + 6.0 * a[0]
         ch.update(self.overrides)
         return base.with_(**ch)

@@ -41,8 +41,10 @@ def test_anomaly_differs_from_nominal_at_onset(kind, nominal):
         assert np.max(np.abs(a[:, 2])) < 1.0 and np.max(n[:, 2]) > 3.0
     elif kind == "collision":  # an impact of tens of newtons
         assert np.max(np.abs(a[:, :3] - n[:len(a), :3])) > 15.0
-    elif kind == "slip":       # the grip caps the insertion force far below the snap peak
-        assert _peak(trial, "insert", 2) < 0.5 * _peak(nominal, "insert", 2)
+    elif kind == "slip":       # the grip caps the insertion force below the snap peak...
+        assert np.max(trial["wrench"][:, 2]) < 0.75 * np.max(nominal["wrench"][:, 2])
+        # ... and the part is gone at the end: nothing to press on while mating
+        assert np.median(trial["wrench"][-100:, 2]) < 5.0 < 20.0 < np.median(nominal["wrench"][-100:, 2])
     assert trial["outcome"] == ("success" if kind == "collision" else "failure")
 
 
