@@ -4,6 +4,9 @@
     run_trial(sensor, arm, kit.task, plugins=[kit.guard, IntrospectionPlugin(intro)],
               recoveries=kit.recoveries, controller=kit.controller(rate_hz))
 
+The guard must be among the plugins (the recoveries read the rim height and the contact force it
+keeps); `SnapAssembly(detect=False)` keeps it from raising anomalies itself.
+
 Geometry and levels follow the simulated part (see the `sim_drivers` documentation): the tool
 starts `contact_distance` above the female part's rim at a 22.5 deg pitch, approaches straight
 down, rotates the pitch to 0 in contact, pushes until the snaps release (peak about 30 to 40 N)
@@ -40,10 +43,13 @@ class SnapGuard(Plugin):
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
     below `lead_in_band` m above the rim), slip (insert travels more than
     `slip_travel` m without a snap). Also keeps `rim_z` and the lateral force at the last contact,
-    which the recoveries use."""
+    which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
+    another plugin, e.g. the introspector, is to be the only detector)."""
 
     def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=55.0, jump_force=12.0,
-                 level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008):
+                 level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008,
+                 detect=True):
+        self.detect = detect
         self.contact_distance, self.high_contact = contact_distance, high_contact
         self.lead_in_band = lead_in_band
         self.wedge_force, self.jump_force, self.level_tau = wedge_force, jump_force, level_tau
@@ -96,7 +102,7 @@ class SnapGuard(Plugin):
             kind, why = "missing_part", f"no contact {1e3 * (self.rim_z - z):.1f} mm below the rim"
         elif obs.skill == "insert" and self._skill_start[2] - z > self.slip_travel:
             kind, why = "slip", f"insert travelled {1e3 * (self._skill_start[2] - z):.1f} mm without a snap"
-        if kind is None:
+        if kind is None or not self.detect:
             return None
         return Event("anomaly", kind=kind, reason=f"{kind}: {why}", source=self.name)
 
@@ -166,7 +172,7 @@ class SnapAssembly:
 
     def __init__(self, contact_distance=0.05, approach_speed=0.01, align_force=8.0,
                  insert_force=60.0, insert_speed=0.004, mate_force=25.0, mate_hold_s=1.0,
-                 max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04)):
+                 max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True):
         self.task = Task("snap_assembly", [
             GuardedMove("approach", (0, 0, -1), speed=approach_speed, contact_force=3.0,
                         max_travel=contact_distance + 0.01, timeout_s=15.0),
@@ -180,7 +186,7 @@ class SnapAssembly:
             "contact_distance": contact_distance, "approach_speed": approach_speed,
             "align_force": align_force, "insert_force": insert_force, "insert_speed": insert_speed,
             "mate_force": mate_force, "mate_hold_s": mate_hold_s}})
-        self.guard = SnapGuard(contact_distance=contact_distance)
+        self.guard = SnapGuard(contact_distance=contact_distance, detect=detect)
         self.recoveries = snap_recoveries(self.task, self.guard)
         self.tool = ToolLoad(tool_mass, tuple(tool_com))
 
