@@ -22,6 +22,7 @@ class WorldParams:
     beam_thickness: float = 0.0012   # m, h
     youngs_modulus: float = 2.3e9    # Pa, E (ABS)
     undercut: float = 0.0010         # m, hook depth = deflection at release
+    undercut_scale: tuple = (1.0, 1.0, 1.0, 1.0)  # per snap (front +y, front -y, back +y, back -y)
     lead_angle: float = math.radians(30.0)       # rad, insertion ramp from the insertion axis
     retention_angle: float = math.radians(60.0)  # rad, back face of the hook
     friction: float = 0.30           # Coulomb coefficient, plastic on plastic
@@ -104,9 +105,12 @@ class WorldParams:
         if self.friction * math.tan(self.lead_angle) >= 1:
             raise ValueError(f"WorldParams.friction {self.friction} with lead_angle "
                              f"{self.lead_angle} self-locks the snaps (mu tan a >= 1)")
+        if any(not 0.5 <= x <= 1.5 for x in self.undercut_scale):
+            raise ValueError(f"WorldParams.undercut_scale must be within 0.5..1.5, got {self.undercut_scale!r}")
         if self.part_present not in (0.0, 1.0):
             raise ValueError(f"WorldParams.part_present must be 0 or 1, got {self.part_present!r}")
-        for name, n in (("workspace_lo", 6), ("workspace_hi", 6), ("collision_dir", 3)):
+        for name, n in (("workspace_lo", 6), ("workspace_hi", 6), ("collision_dir", 3),
+                        ("undercut_scale", 4)):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"WorldParams.{name} needs {n} values, got {getattr(self, name)!r}")
         if any(lo >= hi for lo, hi in zip(self.workspace_lo, self.workspace_hi)):

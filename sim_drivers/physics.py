@@ -67,7 +67,7 @@ P_TILT = _I["engage_tilt"]
 P_CAP, P_CHAM, P_TOPR, P_GAP, P_KC, P_CC, P_KSEAT, P_CSEAT = (
     _I["capture"], _I["chamfer"], _I["top_radius"], _I["seat_gap"], _I["contact_stiffness"],
     _I["contact_damping"], _I["seat_stiffness"], _I["seat_damping"])
-P_FEMX = _I["female_x"]
+P_FEMX, P_HSCALE = _I["female_x"], _I["undercut_scale"]
 P_LAG, P_VL, P_VA, P_AL, P_AA = (_I["servo_lag"], _I["max_lin_vel"], _I["max_ang_vel"],
                                  _I["max_lin_acc"], _I["max_ang_acc"])
 P_KA, P_CA, P_MA, P_MT = _I["arm_stiffness"], _I["arm_damping"], _I["arm_mass"], _I["tool_mass"]
@@ -126,7 +126,7 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
     """Force on the male part from an engaged hook (base axes, into f); may change hook state."""
     kb = p[P_BW] * p[P_BH] ** 3 * p[P_E] / (4.0 * p[P_BL] ** 3)
     mu, ta, tr = p[P_MU], math.tan(p[P_LEAD]), math.tan(p[P_RET])
-    ymax = p[P_UNDER]
+    ymax = p[P_UNDER] * p[P_HSCALE + h]
     drel = ymax / ta
     inward = -1.0 if h < 2 else 1.0
     if r > p[P_CAP]:  # slot walls
@@ -215,7 +215,6 @@ def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
     sby = st[S_X + 1] + rot[1, 0] * _SX + rot[1, 1] * _SY + rot[1, 2] * _SZ
     sbz = st[S_X + 2] + rot[2, 0] * _SX + rot[2, 1] * _SY + rot[2, 2] * _SZ
     ox, oy, oz = _FX + p[P_FEMX], _FY + p[P_FEMX + 1], _FZ + p[P_FEMX + 2]
-    drel = p[P_UNDER] / math.tan(p[P_LEAD])
     for i in range(3):
         fsum[i] = 0.0
         msum[i] = 0.0

@@ -3,8 +3,8 @@
 `Scenario(anomaly=None | "misaligned" | "wedged" | "missing_part" | "collision" | "slip",
 onset_s=None, variation=True, overrides={})`; `scenario.world_params(rng)` draws the trial.
 
-Variation (every trial): friction 0.25..0.35, Young's modulus +-10 %, undercut 0.9..1.1 mm, beam
-thickness +-3 %, female pose error (sd 0.25 mm in x and y, clipped to 0.6 mm, below the 0.8 mm
+Variation (every trial): friction 0.25..0.35, Young's modulus +-10 %, undercut 0.9..1.1 mm and
++-5 % from snap to snap (the snaps release one after another), beam thickness +-3 %, female pose error (sd 0.25 mm in x and y, clipped to 0.6 mm, below the 0.8 mm
 capture; sd 0.1 mm in z), sensor noise x0.8..1.2 (bias and drift are drawn by the sensor model).
 
 Anomaly kinds, what they do and when they manifest (the world records that time as the
@@ -75,6 +75,9 @@ class Scenario:
                       female_z=float(np.clip(1e-4 * ez, -3e-4, 3e-4)),
                       noise_force=base.noise_force * (0.8 + 0.4 * u[4]),
                       noise_torque=base.noise_torque * (0.8 + 0.4 * u[4]))
+        spread = rng.uniform(-1.0, 1.0, size=4)
+        if self.variation:
+            ch["undercut_scale"] = tuple(float(x) for x in 1.0 + 0.05 * spread)
         a = rng.uniform(size=4)
         kind = self.anomaly
         if kind is not None:

@@ -3,6 +3,7 @@ recovered, unrecoverable ones cannot."""
 import numpy as np
 import pytest
 
+from sim_drivers.geometry import sensor_to_base
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 from sim_drivers.scripted import run_scripted_trial
 
@@ -19,6 +20,14 @@ def _window(trial, t0, seconds):
     return trial["wrench"][m]
 
 
+def _lateral_ratio(trial, t0, seconds=1.0):
+    """Median horizontal / vertical contact force in base axes while in contact."""
+    m = (trial["t"] >= t0) & (trial["t"] < t0 + seconds)
+    fb = np.array([sensor_to_base(w, p)[:3] for w, p in zip(trial["wrench"][m], trial["pose"][m])])
+    c = fb[:, 2] > 2.0
+    return float(np.median(np.hypot(fb[c, 0], fb[c, 1]) / fb[c, 2]))
+
+
 def _peak(trial, name, col):
     s = next(s for s in trial["skills"] if s["name"] == name)
     return np.max(np.abs(trial["wrench"][s["start"]:s["end"], col]))
@@ -30,10 +39,13 @@ def test_anomaly_differs_from_nominal_at_onset(kind, nominal):
     onset = trial["anomaly"]["onset_s"]
     assert onset is not None and trial["t"][0] <= onset <= trial["t"][-1]
     a, n = _window(trial, onset, 1.0), _window(nominal, onset, 1.0)
-    lateral = lambda w: np.max(np.hypot(w[:, 0], w[:, 1]))  # noqa: E731
     if kind == "misaligned":   # contact on the lead-in: lateral force and torque far above nominal
-        assert lateral(a) > 2 * lateral(n) + 3.0
-        assert np.max(np.abs(a[:, 3:5])) > 2 * np.max(np.abs(n[:, 3:5]))
+        # compare from each trial's first contact (the misaligned one touches higher, earlier)
+        n = _window(nominal, nominal["meta"]["ground_truth"]["first_contact_s"], 1.0)
+        assert _lateral_ratio(trial, onset) > 2 * _lateral_ratio(
+            nominal, nominal["meta"]["ground_truth"]["first_contact_s"]) + 0.2
+        torque = lambda w: np.max(np.abs(w[:, 3]) + np.abs(w[:, 4]))  # noqa: E731
+        assert torque(a) > 2 * torque(n)
     elif kind == "wedged":     # no release, the force keeps rising past the nominal snap peak
         assert _peak(trial, "insert", 2) > 1.5 * _peak(nominal, "insert", 2)
         assert trial["meta"]["insert"] != "released"
