@@ -57,6 +57,7 @@ class TrialResult:
     overruns: int                # ticks released late by a FixedRate scheduler
     late_ticks: int              # ticks whose work took longer than the control period
     path: Path | None = None
+    t0: float = 0.0              # the first sample's time on the driver's clock (trial t = 0)
 
     def tick_percentile_us(self, q: float) -> float:
         return _percentile(self.tick_us, q)
@@ -89,7 +90,7 @@ class Executor:
 
     def __init__(self, sensor, arm, task, plugins=(), recorder_path=None, controller=None,
                  recoveries=None, scheduler=None, rate_hz=1000.0, max_duration_s=None,
-                 read_timeout=0.1, meta=None, anomaly=None, zero_sensor=True):
+                 read_timeout=0.1, meta=None, anomaly=None, zero_sensor=True, ground_truth=None):
         self.sensor, self.arm, self.task = sensor, arm, task
         self.plugins = list(plugins)
         self.rate_hz = float(rate_hz)
@@ -102,6 +103,7 @@ class Executor:
         self.meta = dict(meta or {})
         self.anomaly = anomaly        # ground truth label (kind, onset_s) for the recording
         self.zero_sensor = zero_sensor
+        self.ground_truth = ground_truth
 
     # --- set-up ----------------------------------------------------------------------------------
     def _open_writer(self):
@@ -311,6 +313,14 @@ class Executor:
     def _close(self, outcome: str, reason: str | None) -> None:
         w = self.log.writer
         if w is not None:
+            if self.ground_truth is not None:
+                try:
+                    truth = dict(self.ground_truth(0.0 if self._t0 is None else self._t0))
+                    if truth.get("anomaly") is not None:
+                        w.set_anomaly(*truth["anomaly"])
+                    w.update_meta(ground_truth=truth)
+                except Exception as exc:  # the trial's own outcome still gets recorded
+                    w.update_meta(ground_truth_error=f"{type(exc).__name__}: {exc}")
             w.update_meta(events=self.log.events, failure_reason=reason, ticks=self._index,
                           anomalies=self._anomalies, recoveries=self._recoveries,
                           sensor_stats=_safe_stats(self.sensor))
@@ -323,7 +333,8 @@ class Executor:
         res = TrialResult(outcome, reason, self.chart.state_id, [tuple(s) for s in self._segments],
                           self.log.events, self._anomalies, self._recoveries, self._index, self._t,
                           np.asarray(self._tick_us), work, self.scheduler.overruns,
-                          int(np.sum(work > 1e6 / self.rate_hz)), self.path)
+                          int(np.sum(work > 1e6 / self.rate_hz)), self.path,
+                          0.0 if self._t0 is None else float(self._t0))
         for p in self.plugins:
             try:
                 p.on_trial_end(res)
@@ -342,7 +353,7 @@ def _safe_stats(sensor) -> dict:
 
 def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None, recoveries=None,
               scheduler=None, rate_hz=1000.0, max_duration_s=None, read_timeout=0.1, meta=None,
-              anomaly=None, zero_sensor=True) -> TrialResult:
+              anomaly=None, zero_sensor=True, ground_truth=None) -> TrialResult:
     """Run `task` once on `sensor` and `arm` and return what happened.
 
     plugins: per-tick Plugin objects (e.g. IntrospectionPlugin); recorder_path: a new folder to
@@ -351,8 +362,12 @@ def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None
     and retry); scheduler: Lockstep (default, simulation) or FixedRate (real time);
     max_duration_s: fail the trial if not done by then; read_timeout: seconds the sensor may stay
     silent; meta: extra metadata for the recording; anomaly: (kind, onset_s) ground-truth label;
-    zero_sensor: tare the sensor before the first tick (the recording then starts near zero).
+    zero_sensor: tare the sensor before the first tick (the recording then starts near zero);
+    ground_truth: a callable(t0) -> dict called as the trial ends, recorded in meta["ground_truth"],
+    its "anomaly" (kind, onset_s on the trial's clock; t0 is the first sample's driver time)
+    setting the recording's anomaly label.
     The arm is stopped on every failure; the sensor is started but not closed.
     """
     return Executor(sensor, arm, task, plugins, recorder_path, controller, recoveries, scheduler,
-                    rate_hz, max_duration_s, read_timeout, meta, anomaly, zero_sensor).run()
+                    rate_hz, max_duration_s, read_timeout, meta, anomaly, zero_sensor,
+                    ground_truth).run()

@@ -18,6 +18,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
                   "fit the sticky HDP VAR(r) HMM to synthetic switching data and print what it learned"),
     "sensor": ("introspection.commands.sensor",
                "stream a force-torque sensor's readings to the terminal (rate, wrench, drops) for a bench check"),
+    "simulate": ("introspection.commands.simulate",
+                 "record snap-assembly trials by running the executor on the simulated world"),
+    "run": ("introspection.commands.run",
+            "run the snap assembly once with live introspection (simulated world, jr3-can or jr3-udp)"),
 }
 
 

@@ -1,0 +1,66 @@
+"""`introspect simulate`: record snap-assembly trials by running the executor on the simulated world.
+
+Each trial runs the task (approach, align, insert, mate) with the hybrid controller, the physical
+guard and the recoveries on a fresh world seeded `--seed + i`, and is recorded in the project's
+trial format under OUT/NNNN-KIND (KIND "nominal" or the anomaly kind, with the true onset in the
+recording's anomaly label). OUT/summary.json lists every trial's outcome.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from introspection.commands.sim_trials import CHOICES, run_sim_trial, trial_kinds
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trials", type=int, required=True, help="number of trials to record")
+    parser.add_argument("--anomaly", default="none", choices=CHOICES,
+                        help="nominal trials (none), one anomaly kind, or mixed (nominal and each kind in turn)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (trial i uses seed + i)")
+    parser.add_argument("--out", type=Path, required=True, help="folder to record the trials into")
+    parser.add_argument("--rate", type=float, default=200.0, help="control and recording rate [Hz]")
+    parser.add_argument("--no-guard", action="store_true",
+                        help="do not let the physical guard raise anomalies (no detection, no recovery)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def write_json(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 200.0,
+             detect: bool = True, progress: bool = False) -> list[dict]:
+    """Record `trials` trials into `out`; returns one summary dict per trial (also in summary.json)."""
+    if trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {trials}")
+    if not rate_hz > 0:
+        raise ValueError(f"--rate must be > 0 Hz, got {rate_hz}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    kinds = trial_kinds(anomaly, trials)
+    for i, kind in enumerate(tqdm(kinds, desc="trials", unit="trial", disable=not progress)):
+        folder = out / f"{i:04d}-{kind or 'nominal'}"
+        result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect)
+        rows.append({"trial": folder.name, "seed": seed + i, "kind": kind,
+                     "outcome": result.outcome, "reason": result.reason,
+                     "assembled": truth["assembled"], "anomalies": result.anomalies,
+                     "recoveries": result.recoveries, "duration_s": round(result.duration_s, 3)})
+        write_json(out / "summary.json", {"rate_hz": rate_hz, "trials": rows})
+    return rows
+
+
+def run(args) -> int:
+    rows = simulate(args.trials, args.anomaly, args.seed, args.out, args.rate,
+                    detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty())
+    done = sum(r["outcome"] == "success" for r in rows)
+    print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
+    return 0
