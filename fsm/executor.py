@@ -24,6 +24,9 @@ from fsm.recovery import RecoveryContext, RecoveryRegistry
 from fsm.scheduler import Lockstep
 
 
+ZERO_SETTLE_S = 0.02  # samples read and dropped after the sensor's tare
+
+
 class UserCodeError(RuntimeError):
     """User code (a skill, plugin or recovery) raised; the message names where."""
 
@@ -153,6 +156,9 @@ class Executor:
         self.sensor.start()
         if self.zero_sensor:
             self.sensor.zero()
+            # a streaming driver may still hold samples taken before the tare: drop them
+            for _ in range(int(round(ZERO_SETTLE_S * self.rate_hz))):
+                self.sensor.read(timeout=self.read_timeout)
         self.controller.reset()
         self.scheduler.start()
         self._skill = self.task.skills[0]
@@ -362,7 +368,8 @@ def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None
     and retry); scheduler: Lockstep (default, simulation) or FixedRate (real time);
     max_duration_s: fail the trial if not done by then; read_timeout: seconds the sensor may stay
     silent; meta: extra metadata for the recording; anomaly: (kind, onset_s) ground-truth label;
-    zero_sensor: tare the sensor before the first tick (the recording then starts near zero);
+    zero_sensor: tare the sensor before the first tick and drop the next 20 ms of samples (the
+    recording then starts near zero);
     ground_truth: a callable(t0) -> dict called as the trial ends, recorded in meta["ground_truth"],
     its "anomaly" (kind, onset_s on the trial's clock; t0 is the first sample's driver time)
     setting the recording's anomaly label.

@@ -119,10 +119,10 @@ def test_exception_in_a_plugin_names_it():
 
 
 def test_sensor_falling_silent_mid_trial_fails_safe(tmp_path):
-    world, sensor, arm = fake_rig(start_pose=START, silent_after=120)
+    world, sensor, arm = fake_rig(start_pose=START, silent_after=140)
     res = run_trial(sensor, arm, floor_task(), recorder_path=tmp_path / "t")
     assert res.outcome == "failure" and res.reason.startswith("sensor timeout: ")
-    assert world.stopped and res.ticks == 120
+    assert world.stopped and res.ticks == 120  # 20 reads went to settling after the tare
     trial = read_trial(tmp_path / "t")
     assert trial.outcome == "failure" and len(trial.t) == 120
     assert "sensor timeout" in trial.meta["failure_reason"]

@@ -44,7 +44,8 @@ def test_recoverable_anomaly_is_detected_recovered_and_assembled(kind):
     assert world.assembled
     anomalies = [e for e in res.events if e["event"] == "anomaly"]
     assert anomalies and anomalies[0]["kind"] == kind
-    assert anomalies[0]["t"] >= world.onset_s - 1.0 / RATE  # (onset times fall within a period)
+    # event times are on the trial's clock, which starts at the first sample (t0)
+    assert anomalies[0]["t"] >= world.onset_s - res.t0 - 1.0 / RATE
     assert "recovering" in [s[0] for s in res.skills] and res.recoveries >= 1
 
 

@@ -1,0 +1,168 @@
+"""`introspect run`: one snap-assembly run with live introspection, on the simulated world or a
+real force-torque sensor.
+
+    introspect run --driver sim [--anomaly wedged] [--library LIB] [--realtime] [--record DIR] [--json OUT]
+    introspect run --driver jr3-can --emulate ...       # JR3 CAN emulator streaming the simulated world
+    introspect run --driver jr3-udp --option host=192.168.1.10 --arm my-arm ...
+
+With `--driver sim` the sensor and arm share one simulated world in lockstep (as fast as possible,
+or paced at `--rate` with `--realtime`). With jr3-can or jr3-udp the sensor's stream paces the loop;
+an arm driver is named with `--arm` (see `drivers.registry`), or `--emulate` starts the protocol
+emulator fed by the simulated world at 1 kHz and drives that world's arm. `--library` adds the
+learned introspector (its anomalies start the recoveries); the physical guard of the task runs
+unless `--no-guard`. Application code: it may use every robot package.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
+from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
+from introspection.commands.sensor import parse_option
+from introspection.commands.sim_trials import world_truth
+from sim_drivers.scenario import ANOMALY_KINDS, Scenario
+
+USER_ERRORS = (DriverError, FileExistsError)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--driver", required=True, help=f"sensor driver ({', '.join(sensor_names())})")
+    parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                        help="sensor driver option, repeatable (e.g. channel=can0, host=192.168.1.1)")
+    parser.add_argument("--arm", help=f"arm driver for jr3-can / jr3-udp ({', '.join(arm_names())})")
+    parser.add_argument("--arm-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="arm driver option, repeatable")
+    parser.add_argument("--emulate", action="store_true",
+                        help="jr3-can / jr3-udp: stream the simulated world through the protocol emulator")
+    parser.add_argument("--anomaly", default="none", choices=("none",) + ANOMALY_KINDS,
+                        help="simulated world: the anomaly to inject")
+    parser.add_argument("--seed", type=int, default=0, help="simulated world: seed")
+    parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
+    parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
+    parser.add_argument("--consecutive", type=int, default=3,
+                        help="anomalous verdicts in a row before the introspector raises an anomaly")
+    parser.add_argument("--no-guard", action="store_true", help="the task's physical guard raises no anomalies")
+    parser.add_argument("--realtime", action="store_true", help="pace the loop at --rate on the wall clock")
+    parser.add_argument("--record", type=Path, help="record the trial into this (new) folder")
+    parser.add_argument("--json", type=Path, help="write the run's summary as JSON")
+    parser.add_argument("--diagram", type=Path, help="write the task chart (.mmd, .md, .dot, .png, .svg)")
+    parser.add_argument("--max-seconds", type=float, default=60.0, help="fail the trial after this long")
+
+
+def load_introspector(folder: Path, consecutive: int) -> IntrospectionPlugin:
+    try:
+        from introspection import Introspector, SkillLibrary
+    except ImportError as exc:
+        raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
+    return IntrospectionPlugin(Introspector(SkillLibrary.load(folder)), consecutive=consecutive)
+
+
+def _emulated(driver: str, options: dict, world):
+    """Start the protocol emulator streaming `world` (advanced one millisecond per sample)."""
+    def source(t):
+        _, wrench, _ = world.step()
+        return wrench[:3], wrench[3:]
+
+    source(0.0)  # the first step compiles the physics: not in the emulator's thread, in time
+
+    if driver == "jr3-can":
+        from sim_drivers.jr3_can_node import Jr3CanNode
+        options.setdefault("interface", "virtual")
+        options.setdefault("channel", "introspect-run")
+        return Jr3CanNode(source, interface=options["interface"], channel=options["channel"],
+                          node_id=options.get("node_id", 1)).start()
+    if driver == "jr3-udp":
+        from sim_drivers.rdt_server import RdtServer
+        server = RdtServer(source, counts_per_force=options.get("counts_per_force", 1e6),
+                           counts_per_torque=options.get("counts_per_torque", 1e6)).start()
+        options.update(host="127.0.0.1", port=server.address[1])
+        return server
+    raise ValueError(f"--emulate works with the drivers jr3-can and jr3-udp, not {driver!r}")
+
+
+def _open(args, rate_hz: float):
+    """(sensor, arm, world or None, emulator or None) for the chosen driver."""
+    options = dict(parse_option(t) for t in args.option)
+    arm_options = dict(parse_option(t) for t in args.arm_option)
+    scenario = Scenario(anomaly=None if args.anomaly == "none" else args.anomaly)
+    if args.driver == "sim":
+        if args.emulate or args.arm:
+            raise ValueError("--driver sim drives its own simulated arm: drop --emulate and --arm")
+        sensor = open_sensor("sim", scenario=scenario, seed=args.seed, rate_hz=rate_hz, **options)
+        return sensor, open_arm("sim", world=sensor.world), sensor.world, None
+    if args.emulate:
+        from sim_drivers.backends import SimArm
+        from sim_drivers.world import World
+        if args.arm:
+            raise ValueError("--emulate drives the simulated world's arm: drop --arm")
+        if rate_hz != 1000.0:
+            raise ValueError(f"--emulate streams at 1 kHz: --rate must be 1000, got {rate_hz:g}")
+        world = World(scenario, seed=args.seed, rate_hz=1000.0)
+        emulator = _emulated(args.driver, options, world)
+        try:
+            return open_sensor(args.driver, **options), SimArm(world), world, emulator
+        except BaseException:
+            emulator.stop()
+            raise
+    if not args.arm:
+        raise ValueError(f"--driver {args.driver} needs an arm: --arm NAME ({', '.join(arm_names())}) "
+                         "or --emulate")
+    return open_sensor(args.driver, **options), open_arm(args.arm, **arm_options), None, None
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1, default=_plain) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def run(args) -> int:
+    rate_hz = args.rate or (200.0 if args.driver == "sim" else 1000.0)
+    if not rate_hz > 0 or not args.max_seconds > 0:
+        raise ValueError(f"--rate and --max-seconds must be > 0, got {rate_hz} and {args.max_seconds}")
+    kit = SnapAssembly(detect=not args.no_guard)
+    if args.diagram:
+        write_diagram(kit.task, args.diagram)
+    plugins = [kit.guard]
+    if args.library:
+        plugins.append(load_introspector(args.library, args.consecutive))
+    sensor, arm, world, emulator = _open(args, rate_hz)
+    # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began
+    truth = world_truth(world, rate_hz) if world is not None and emulator is None else None
+    try:
+        result = run_trial(sensor, arm, kit.task, plugins=plugins, recoveries=kit.recoveries,
+                           controller=kit.controller(rate_hz), rate_hz=rate_hz,
+                           scheduler=FixedRate(rate_hz) if args.realtime else None,
+                           recorder_path=args.record, max_duration_s=args.max_seconds,
+                           read_timeout=0.5, ground_truth=truth,
+                           meta={"source": "introspect run", "driver": args.driver,
+                                 "seed": args.seed, "library": str(args.library or "")})
+    finally:
+        sensor.close()
+        arm.close()
+        if emulator is not None:
+            emulator.stop()
+    summary = result.summary()
+    if world is not None:
+        summary["world"] = world.ground_truth() if truth is None else truth(result.t0)
+    if args.json:
+        _write_json(args.json, summary)
+    skills = " ".join(name for name, _, _ in result.skills)
+    print(f"{result.outcome}: {skills}" + (f" ({result.reason})" if result.reason else ""))
+    print(f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
+          f"{result.duration_s:.2f} s, tick p50 {result.tick_percentile_us(50):.0f} us "
+          f"p99 {result.tick_percentile_us(99):.0f} us, overruns {result.overruns}")
+    return 0 if result.outcome == "success" else 1
