@@ -52,6 +52,9 @@ H_ENG, H_REL, H_TREL, H_DJAM, H_N = 0, 1, 2, 3, 4
 KIND_CODES = {None: 0, "misaligned": 1, "wedged": 2, "missing_part": 3, "collision": 4, "slip": 5}
 
 _G = 9.81
+# penalty forces stop growing beyond this penetration: a deeper one is already unphysical and
+# would release its stored energy at once
+_MAX_PEN = 0.005
 _V_EPS = 1e-3                 # m/s, least friction and ramp-direction regularisation
 _FX, _FY, _FZ = float(FEMALE_ORIGIN[0]), float(FEMALE_ORIGIN[1]), float(FEMALE_ORIGIN[2])
 _SX, _SY, _SZ = float(SENSOR_OFFSET[0]), float(SENSOR_OFFSET[1]), float(SENSOR_OFFSET[2])
@@ -130,7 +133,7 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
     drel = ymax / ta
     inward = -1.0 if h < 2 else 1.0
     if r > p[P_CAP]:  # slot walls
-        wall = p[P_KC] * (r - p[P_CAP])
+        wall = p[P_KC] * min(r - p[P_CAP], _MAX_PEN)
         f[0] -= wall * ex / r
         f[1] -= wall * ey / r
     if hk[h, H_REL] == 0.0:
@@ -139,7 +142,7 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
             y = min(d, dj) * ta
             f[2] += kb * y * (mu + ta) / (1.0 - mu * ta)
             if d > dj:  # jammed: a stiff, damped stop
-                f[2] += max(p[P_KJAM] * (d - dj) - p[P_CC] * vz, 0.0)
+                f[2] += max(p[P_KJAM] * min(d - dj, _MAX_PEN) - p[P_CC] * vz, 0.0)
             f[0] += inward * kb * y
             return
         if d >= drel:
@@ -169,12 +172,12 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
             hk[h, H_REL] = 0.0
             return
         den = 1.0 - mu * tr
-        w = kb * y * (mu + tr) / den if den > 0.05 else p[P_KC] * (drel - d)
+        w = kb * y * (mu + tr) / den if den > 0.05 else p[P_KC] * min(drel - d, _MAX_PEN)
         f[2] -= w
         f[0] += inward * kb * y
     pen = d - drel - p[P_GAP]
     if pen > 0.0:
-        f[2] += max(p[P_KSEAT] * pen - p[P_CSEAT] * vz, 0.0)
+        f[2] += max(p[P_KSEAT] * min(pen, _MAX_PEN) - p[P_CSEAT] * vz, 0.0)
 
 
 @njit(cache=True)
@@ -194,7 +197,7 @@ def _surface_force(p, ex, ey, r, height, vh, f):
     if pen <= 0.0:
         return
     vn = vh[0] * nx + vh[1] * ny + vh[2] * nz
-    fn = max(p[P_KC] * pen - p[P_CC] * vn, 0.0)
+    fn = max(p[P_KC] * min(pen, _MAX_PEN) - p[P_CC] * vn, 0.0)
     tx, ty, tz = vh[0] - vn * nx, vh[1] - vn * ny, vh[2] - vn * nz
     eps = _v_eps(p, p[P_MU] * fn)
     scale = p[P_MU] * fn / math.sqrt(tx * tx + ty * ty + tz * tz + eps * eps)

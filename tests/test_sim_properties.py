@@ -36,4 +36,7 @@ def test_output_never_contains_nan(params, kind, seed, commands):
             t, wrench, status = world.step()
             assert np.isfinite(t) and np.all(np.isfinite(wrench))
             assert np.all(np.isfinite(world.pose)) and np.all(np.isfinite(world.twist))
+            # and stays physical: the TCP never strays far from the (clipped) servo reference
+            lo, hi = np.array(world.params.workspace_lo[:3]), np.array(world.params.workspace_hi[:3])
+            assert np.all(world.pose[:3] > lo - 0.05) and np.all(world.pose[:3] < hi + 0.05)
             assert np.all(np.abs(wrench) <= world.sensor.full_scales * 2 + 1e-9)
