@@ -9,7 +9,8 @@ capture; sd 0.1 mm in z), sensor noise x0.8..1.2 (bias and drift are drawn by th
 
 Anomaly kinds, what they do and when they manifest (the world records that time as the
 ground-truth onset, `World.onset_s`); `onset_s` is when the anomaly becomes armed (default 0;
-for a collision, when it fires, drawn in 2..14 s if not given):
+for a collision, when it fires, drawn in 2..14 s if not given; not accepted for misaligned and
+missing_part, which are there from the start):
 - misaligned (recoverable): the female part is 3.0 to 5.5 mm off in a random horizontal
   direction, so the front snaps land on the 45 deg lead-in instead of in their slots: contact
   2 to 5 mm higher than nominal, a lateral force about as large as the normal force and a torque.
@@ -53,6 +54,9 @@ class Scenario:
                 raise ValueError("Scenario.onset_s given for a nominal scenario (anomaly=None)")
             if not math.isfinite(self.onset_s) or self.onset_s < 0:
                 raise ValueError(f"Scenario.onset_s must be a finite time >= 0, got {self.onset_s!r}")
+            if self.anomaly in ("misaligned", "missing_part"):
+                raise ValueError(f"Scenario.onset_s does not apply to {self.anomaly!r}: it is there "
+                                 "from the start and manifests at the (expected) contact")
         WorldParams().with_(**self.overrides)  # fail early on unknown fields or bad values
 
     @property

@@ -112,6 +112,8 @@ def test_bad_parameters_raise():
         World(rate_hz=300)
     with pytest.raises(ValueError, match="onset_s"):
         Scenario(anomaly="collision", onset_s=float("nan"))
+    with pytest.raises(ValueError, match="onset_s does not apply to 'missing_part'"):
+        Scenario(anomaly="missing_part", onset_s=2.0)
 
 
 def test_snap_force_follows_beam_theory():
