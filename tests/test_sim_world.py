@@ -122,3 +122,18 @@ def test_snap_force_follows_beam_theory():
     assert p.deflection_force == pytest.approx(3 * p.youngs_modulus * inertia * p.undercut / p.beam_length ** 3)
     ta = math.tan(p.lead_angle)
     assert p.mating_force == pytest.approx(p.deflection_force * (p.friction + ta) / (1 - p.friction * ta))
+
+
+def test_saturation_is_flagged_and_clipped_to_the_full_scale():
+    impact = Scenario(anomaly="collision", onset_s=0.1,
+                      overrides={"collision_force": 600.0, "collision_dir": (1.0, 0.0, 0.0)})
+    w = World(impact, seed=0, rate_hz=200)
+    statuses, fx = [], []
+    for _ in range(100):
+        _, wrench, status = w.step()
+        statuses.append(status)
+        fx.append(wrench[0])
+    fs = w.sensor.full_scales[0]
+    assert any(statuses) and w.sensor.saturated == sum(1 for s in statuses if s)
+    assert np.max(fx) == pytest.approx(fs)                         # clipped at the full scale (no tare)
+    assert statuses[-1] == 0                                       # the impact is over
