@@ -6,10 +6,11 @@ recovery behaviour for the recoverable anomalies.
     trial["pose"] (T, 6) base frame, trial["skills"] [{"name", "start", "end"}] (sample indices,
     end exclusive), trial["outcome"], trial["anomaly"], trial["meta"] (seed, ground truth).
 
-The script is a plain open-loop-plus-admittance motion, not the project's controller: approach
-down at 10 mm/s until Fz > 3 N; align: rotate pitch to 0 at 10 deg/s about the TCP while holding
-Fz at 10 N, then settle 0.5 s; insert: down at 4 mm/s until the snaps release (Fz falls below 60 %
-of its running peak after a peak above 15 N), never pushing beyond 80 N; mate: hold 25 N for 5 s.
+The script is a plain open-loop-plus-admittance motion, not the project's controller, timed like
+the HIRO 2012 trials: approach down at 7 mm/s until Fz > 3 N (about 7 s); align: rotate pitch to
+0 at 3 deg/s about the TCP while holding Fz at 10 N, then settle 0.5 s (about 8 s); insert: down
+at 4 mm/s until the snaps release (Fz falls below 60 % of its running peak after a peak above
+15 N), never pushing beyond 80 N; mate: hold 25 N for 10 s.
 
 Reference recovery (`recover=True`), what a recovery behaviour has to do in this world:
 - misaligned (detected when the approach contact is more than 1 mm above the rim, or the lateral
@@ -38,6 +39,9 @@ MATE_N = 25.0
 FORCE_LIMIT_N = 80.0
 WEDGE_N = 55.0
 ADMITTANCE = 1.0e-3   # m/s per N of force error
+APPROACH_SPEED = 0.007   # m/s
+ALIGN_RATE = np.deg2rad(3.0)   # rad/s
+MATE_S = 10.0
 
 
 class _Recorder:
@@ -92,7 +96,7 @@ def _approach(rec: _Recorder, xy, recover: bool, travel=0.06) -> bool:
     z_end = target[2] - travel
     level = rec.last.copy()
     while target[2] > z_end:
-        target[2] -= 0.010 * dt
+        target[2] -= APPROACH_SPEED * dt
         wr = rec.move(target)
         if _collision_guard(rec, level, recover):
             continue
@@ -109,7 +113,7 @@ def _align(rec: _Recorder, recover: bool):
     n = int(round(0.5 * rec.w.rate_hz))
     while target[4] > 0.0 or n > 0:
         if target[4] > 0.0:
-            target[4] = max(0.0, target[4] - np.deg2rad(10.0) * dt)
+            target[4] = max(0.0, target[4] - ALIGN_RATE * dt)
         else:
             n -= 1
         target[2] -= ADMITTANCE * (ALIGN_N - rec.last[2]) * dt
@@ -137,7 +141,7 @@ def _insert(rec: _Recorder, recover: bool) -> str:
     return "timeout"
 
 
-def _mate(rec: _Recorder, seconds=5.0):
+def _mate(rec: _Recorder, seconds=MATE_S):
     dt = 1.0 / rec.w.rate_hz
     target = rec.target.copy()
     for _ in range(int(round(seconds * rec.w.rate_hz))):
