@@ -14,7 +14,7 @@ moves the tool along +axis when the measured component exceeds its target:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,21 +25,24 @@ from controllers.limits import ForceWatchdog, Limits
 
 _NO_FORCE = (False,) * 6
 _IDENTITY = np.eye(3)
+_ZERO_WRENCH = np.zeros(6)
+_ZERO_WRENCH.flags.writeable = False
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Setpoint:
     """What a skill asks of the controller for one period.
 
     pose: target tool pose (6,) in the base frame, used on the pose-controlled axes;
-    wrench: target contact wrench (6,) in the task frame, used on the force-controlled axes;
+    wrench: target contact wrench (6,) in the task frame, used on the force-controlled axes
+    (None: zero);
     force_axes: six booleans, True where the axis is force-controlled (task frame);
     frame: task-frame orientation in the base (3x3), None for the base axes;
     max_speed: a tighter linear speed bound for this skill [m/s], None for the controller's.
     """
 
     pose: np.ndarray
-    wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    wrench: np.ndarray | None = None
     force_axes: tuple = _NO_FORCE
     frame: np.ndarray | None = None
     max_speed: float | None = None
@@ -63,7 +66,7 @@ class Gains:
                 raise ValueError(f"Gains.{name} must be finite and >= 0, got {value!r}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Command:
     """The controller's output for one period (base frame) and what it saw."""
 
@@ -136,37 +139,29 @@ class HybridController:
 
     # --- control ---------------------------------------------------------------------------------
     def step(self, sample, state, setpoint: Setpoint, wrench: np.ndarray | None = None) -> Command:
-        """One period; `wrench` may pass this sample's `contact_wrench` if already computed."""
+        """One period; `wrench` may pass this sample's `contact_wrench` if already computed.
+
+        A position-controlled arm lags its command, so the motion is integrated from the
+        controller's own previous command (the reference) rather than from the measured pose, else
+        the lag would eat part of every increment. The reference may lead the measured position by
+        at most `Limits.max_lead`; beyond that (the arm is blocked or was stopped) it is pulled
+        back, so a blocked arm cannot build up a huge command.
+        """
         w_base = self.contact_wrench(sample, state) if wrench is None else wrench
         self.watchdog.check(w_base, sample.t)
-        pose = self._lead_limited(np.asarray(state.pose, float))
+        measured = np.asarray(state.pose, float)
+        has_ref = self._reference is not None
         frame = _IDENTITY if setpoint.frame is None else np.asarray(setpoint.frame, float)
         next_pose, twist, w_task, saturated = hybrid_step(
-            pose, np.asarray(setpoint.pose, float), w_base, frame,
-            np.asarray(setpoint.force_axes, np.bool_), np.asarray(setpoint.wrench, float),
+            self._reference if has_ref else measured, measured, self.limits.max_lead,
+            np.asarray(setpoint.pose, float), w_base, frame,
+            np.asarray(setpoint.force_axes, np.bool_),
+            _ZERO_WRENCH if setpoint.wrench is None else np.asarray(setpoint.wrench, float),
             self._ramp, self._fresh, self._integral, self._gains, self._limits,
             setpoint.max_speed or self.limits.max_speed, self.period_s)
         self._fresh = False
         self._reference = next_pose
         return Command(next_pose, twist, w_task, self._ramp.copy(), saturated)
-
-    def _lead_limited(self, measured: np.ndarray) -> np.ndarray:
-        """The reference pose the motion is integrated from.
-
-        A position-controlled arm lags its command, so the controller integrates its own previous
-        command rather than the measured pose (else the lag would eat part of every increment). The
-        reference may lead the measured pose by at most `Limits.max_lead`; beyond that (the arm is
-        blocked or was stopped) it is pulled back, so a blocked arm cannot build up a huge command.
-        """
-        ref = self._reference
-        if ref is None:
-            return measured.copy()
-        lead = ref[:3] - measured[:3]
-        dist = float(np.linalg.norm(lead))
-        if dist > self.limits.max_lead:
-            ref = ref.copy()
-            ref[:3] = measured[:3] + lead * (self.limits.max_lead / dist)
-        return ref
 
     def send(self, arm, command: Command) -> None:
         if self.output == "pose":

@@ -29,14 +29,21 @@ def _scale_to(v, bound):
 
 
 @njit(cache=True)
-def hybrid_step(ref_pose, target_pose, w_base, frame, force_axes, wrench_target, ramp, fresh,
-                integral, gains, limits, max_speed, dt):
+def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force_axes,
+                wrench_target, ramp, fresh, integral, gains, limits, max_speed, dt):
     """One control period. `ramp` and `integral` (6,) are updated in place.
 
+    reference: the previous command (or the measured pose at the start), pulled to within
+    `max_lead` m of the measured position before it is integrated from.
     gains: pose, rotation, force_p, force_i, torque_p, torque_i;
     limits: max_force, max_torque, max_force_rate, max_torque_rate, max_angular_speed.
     Returns (next pose, twist, wrench in task frame, saturated).
     """
+    ref_pose = reference.copy()
+    lead = reference[:3] - measured[:3]
+    dist = np.sqrt(np.sum(lead ** 2))
+    if dist > max_lead:
+        ref_pose[:3] = measured[:3] + lead * (max_lead / dist)
     w_task = np.empty(6)
     w_task[:3] = frame.T @ w_base[:3]
     w_task[3:] = frame.T @ w_base[3:]

@@ -8,6 +8,7 @@ stop the arm and end the trial as "failure" with the reason in the result and th
 """
 from __future__ import annotations
 
+import gc
 import inspect
 import time
 from dataclasses import dataclass, field
@@ -136,6 +137,9 @@ class Executor:
         self._t0 = None
         self._t = 0.0
         outcome, reason = "aborted", None
+        # the loop makes no reference cycles; a collector pass would stall a tick for milliseconds
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
         try:
             outcome, reason = self._loop()
         except (SensorTimeout, ForceLimitExceeded, DriverError, UserCodeError) as exc:
@@ -145,6 +149,9 @@ class Executor:
         except BaseException as exc:  # KeyboardInterrupt or a bug: stop, record, re-raise
             self._fail_safe("aborted", f"{type(exc).__name__}: {exc}")
             raise
+        finally:
+            if gc_was_enabled:
+                gc.enable()
         if outcome != "success":
             self._fail_safe(outcome, reason)
         else:

@@ -23,6 +23,8 @@ Recoveries by kind (what the world needs; `diagnose` names the kind when the det
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controllers import ForceWatchdog, Gains, HybridController, Limits, ToolLoad
@@ -81,16 +83,17 @@ class SnapGuard(Plugin):
         if obs.phase != "skill" or self.rim_z is None:
             return None
         w, z = obs.wrench, float(obs.state.pose[2])
-        push = float(w[2])
-        horizontal = w[:2]
+        fx, fy, push = float(w[0]), float(w[1]), float(w[2])
         if push > 2.0:
-            self.lateral = horizontal.copy()
+            self.lateral = np.array([fx, fy])
         dt = 0.0 if self._prev_t is None else obs.t - self._prev_t
         self._prev_t = obs.t
         if self._level is None:
-            self._level = horizontal.copy()
-        jump = float(np.linalg.norm(horizontal - self._level))
-        self._level += (horizontal - self._level) * min(1.0, dt / self.level_tau)
+            self._level = [fx, fy]
+        lx, ly = self._level
+        jump = math.hypot(fx - lx, fy - ly)
+        gain = min(1.0, dt / self.level_tau)
+        self._level = [lx + (fx - lx) * gain, ly + (fy - ly) * gain]
         kind, why = None, ""
         if jump > self.jump_force:
             kind, why = "collision", f"horizontal force jumped by {jump:.1f} N"

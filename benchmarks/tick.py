@@ -1,0 +1,151 @@
+"""Time the executor's full tick at 1 kHz: sensor read, controller, plugins (physical guard and a
+four-skill introspector), chart check and recording, on the simulated snap assembly.
+
+    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB]
+
+Prints p50 / p99 in microseconds of the full tick (from the sensor read on; with the simulated
+sensor the read is the world's physics step, timed apart too) and of the work after the read.
+Without --library the introspector is a stand-in of the same shape and cost as the online forward
+step of the skill models (numba; every tick; 4 skills x L = 20 states, VAR(2) on 18 features, one
+kept sample each), and the output says so.
+"""
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from fsm import IntrospectionPlugin
+from introspection.commands.sim_trials import run_sim_trial
+
+SKILLS = ("approach", "align", "insert", "mate")
+
+
+@njit(cache=True)
+def _forward(row, x, order, d, W, lognorm, log_pi, alpha, cum):
+    """One forward step of M models with L states each (log domain), VAR emissions by whitening.
+
+    Features: wrench, its first difference, pose (d = 18); x = [y(t-1) .. y(t-order); 1; y(t)].
+    """
+    prev = x[-d:].copy()
+    for i in range((order - 1) * d - 1, -1, -1):
+        x[d + i] = x[i]
+    x[:d] = prev
+    x[order * d] = 1.0
+    for i in range(6):
+        x[-d + i] = row[i]
+        x[-d + 6 + i] = row[i] - prev[i]
+        x[-d + 12 + i] = row[6 + i]
+    M, L = lognorm.shape[0], lognorm.shape[1]
+    r = W @ x
+    rows = r.shape[0] // (M * L)
+    out = np.empty(M)
+    for m in range(M):
+        ll = np.empty(L)
+        for k in range(L):
+            acc = 0.0
+            base = (m * L + k) * rows
+            for i in range(base, base + rows):
+                acc += r[i] * r[i]
+            ll[k] = lognorm[m, k] - 0.5 * acc
+        new = np.empty(L)
+        for k in range(L):
+            mx = -np.inf
+            for j in range(L):
+                v = alpha[m, j] + log_pi[m, j, k]
+                if v > mx:
+                    mx = v
+            s = 0.0
+            for j in range(L):
+                s += np.exp(alpha[m, j] + log_pi[m, j, k] - mx)
+            new[k] = mx + np.log(s) + ll[k]
+        mx = new.max()
+        norm = mx + np.log(np.exp(new - mx).sum())
+        alpha[m] = new - norm
+        cum[m] += norm
+        out[m] = cum[m]
+    return out
+
+
+@dataclass
+class StandInVerdict:
+    anomaly: bool
+    identified: str
+    confidence: float
+    loglik: dict
+    threshold: float
+
+
+class StandInIntrospector:
+    """The online introspector's per-tick arithmetic with random model parameters."""
+
+    def __init__(self, states=20, features=18, order=2, seed=0):
+        if features != 18:
+            raise ValueError("the stand-in builds 18 features (wrench, its difference, pose)")
+        rng = np.random.default_rng(seed)
+        M, L, d = len(SKILLS), states, features
+        self.p = order * d + 1 + d              # [lagged features; 1; features]
+        self.W = rng.normal(0, 0.05, (M * L * d, self.p))
+        self.lognorm = rng.normal(0, 1, (M, L))
+        self.log_pi = np.log(rng.dirichlet(np.ones(L), size=(M, L)))
+        self.order, self.d = order, d
+        self.reset("approach")
+
+    def reset(self, skill):
+        self.alpha = np.full((len(SKILLS), self.lognorm.shape[1]), -np.log(self.lognorm.shape[1]))
+        self.cum = np.zeros(len(SKILLS))
+        self.x = np.zeros(self.p)
+
+    def update(self, row, skill):
+        ll = _forward(row, self.x, self.order, self.d, self.W, self.lognorm, self.log_pi,
+                      self.alpha, self.cum)
+        loglik = dict(zip(SKILLS, ll))
+        best = SKILLS[int(np.argmax(ll))]
+        return StandInVerdict(False, best, 1.0, loglik, -np.inf)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=3)
+    ap.add_argument("--rate", type=float, default=1000.0)
+    ap.add_argument("--library", type=Path, help="a skill library: time the real introspector")
+    args = ap.parse_args()
+    if args.library:
+        from introspection import Introspector, SkillLibrary
+        make = lambda: Introspector(SkillLibrary.load(args.library))
+        label = f"introspector: the real one, library {args.library}"
+    else:
+        make = StandInIntrospector
+        label = ("introspector: STAND-IN of realistic cost (numba forward step, 4 skills x L = 20, "
+                 "VAR(2), 18 features, 1 kept sample, every tick) - the real one is not used")
+    warm = IntrospectionPlugin(make())
+    run_sim_trial(None, 999, args.rate, plugins=[warm], max_duration_s=0.5)  # compile and load
+    ticks, work, reads = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.trials):
+            plugin = IntrospectionPlugin(make())
+            t0 = time.perf_counter()
+            res, _ = run_sim_trial(None, i, args.rate, out=Path(tmp) / f"t{i}", plugins=[plugin])
+            wall = time.perf_counter() - t0
+            ticks.append(res.tick_us)
+            work.append(res.work_us)
+            reads.append(res.tick_us - res.work_us)
+            print(f"trial {i}: {res.outcome}, {res.ticks} ticks, {wall:.2f} s wall "
+                  f"({res.duration_s:.2f} s simulated)")
+    tick, work, read = (np.concatenate(a) for a in (ticks, work, reads))
+    p = lambda a, q: np.percentile(a, q)
+    print(label)
+    print(f"rate {args.rate:g} Hz, {len(tick)} ticks over {args.trials} nominal trials, recording on")
+    print(f"full tick      p50 {p(tick, 50):7.1f} us   p99 {p(tick, 99):7.1f} us   max {tick.max():8.1f} us")
+    print(f"  sensor read  p50 {p(read, 50):7.1f} us   p99 {p(read, 99):7.1f} us   (simulated world physics step)")
+    print(f"  after read   p50 {p(work, 50):7.1f} us   p99 {p(work, 99):7.1f} us   (controller, plugins, chart, recording)")
+    print(f"ticks over the {1e6 / args.rate:.0f} us period: {int(np.sum(tick > 1e6 / args.rate))}")
+
+
+if __name__ == "__main__":
+    main()
