@@ -1,0 +1,50 @@
+"""`introspect simulate` and `introspect run` on the simulated world."""
+import json
+
+from introspection.cli import main
+from introspection.datasets import read_trial
+
+
+def test_simulate_records_mixed_trials_with_ground_truth(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", "--trials", "3", "--anomaly", "mixed", "--seed", "4", "--out", str(out),
+                 "--quiet"]) == 0
+    assert "recorded 3 trials" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert [r["trial"] for r in summary["trials"]] == ["0000-nominal", "0001-misaligned", "0002-wedged"]
+    for row in summary["trials"]:
+        trial = read_trial(out / row["trial"])
+        assert trial.outcome == row["outcome"] == "success" and row["assembled"]
+        assert trial.meta["seed"] == row["seed"]
+        if row["kind"] is None:
+            assert trial.anomaly is None
+        else:
+            assert trial.anomaly["kind"] == row["kind"]
+            # the true onset, on the recording's clock, precedes the first anomaly event
+            first = next(e for e in trial.meta["events"] if e["event"] == "anomaly")
+            assert 0 < trial.anomaly["onset_s"] <= first["t"] + 0.01
+    # recording into the same folder again would overwrite: refused, one line, status 2
+    assert main(["simulate", "--trials", "1", "--out", str(out), "--quiet"]) == 2
+    assert "already holds a trial" in capsys.readouterr().err
+
+
+def test_run_on_the_simulated_world_writes_json_record_and_diagram(tmp_path, capsys):
+    rc = main(["run", "--driver", "sim", "--anomaly", "wedged", "--seed", "1",
+               "--record", str(tmp_path / "t"), "--json", str(tmp_path / "r.json"),
+               "--diagram", str(tmp_path / "chart.mmd")])
+    assert rc == 0
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["outcome"] == "success" and summary["world"]["assembled"]
+    assert summary["anomalies"] >= 1 and summary["recoveries"] >= 1
+    assert summary["tick_us"]["p99"] > 0
+    assert read_trial(tmp_path / "t").outcome == "success"
+    assert (tmp_path / "chart.mmd").read_text().startswith("stateDiagram-v2")
+    assert capsys.readouterr().out.startswith("success: approach")
+
+
+def test_run_user_errors_are_one_line(capsys):
+    assert main(["run", "--driver", "jr3-udp"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "needs an arm" in err
+    assert main(["run", "--driver", "sim", "--rate", "-5"]) == 2
+    assert "--rate" in capsys.readouterr().err
