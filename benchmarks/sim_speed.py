@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     cases = [("30 s trial, 200 Hz control, 1 kHz physics", lambda: trial_30s(200.0)),
              ("30 s trial, 1 kHz control, 1 kHz physics", lambda: trial_30s(1000.0)),
              ("physics kernel alone, 30 s (8 kHz sensor ticks)", kernel_30s),
-             ("scripted nominal trial (about 13.5 s)", scripted)]
+             ("scripted nominal trial (about 26 s)", scripted)]
     for name, fn in cases:
         times = [fn() for _ in range(args.repeats)]
         print(f"{name}: median {statistics.median(times):.4f} s "

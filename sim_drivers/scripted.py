@@ -78,9 +78,11 @@ def _hold(rec: _Recorder, seconds: float):
 
 def _collision_guard(rec: _Recorder, level: np.ndarray, recover: bool) -> bool:
     """True if a collision was detected and ridden out (the caller then resumes)."""
+    if not recover:
+        return False
     jump = sensor_to_base(rec.last - level, rec.w.pose)  # in base axes
     lateral = np.hypot(jump[0], jump[1])
-    if not recover or lateral <= 6.0 or lateral <= abs(jump[2]):
+    if lateral <= 6.0 or lateral <= abs(jump[2]):
         return False
     hold = rec.target.copy()
     rec.recoveries.append("collision")
