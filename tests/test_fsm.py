@@ -134,3 +134,14 @@ def test_fixed_rate_scheduler_keeps_period_and_counts_an_overrun():
     sched.wait()
     assert sched.overruns == before + 1
     assert abs(np.median(np.diff(stamps)) - 1e-3) < 3e-4
+
+
+def test_diagram_image_needs_graphviz(tmp_path):
+    import shutil
+    task = floor_task()
+    if shutil.which("dot") is None:
+        with pytest.raises(RuntimeError, match="chart.png: Graphviz 'dot' is not installed"):
+            write_diagram(task, tmp_path / "chart.png")
+    else:
+        out = write_diagram(task, tmp_path / "chart.png")
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
