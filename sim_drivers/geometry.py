@@ -31,7 +31,7 @@ approach        straight down along base -z (NOMINAL_APPROACH_DIR); the front sn
 align           rotate pitch from +22.5 deg to 0 about the TCP (keep the TCP where it is) while
                 holding a small contact force; the back snaps reach the rim at pitch 0.
 insert          push down along -z; the snaps deflect over `release_depth` (about 1.7 mm below
-                the rim) and release; the seat is `seat_gap` (about 0.8 mm) further down.
+                the rim) and release; the seat is `seat_gap` (about 0.4 mm) further down.
 mate            hold a target force (20 to 30 N) against the seat.
 MATED_POSE      the TCP at the seat, zero orientation.
 """

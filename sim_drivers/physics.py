@@ -60,7 +60,7 @@ _FX, _FY, _FZ = float(FEMALE_ORIGIN[0]), float(FEMALE_ORIGIN[1]), float(FEMALE_O
 _SX, _SY, _SZ = float(SENSOR_OFFSET[0]), float(SENSOR_OFFSET[1]), float(SENSOR_OFFSET[2])
 _CX, _CY, _CZ = float(TOOL_COM[0]), float(TOOL_COM[1]), float(TOOL_COM[2])
 
-_I = {k: v for k, v in INDEX.items()}
+_I = INDEX
 P_WIDTH, P_SNAPY, P_BL, P_BW, P_BH, P_E = (_I["width"], _I["snap_y"], _I["beam_length"],
                                            _I["beam_width"], _I["beam_thickness"], _I["youngs_modulus"])
 P_UNDER, P_LEAD, P_RET, P_MU, P_BMASS, P_BZETA, P_PMASS = (

@@ -80,6 +80,11 @@ def test_collision_fires_at_the_requested_onset():
     assert trial["anomaly"]["onset_s"] == pytest.approx(3.0, abs=2e-3)
 
 
+def test_recoverable_kinds_are_declared():
+    assert Scenario().recoverable and Scenario(anomaly="wedged").recoverable
+    assert not Scenario(anomaly="slip").recoverable and not Scenario(anomaly="missing_part").recoverable
+
+
 def test_anomaly_draws_vary_with_the_seed():
     offsets = {Scenario(anomaly="misaligned").world_params(np.random.default_rng(s)).female_x
                for s in range(5)}
