@@ -137,3 +137,12 @@ def test_saturation_is_flagged_and_clipped_to_the_full_scale():
     assert any(statuses) and w.sensor.saturated == sum(1 for s in statuses if s)
     assert np.max(fx) == pytest.approx(fs)                         # clipped at the full scale (no tare)
     assert statuses[-1] == 0                                       # the impact is over
+
+
+def test_finer_physics_steps_give_the_same_trial_shape(nominal):
+    fine = run_scripted_trial(Scenario(overrides={"physics_hz": 4000.0}), seed=0, rate_hz=200)
+    assert fine["outcome"] == "success"
+    for a, b in zip(fine["skills"], nominal["skills"]):
+        assert abs(a["start"] - b["start"]) <= 10             # skill boundaries within 50 ms
+    peak_fine, peak = np.max(fine["wrench"][:, 2]), np.max(nominal["wrench"][:, 2])
+    assert abs(peak_fine - peak) < 0.15 * peak
