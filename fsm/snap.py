@@ -44,7 +44,8 @@ class SnapGuard(Plugin):
     than `jump_force` N from its running level, time constant `level_tau` s), missing_part (the
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
     below `lead_in_band` m above the rim), slip (insert travels more than
-    `slip_travel` m without a snap). Also keeps `rim_z` and the lateral force at the last contact,
+    `slip_travel` m without a snap; the collision check is off during the insertion, whose snap
+    releases jolt the part sideways). Also keeps `rim_z` and the lateral force at the last contact,
     which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
     another plugin, e.g. the introspector, is to be the only detector)."""
 
@@ -95,7 +96,8 @@ class SnapGuard(Plugin):
         gain = min(1.0, dt / self.level_tau)
         self._level = [lx + (fx - lx) * gain, ly + (fy - ly) * gain]
         kind, why = None, ""
-        if jump > self.jump_force:
+        # the snaps' release rattles the part sideways: no collision check during the insertion
+        if jump > self.jump_force and obs.skill != "insert":
             kind, why = "collision", f"horizontal force jumped by {jump:.1f} N"
         elif obs.skill in ("approach", "align") and push > 2.0 and self._high(z):
             kind, why = "misaligned", f"contact {1e3 * (z - self.rim_z):.1f} mm above the rim"
@@ -170,26 +172,45 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.01, settle
     return reg
 
 
+class SnapInsert(PushUntilSnap):
+    """The insertion: done on the snap (force drop) or, as a backstop for a release the force
+    missed, once the tool is `seated_depth` m below the rim the guard measured (past every
+    release, about 1.6 to 1.9 mm, short of the seat, about 2.4 mm) after the force has built up
+    to `snap_peak` N (the snaps push back 30 to 40 N; a part sliding in a weak grip, 14 to 20 N,
+    goes as deep)."""
+
+    def __init__(self, guard: SnapGuard, seated_depth=0.0022, snap_peak=25.0, **kwargs):
+        super().__init__("insert", **kwargs)
+        self.guard, self.seated_depth, self.snap_peak = guard, seated_depth, snap_peak
+
+    def done(self, obs):
+        if super().done(obs):
+            return True
+        rim = self.guard.rim_z
+        return (rim is not None and self.peak >= self.snap_peak
+                and float(obs.state.pose[2]) <= rim - self.seated_depth)
+
+
 class SnapAssembly:
     """The snap-assembly task with its guard, recoveries and a controller tuned for the part."""
 
     def __init__(self, contact_distance=0.05, approach_speed=0.01, align_force=8.0,
                  insert_force=60.0, insert_speed=0.004, mate_force=25.0, mate_hold_s=1.0,
                  max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True):
+        self.guard = SnapGuard(contact_distance=contact_distance, detect=detect)
         self.task = Task("snap_assembly", [
             GuardedMove("approach", (0, 0, -1), speed=approach_speed, contact_force=3.0,
                         max_travel=contact_distance + 0.01, timeout_s=15.0),
             RotateInContact("align", 0.0, angle_index=4, rate=np.deg2rad(10.0),
                             press_force=align_force, tolerance=np.deg2rad(0.5), settle_s=0.5,
                             timeout_s=10.0),
-            PushUntilSnap("insert", force=insert_force, min_peak=15.0, drop=0.4,
-                          speed=insert_speed, timeout_s=8.0),
+            SnapInsert(self.guard, force=insert_force, min_peak=15.0, drop=0.4, speed=insert_speed,
+                       timeout_s=8.0),
             HoldForce("mate", force=mate_force, tolerance=3.0, hold_s=mate_hold_s, timeout_s=8.0),
         ], max_retries=max_retries, meta={"task_params": {
             "contact_distance": contact_distance, "approach_speed": approach_speed,
             "align_force": align_force, "insert_force": insert_force, "insert_speed": insert_speed,
             "mate_force": mate_force, "mate_hold_s": mate_hold_s}})
-        self.guard = SnapGuard(contact_distance=contact_distance, detect=detect)
         self.recoveries = snap_recoveries(self.task, self.guard)
         self.tool = ToolLoad(tool_mass, tuple(tool_com))
 
