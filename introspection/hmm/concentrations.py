@@ -33,9 +33,14 @@ def seed(value):
 
 @njit(cache=True)
 def crt_count(n, c):
-    """Tables of a Chinese restaurant with n customers and concentration c: sum_i Bern(c / (i + c))."""
-    m = 0
-    for i in range(n):
+    """Tables of a Chinese restaurant with n customers and concentration c: sum_i Bern(c / (i + c)).
+
+    The first customer always opens a table, also in the limit c -> 0 of an underflowed weight.
+    """
+    if n <= 0:
+        return 0
+    m = 1
+    for i in range(1, n):
         if np.random.random() < c / (i + c):
             m += 1
     return m
@@ -60,7 +65,7 @@ def override_counts(self_tables, beta, rho):
     L = self_tables.shape[0]
     w = np.zeros(L, dtype=np.int64)
     for j in range(L):
-        if self_tables[j] > 0:
+        if self_tables[j] > 0 and rho > 0.0:
             w[j] = np.random.binomial(self_tables[j], rho / (rho + beta[j] * (1.0 - rho)))
     return w
 
@@ -144,11 +149,15 @@ def log_dirichlet(conc):
     """Log of a Dirichlet draw, accurate for tiny concentrations.
 
     Gamma(a) for a << 1 underflows to 0; log Gamma(a) = log Gamma(a + 1) + log(U) / a is exact.
+    A concentration that underflowed to 0 gives a component of probability 0 (log -inf).
     """
     n = conc.shape[0]
     out = np.empty(n)
     mx = -np.inf
     for i in range(n):
+        if conc[i] <= 0.0:
+            out[i] = -np.inf
+            continue
         out[i] = math.log(np.random.standard_gamma(conc[i] + 1.0)) + math.log(np.random.random()) / conc[i]
         if out[i] > mx:
             mx = out[i]

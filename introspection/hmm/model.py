@@ -5,12 +5,12 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import logsumexp
 from tqdm import tqdm
 
 from introspection.hmm import concentrations as conc
 from introspection.hmm.emissions import RegressionPrior, design, empirical_scale
-from introspection.hmm.kernels import ffbs, forward_cumulative, mniw_draws, scatter_by_state, state_loglik
+from introspection.hmm.kernels import ffbs, mniw_draws, scatter_by_state, state_loglik
+from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
 
 EMISSIONS = ("ar", "gaussian")
 _TINY = 1e-300
@@ -22,7 +22,8 @@ class PosteriorSamples:
     """Posterior samples kept after burn-in; labels may differ between samples.
 
     W: (S, L, d, p) whitening matrices, lognorm: (S, L), log_pi0: (S, L), log_Pi: (S, L, L),
-    beta: (S, L), concentrations: (S, 3) columns gamma, alpha + kappa, rho.
+    beta: (S, L), concentrations: (S, 3) columns gamma, alpha + kappa, rho, occupancy: (S, L)
+    frames assigned to each state in the sweep the sample was kept from.
     """
 
     W: np.ndarray
@@ -31,6 +32,7 @@ class PosteriorSamples:
     log_Pi: np.ndarray
     beta: np.ndarray
     concentrations: np.ndarray
+    occupancy: np.ndarray
 
     def __len__(self) -> int:
         return self.W.shape[0]
@@ -190,20 +192,11 @@ class StickyHDPHMM:
         """Prefix log-likelihoods of `y` under every kept sample: (S, T - order)."""
         samples = self._fitted()
         y = self._check_one(y, self.dim_, "sequence")
-        X = design(y, self.lag)
-        S, L, d, p = samples.W.shape
-        P = X @ samples.W.reshape(S * L * d, p).T
-        out = np.empty((S, X.shape[0]))
-        for s in range(S):
-            ll = state_loglik(P[:, s * L * d:(s + 1) * L * d], samples.lognorm[s], d)
-            out[s] = forward_cumulative(ll, samples.log_pi0[s], samples.log_Pi[s])
-        return out
+        return sample_cumulative(samples.W, samples.lognorm, samples.log_pi0, samples.log_Pi, self.lag, y)
 
     def cumulative_log_likelihood(self, y) -> np.ndarray:
         """Posterior predictive log p(y_1..t | data) for every prefix t: (T,), the first `order` 0."""
-        per_sample = self.sample_cumulative_log_likelihoods(y)
-        mix = logsumexp(per_sample, axis=0) - np.log(per_sample.shape[0])
-        return np.concatenate([np.zeros(self.lag), mix])
+        return mixture_cumulative(self.sample_cumulative_log_likelihoods(y), self.lag)
 
     def log_likelihood(self, y) -> float:
         """Posterior predictive log-likelihood of a whole sequence (averaged over kept samples)."""
@@ -262,7 +255,8 @@ class _GibbsState:
 
     def snapshot(self):
         return (self.W.copy(), self.lognorm.copy(), np.log(self.pi0), np.log(self.Pi),
-                np.exp(self.log_beta), np.array(self.concentrations()))
+                np.exp(self.log_beta), np.array(self.concentrations()),
+                np.bincount(self.z, minlength=self.L))
 
     def _draw_emissions(self, rng):
         L, d, m = self.L, self.d, self.m

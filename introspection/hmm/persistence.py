@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 FORMAT = "sticky-hdp-hmm/1"
-_SAMPLE_FIELDS = ("W", "lognorm", "log_pi0", "log_Pi", "beta", "concentrations")
+_SAMPLE_FIELDS = ("W", "lognorm", "log_pi0", "log_Pi", "beta", "concentrations", "occupancy")
 
 
 def _settings(model) -> dict:
@@ -81,7 +81,7 @@ def load_model(cls, path):
     m = d * model.order if model.emission == "ar" else 1
     S = samples.W.shape[0]
     expected = {"W": (S, L, d, m + d), "lognorm": (S, L), "log_pi0": (S, L), "log_Pi": (S, L, L),
-                "beta": (S, L), "concentrations": (S, 3)}
+                "beta": (S, L), "concentrations": (S, 3), "occupancy": (S, L)}
     for name, shape in expected.items():
         if getattr(samples, name).shape != shape:
             raise ValueError(f"{path}: array {name} has shape {getattr(samples, name).shape}, "

@@ -1,0 +1,91 @@
+"""The model configurations of the paper's comparison, and the training settings."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """One row of the paper's Table I: the emission model and the features it sees.
+
+    kind: "hmm" (parametric Gaussian HMM fitted by EM, the baseline), "gaussian" (sHDP-HMM) or
+    "ar" (sHDP-VAR(order)-HMM); with_pose: the 6 pose values join the wrench and its derivative.
+    """
+
+    name: str
+    kind: str
+    order: int
+    with_pose: bool
+
+    @property
+    def lag(self) -> int:
+        return self.order if self.kind == "ar" else 0
+
+
+CONFIGS = {c.name: c for c in (
+    ModelConfig("hmm-wrench", "hmm", 0, False),
+    ModelConfig("shdp-hmm-wrench", "gaussian", 0, False),
+    ModelConfig("shdp-hmm-wrench-pose", "gaussian", 0, True),
+    ModelConfig("shdp-var1-wrench", "ar", 1, False),
+    ModelConfig("shdp-var1-wrench-pose", "ar", 1, True),
+    ModelConfig("shdp-var2-wrench", "ar", 2, False),
+    ModelConfig("shdp-var2-wrench-pose", "ar", 2, True),
+)}
+
+
+def get_config(name: str) -> ModelConfig:
+    try:
+        return CONFIGS[name]
+    except KeyError:
+        raise ValueError(f"unknown configuration {name!r}; choose from {', '.join(CONFIGS)}") from None
+
+
+@dataclass(frozen=True)
+class TrainingSettings:
+    """How skill models are trained and scored.
+
+    sweeps, truncation: of the Gibbs sampler (the paper: 500 and 20); scoring_samples: how many
+    kept posterior samples score new data (evenly spaced over the kept ones; each costs one
+    forward step per tick online); min_state_share: a sample's states holding less than this share
+    of the training frames (the sampler's strays of a few frames) are left out of scoring, which
+    keeps the per-tick work to the states that describe the skill; folds: the inner k-fold giving each training segment a
+    held-out curve for mu(t), sigma(t); model_rate_hz: signals are averaged over blocks of ticks
+    down to about this rate before features are taken (0 keeps the recorded rate); hmm_states:
+    states of the parametric baseline; k: the default anomaly threshold mu(t) - k sigma(t);
+    sigma_floor: the smallest sigma(t), in log-likelihood units.
+    """
+
+    sweeps: int = 500
+    truncation: int = 20
+    scoring_samples: int = 5
+    min_state_share: float = 0.005
+    folds: int = 5
+    model_rate_hz: float = 50.0
+    hmm_states: int = 5
+    k: float = 3.0
+    sigma_floor: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("sweeps", "truncation", "scoring_samples", "hmm_states"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, not {getattr(self, name)!r}")
+        if int(self.folds) != self.folds or self.folds < 2:
+            raise ValueError(f"folds must be a whole number >= 2, not {self.folds!r}")
+        if not self.model_rate_hz >= 0:
+            raise ValueError(f"model_rate_hz must be >= 0, not {self.model_rate_hz!r}")
+        if not 0 <= self.min_state_share < 1:
+            raise ValueError(f"min_state_share must lie in [0, 1), not {self.min_state_share!r}")
+        if not (self.k > 0 and self.sigma_floor > 0):
+            raise ValueError("k and sigma_floor must be positive")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainingSettings":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown training settings: {', '.join(sorted(unknown))}")
+        return cls(**d)

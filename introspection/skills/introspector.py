@@ -1,0 +1,216 @@
+"""The online introspector: skill identity and anomaly flag at every control tick.
+
+Constant work per tick: one forward step per skill model and kept sample when a block of ticks
+completes, nothing else in between. It reproduces the library's offline curves (`SkillLibrary.curves`)
+to rounding error, since both follow the same feature rules and the same forward recursion.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from introspection.skills.library import SkillLibrary
+from introspection.skills.signals import TickFeatures, decimation
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What the introspector says after a tick.
+
+    skill: the skill the executor is running; t: model frames since it started; loglik: the
+    cumulative log-likelihood of those frames under every skill model; identified: the model with
+    the largest; confidence: its posterior probability over the library's skills (uniform prior);
+    expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill; score:
+    (mu(t) - c(t)) / sigma(t); anomaly: c(t) below the threshold; skipped: this tick held no
+    finite signal and was left out; fresh: the models advanced on this tick.
+    """
+
+    skill: str
+    t: int
+    loglik: dict
+    identified: str | None
+    confidence: float
+    expected: float
+    threshold: float
+    score: float
+    anomaly: bool
+    skipped: bool = False
+    fresh: bool = False
+
+
+@njit(cache=True)
+def _forward_step(x, W, row0, lognorm, log_pi0, log_Pi, n_states, n_samples, la, cum, first):
+    """Advance every (model, sample) filter by one frame x = [psi; y]; update la and cum in place
+    and return each model's mixture log-likelihood.
+
+    W: (R, p) the whitening rows of every reachable state of every sample, stacked; row0[m, s]:
+    where sample s of model m begins in W (its states' d rows follow one another).
+    """
+    M, S, L = lognorm.shape
+    d = W.shape[0] // max(1, n_states.sum())
+    r = np.dot(W, x)
+    ll = np.empty(L)
+    nxt = np.empty(L)
+    out = np.empty(M)
+    for m in range(M):
+        for s in range(n_samples[m]):
+            n = n_states[m, s]
+            base = row0[m, s]
+            for k in range(n):
+                acc = 0.0
+                for i in range(base + k * d, base + (k + 1) * d):
+                    acc += r[i] * r[i]
+                ll[k] = lognorm[m, s, k] - 0.5 * acc
+            if first:
+                for k in range(n):
+                    nxt[k] = log_pi0[m, s, k] + ll[k]
+            else:
+                for k in range(n):
+                    mx = -np.inf
+                    for j in range(n):
+                        v = la[m, s, j] + log_Pi[m, s, j, k]
+                        if v > mx:
+                            mx = v
+                    if mx > -np.inf:
+                        acc = 0.0
+                        for j in range(n):
+                            acc += math.exp(la[m, s, j] + log_Pi[m, s, j, k] - mx)
+                        nxt[k] = mx + math.log(acc) + ll[k]
+                    else:
+                        nxt[k] = -np.inf
+            c = _lse(nxt[:n])
+            for k in range(n):
+                la[m, s, k] = nxt[k] - c
+            cum[m, s] += c
+        out[m] = _lse(cum[m, :n_samples[m]]) - math.log(n_samples[m])
+    return out
+
+
+@njit(cache=True)
+def _lse(x):
+    mx = -np.inf
+    for v in x:
+        if v > mx:
+            mx = v
+    if mx == -np.inf:
+        return mx
+    acc = 0.0
+    for v in x:
+        acc += math.exp(v - mx)
+    return mx + math.log(acc)
+
+
+def _expected_at(expected, t: int) -> tuple[float, float]:
+    """mu and sigma after t frames (frame index t - 1), extrapolated as ExpectedCurve.extended does."""
+    if t == 0:
+        return 0.0, 1.0
+    n = len(expected.mu)
+    if t <= n:
+        return float(expected.mu[t - 1]), float(expected.sigma[t - 1])
+    return float(expected.mu[-1] + expected.slope * (t - n)), float(expected.sigma[-1])
+
+
+class Introspector:
+    """Per-tick skill identification and anomaly detection with a `SkillLibrary`.
+
+    `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
+    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. `k` overrides the library's default
+    threshold width; `rate_hz` is the tick rate (the library's recording rate by default).
+    """
+
+    def __init__(self, library: SkillLibrary, k: float | None = None, rate_hz: float | None = None):
+        if not library.skills:
+            raise ValueError("the skill library holds no skill")
+        self.library = library
+        self.k = float(library.settings.k if k is None else k)
+        self.rate_hz = float(library.rate_hz if rate_hz is None else rate_hz)
+        self.q = decimation(self.rate_hz, library.settings.model_rate_hz)
+        if abs(self.rate_hz / self.q - library.rate_hz / library.q) > 1e-6 * self.rate_hz:
+            raise ValueError(f"tick rate {self.rate_hz} Hz gives model frames at {self.rate_hz / self.q} Hz; "
+                             f"the library was trained at {library.rate_hz / library.q} Hz")
+        self.names = list(library.skills)
+        self.order = library.config.lag
+        scorers = [library.skills[n].scorer for n in self.names]
+        M, S, L = len(scorers), max(len(s) for s in scorers), max(s.W.shape[1] for s in scorers)
+        d, p = scorers[0].W.shape[2:]
+        self.lognorm = np.zeros((M, S, L))
+        self.log_pi0 = np.full((M, S, L), -np.inf)
+        self.log_Pi = np.full((M, S, L, L), -np.inf)
+        self.n_states = np.zeros((M, S), dtype=np.int64)
+        self.n_samples = np.array([len(s) for s in scorers], dtype=np.int64)
+        for m, sc in enumerate(scorers):
+            n, l = sc.W.shape[:2]
+            self.lognorm[m, :n, :l] = sc.lognorm
+            self.log_pi0[m, :n, :l] = sc.log_pi0
+            self.log_Pi[m, :n, :l, :l] = sc.log_Pi
+            # reachable states are packed first; trailing ones cannot be entered
+            reach = np.isfinite(sc.log_pi0) | np.isfinite(sc.log_Pi).any(axis=1)
+            self.n_states[m, :n] = [np.flatnonzero(r).max() + 1 for r in reach]
+        rows = [sc.W[s, :self.n_states[m, s]].reshape(-1, p)
+                for m, sc in enumerate(scorers) for s in range(len(sc))]
+        self.W = np.ascontiguousarray(np.vstack(rows))
+        self.row0 = np.zeros((M, S), dtype=np.int64)
+        self.row0[self.n_states > 0] = np.cumsum([0] + [len(r) for r in rows[:-1]])
+        self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer)
+        self.expected = {n: library.skills[n].expected for n in self.names}
+        self.skill: str | None = None
+        self.verdict: Verdict | None = None
+
+    def _check_skill(self, skill: str) -> str:
+        if skill not in self.library.skills:
+            raise ValueError(f"unknown skill {skill!r}; the library has {', '.join(self.names)}")
+        return skill
+
+    def reset(self, skill: str) -> None:
+        """A new skill segment starts: filters and features begin afresh."""
+        self.skill = self._check_skill(skill)
+        self.features.reset()
+        self._la = np.zeros(self.log_pi0.shape)
+        self._cum = np.zeros(self.n_states.shape)
+        self._lags: list[np.ndarray] = []
+        self._frames = 0
+        self._mix = np.zeros(len(self.names))
+        self.verdict = self._idle = self._verdict(fresh=False, skipped=False)
+
+    def update(self, row, skill: str | None = None) -> Verdict:
+        """One tick. `skill` (if given) must be the running skill; a change of skill resets."""
+        if skill is not None and skill != self.skill:
+            self.reset(skill)
+        elif self.skill is None:
+            raise RuntimeError("call reset(skill) before the first update")
+        f = self.features.push(np.asarray(row, dtype=np.float64))
+        if f is None:
+            return self._idle
+        if not np.isfinite(f).all():
+            self.verdict = self._idle = self._verdict(fresh=False, skipped=True)
+            return self.verdict
+        self._frames += 1
+        self._lags.insert(0, f)
+        if len(self._lags) > self.order + 1:
+            self._lags.pop()
+        if self._frames > self.order:
+            x = np.concatenate(self._lags[1:] + [f]) if self.order else np.concatenate([[1.0], f])
+            self._mix = _forward_step(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi, self.n_states,
+                                      self.n_samples, self._la, self._cum, self._frames == self.order + 1)
+        self.verdict = self._verdict(fresh=True, skipped=False)
+        self._idle = replace(self.verdict, fresh=False)
+        return self.verdict
+
+    def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
+        t = self._frames
+        loglik = dict(zip(self.names, self._mix.tolist()))
+        if t > self.order:
+            best = int(np.argmax(self._mix))
+            identified = self.names[best]
+            w = np.exp(self._mix - self._mix[best])
+            confidence = float(1.0 / w.sum())
+        else:
+            identified, confidence = None, 1.0 / len(self.names)
+        mu, sigma = _expected_at(self.expected[self.skill], t)
+        c = loglik[self.skill]
+        score = (mu - c) / sigma
+        return Verdict(self.skill, t, loglik, identified, confidence, mu, mu - self.k * sigma, score,
+                       bool(t > self.order and score > self.k), skipped, fresh)

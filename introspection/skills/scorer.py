@@ -1,0 +1,106 @@
+"""A skill model's scorer: posterior samples in a compact form for offline and per-tick scoring."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import logsumexp
+
+from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
+
+_FIELDS = ("W", "lognorm", "log_pi0", "log_Pi")
+
+
+@dataclass
+class SkillScorer:
+    """S parameter samples of an HMM over one regression design (see `introspection.hmm`).
+
+    Each sample keeps only its occupied states, padded to a common count with states that cannot
+    be entered (log-probability -inf), so both the offline and the per-tick forward pass do work
+    in proportion to the states the data actually use.
+    """
+
+    order: int
+    W: np.ndarray        # (S, L, d, p)
+    lognorm: np.ndarray  # (S, L)
+    log_pi0: np.ndarray  # (S, L)
+    log_Pi: np.ndarray   # (S, L, L)
+
+    @property
+    def dim(self) -> int:
+        return self.W.shape[2]
+
+    def __len__(self) -> int:
+        return self.W.shape[0]
+
+    def cumulative(self, y: np.ndarray) -> np.ndarray:
+        """Posterior predictive prefix log-likelihoods of a segment's features: (T,)."""
+        y = np.asarray(y, dtype=np.float64)
+        if len(y) <= self.order:
+            return np.zeros(len(y))
+        per_sample = sample_cumulative(self.W, self.lognorm, self.log_pi0, self.log_Pi, self.order, y)
+        return mixture_cumulative(per_sample, self.order)
+
+    @classmethod
+    def from_sticky(cls, model, max_samples: int, min_share: float = 0.0) -> "SkillScorer":
+        """From a fitted StickyHDPHMM: up to `max_samples` of its kept samples, evenly spaced. Each
+        sample keeps the states that held more than `min_share` of the training frames in its sweep
+        (at least one frame), with its probabilities renormalised over them."""
+        s = model.samples_
+        pick = np.unique(np.linspace(0, len(s) - 1, min(max_samples, len(s))).round().astype(int))
+        keep = [np.flatnonzero((s.occupancy[i] > 0) & (s.occupancy[i] >= min_share * s.occupancy[i].sum()))
+                for i in pick]
+        width = max(len(k) for k in keep)
+        d, p = s.W.shape[2:]
+        W = np.zeros((len(pick), width, d, p))
+        lognorm = np.zeros((len(pick), width))
+        log_pi0 = np.full((len(pick), width), -np.inf)
+        log_Pi = np.full((len(pick), width, width), -np.inf)
+        for row, (i, k) in enumerate(zip(pick, keep)):
+            n = len(k)
+            W[row, :n] = s.W[i, k]
+            W[row, n:, :, -d:] = np.eye(d)  # unreachable padding, kept well defined
+            lognorm[row, :n] = s.lognorm[i, k]
+            log_pi0[row, :n] = s.log_pi0[i, k] - logsumexp(s.log_pi0[i, k])
+            sub = s.log_Pi[i][np.ix_(k, k)]
+            log_Pi[row, :n, :n] = sub - logsumexp(sub, axis=1, keepdims=True)
+        return cls(model.lag, W, lognorm, log_pi0, log_Pi)
+
+    @classmethod
+    def from_gaussian_hmm(cls, hmm) -> "SkillScorer":
+        """From an hmmlearn GaussianHMM with full covariances: one sample, no uncertainty."""
+        means, covars = hmm.means_, hmm.covars_
+        L, d = means.shape
+        W = np.empty((1, L, d, d + 1))
+        lognorm = np.empty((1, L))
+        for k in range(L):
+            # EM can leave a near-singular covariance on a state with few frames: clip its spectrum
+            vals, vecs = np.linalg.eigh((covars[k] + covars[k].T) / 2)
+            vals = np.maximum(vals, 1e-6 * max(vals.max(), 1e-12))
+            C = np.linalg.cholesky((vecs * vals) @ vecs.T)
+            Cinv = np.linalg.inv(C)
+            W[0, k, :, 0] = -Cinv @ means[k]
+            W[0, k, :, 1:] = Cinv
+            lognorm[0, k] = -np.log(np.diag(C)).sum() - 0.5 * d * np.log(2 * np.pi)
+        with np.errstate(divide="ignore"):
+            return cls(0, W, lognorm, np.log(hmm.startprob_)[None], np.log(hmm.transmat_)[None])
+
+    def to_arrays(self) -> dict:
+        return {name: getattr(self, name) for name in _FIELDS}
+
+    @classmethod
+    def from_arrays(cls, order: int, arrays: dict, where: str) -> "SkillScorer":
+        try:
+            W, lognorm, log_pi0, log_Pi = (np.asarray(arrays[name], dtype=np.float64) for name in _FIELDS)
+        except KeyError as exc:
+            raise ValueError(f"{where}: missing array {exc.args[0]}") from None
+        if W.ndim != 4:
+            raise ValueError(f"{where}: W must have 4 dimensions, has shape {W.shape}")
+        S, L, d, p = W.shape
+        for name, arr, shape in (("lognorm", lognorm, (S, L)), ("log_pi0", log_pi0, (S, L)),
+                                 ("log_Pi", log_Pi, (S, L, L))):
+            if arr.shape != shape:
+                raise ValueError(f"{where}: {name} has shape {arr.shape}, expected {shape}")
+        if p != d * order + d and not (order == 0 and p == d + 1):
+            raise ValueError(f"{where}: W has {p} columns, which fits no VAR({order}) of dimension {d}")
+        return cls(order, W, lognorm, log_pi0, log_Pi)

@@ -1,0 +1,153 @@
+"""The skill library and the online introspector on small synthetic trials."""
+import json
+
+import numpy as np
+import pytest
+
+from introspection import Introspector, SkillLibrary, TrainingSettings
+from introspection.evaluation.metrics import identify
+
+from skill_trials import SKILLS, make_trial
+
+SETTINGS = TrainingSettings(sweeps=40, folds=3, truncation=8, scoring_samples=3, model_rate_hz=50.0)
+
+
+@pytest.fixture(scope="module")
+def trials():
+    return [make_trial(seed, length=300) for seed in range(6)]
+
+
+@pytest.fixture(scope="module")
+def library(trials):
+    return SkillLibrary.train(trials[:5], "shdp-var1-wrench", SETTINGS, progress=False)
+
+
+def segment(trial, skill):
+    sl = trial.segment(skill)
+    return trial.wrench[sl], trial.pose[sl]
+
+
+def test_held_out_segments_are_identified(library, trials):
+    for skill in SKILLS:
+        result = identify(library.curves(*segment(trials[5], skill)), skill)
+        assert result.correct, skill
+    assert set(library.skills) == set(SKILLS)
+    assert all(not m.info["in_sample"] and m.info["segments"] == 5 for m in library.skills.values())
+
+
+def online_curves(intro, trial, skill, nan_ticks=()):
+    sl = trial.segment(skill)
+    intro.reset(skill)
+    fresh, verdicts = [], []
+    for i in range(sl.start, sl.stop):
+        row = np.r_[trial.wrench[i], trial.pose[i]]
+        if i - sl.start in nan_ticks:
+            row[:6] = np.nan
+        v = intro.update(row, skill=skill)
+        verdicts.append(v)
+        if v.fresh:
+            fresh.append([v.loglik[n] for n in intro.names])
+    return np.array(fresh), verdicts
+
+
+@pytest.mark.parametrize("config", ["shdp-var2-wrench-pose", "shdp-hmm-wrench", "hmm-wrench"])
+def test_online_introspector_reproduces_the_offline_curves(config, trials):
+    lib = SkillLibrary.train(trials[:2], config, SETTINGS, progress=False)
+    intro = Introspector(lib)
+    assert intro.q == 2
+    for skill in SKILLS:
+        online, _ = online_curves(intro, trials[5], skill)
+        offline = lib.curves(*segment(trials[5], skill))
+        np.testing.assert_allclose(online, np.column_stack([offline[n] for n in intro.names]),
+                                   rtol=1e-9, atol=1e-9)
+
+
+def test_a_nan_tick_is_flagged_and_skipped_without_corrupting_the_filters(library, trials):
+    intro = Introspector(library)
+    trial = trials[5]
+    online, verdicts = online_curves(intro, trial, "align", nan_ticks=(20, 21))  # one whole block
+    assert any(v.skipped for v in verdicts) and not verdicts[-1].skipped
+    w, p = segment(trial, "align")
+    w = w.copy()
+    w[20:22] = np.nan
+    offline = library.curves(w, p)
+    np.testing.assert_allclose(online, np.column_stack([offline[n] for n in intro.names]), rtol=1e-9)
+    assert np.all(np.isfinite(online))
+
+
+def test_verdicts_identify_the_skill_and_flag_an_anomaly(library, trials):
+    intro = Introspector(library)
+    _, nominal = online_curves(intro, trials[5], "insert")
+    assert nominal[-1].identified == "insert" and nominal[-1].confidence > 0.99
+    assert nominal[-1].threshold < nominal[-1].expected
+    assert not any(v.anomaly for v in nominal)
+    _, shifted = online_curves(intro, make_trial(99, length=300, gain=3.0), "insert")
+    assert any(v.anomaly for v in shifted)
+    assert shifted[-1].score > nominal[-1].score + intro.k
+
+
+def test_unknown_skill_raises(library):
+    intro = Introspector(library)
+    with pytest.raises(ValueError, match="unknown skill 'screw'"):
+        intro.reset("screw")
+    with pytest.raises(RuntimeError, match="reset"):
+        Introspector(library).update(np.zeros(12))
+
+
+def test_save_and_load_give_identical_curves(library, trials, tmp_path):
+    library.save(tmp_path / "lib")
+    loaded = SkillLibrary.load(tmp_path / "lib")
+    for skill in SKILLS:
+        a, b = library.curves(*segment(trials[5], skill)), loaded.curves(*segment(trials[5], skill))
+        for name in SKILLS:
+            np.testing.assert_array_equal(a[name], b[name])
+    assert loaded.config == library.config and loaded.settings == library.settings
+    assert not any(p.name.endswith(".tmp") for p in (tmp_path / "lib").iterdir())
+
+
+def test_load_errors_name_the_problem(library, tmp_path):
+    with pytest.raises(FileNotFoundError, match="no library.json"):
+        SkillLibrary.load(tmp_path)
+    library.save(tmp_path / "lib")
+    doc = json.loads((tmp_path / "lib" / "library.json").read_text())
+    (tmp_path / "lib" / "library.json").write_text(json.dumps({**doc, "format": "other/2"}))
+    with pytest.raises(ValueError, match="other/2"):
+        SkillLibrary.load(tmp_path / "lib")
+    (tmp_path / "lib" / "library.json").write_text(json.dumps({**doc, "config": "shdp-var9"}))
+    with pytest.raises(ValueError, match="unknown configuration 'shdp-var9'"):
+        SkillLibrary.load(tmp_path / "lib")
+
+
+def test_a_new_skill_is_added_without_retraining_the_others(trials):
+    three = [t.without_short_skills(0) for t in trials[:4]]
+    lib = SkillLibrary.train(three, "shdp-var1-wrench", SETTINGS, skills=["approach", "align", "insert"],
+                             progress=False)
+    before = {n: m.scorer.W.copy() for n, m in lib.skills.items()}
+    lib.add_skill("mate", trials[:4], progress=False)
+    assert list(lib.skills) == ["approach", "align", "insert", "mate"]
+    for n, W in before.items():
+        np.testing.assert_array_equal(lib.skills[n].scorer.W, W)
+    assert identify(lib.curves(*segment(trials[5], "mate")), "mate").correct
+    with pytest.raises(ValueError, match="already in the library"):
+        lib.add_skill("mate", trials[:4])
+
+
+def test_parallel_training_equals_serial(trials):
+    serial = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, n_jobs=1, progress=False)
+    parallel = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, n_jobs=2, progress=False)
+    for name in SKILLS:
+        np.testing.assert_array_equal(serial.skills[name].scorer.W, parallel.skills[name].scorer.W)
+        np.testing.assert_array_equal(serial.skills[name].expected.mu, parallel.skills[name].expected.mu)
+
+
+def test_training_input_errors(trials):
+    with pytest.raises(ValueError, match="no trials"):
+        SkillLibrary.train([], "shdp-var1-wrench", SETTINGS)
+    with pytest.raises(ValueError, match="unknown configuration"):
+        SkillLibrary.train(trials, "var7", SETTINGS)
+    with pytest.raises(ValueError, match="no usable segment of skill"):
+        SkillLibrary.train(trials[:2], "shdp-var1-wrench", SETTINGS, skills=["screw"])
+    no_pose = make_trial(7, length=300)
+    no_pose.pose[:] = np.nan
+    with pytest.raises(ValueError, match="needs it"):
+        SkillLibrary.train([no_pose], "shdp-var1-wrench-pose", SETTINGS)
