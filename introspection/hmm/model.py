@@ -5,6 +5,7 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from introspection.hmm import concentrations as conc
@@ -163,6 +164,17 @@ class StickyHDPHMM:
         kept = []
         trace = {k: np.empty(sweeps) for k in ("loglik", "n_states", "gamma", "alpha_plus_kappa", "rho")}
         show = sys.stderr.isatty() if self.progress is None else self.progress
+        # the sweep's matrix products are small: BLAS threads only contend, badly so on a busy machine
+        with threadpool_limits(limits=1):
+            self._run(state, rng, sweeps, burn_in, kept, trace, show)
+        if not kept:
+            kept.append(state.snapshot())
+        self.samples_ = PosteriorSamples(*(np.stack(parts) for parts in zip(*kept)))
+        self.trace_ = trace
+        self.state_sequences_ = [self._pad(state.z[a:b]) for a, b in zip(offsets[:-1], offsets[1:])]
+        return self
+
+    def _run(self, state, rng, sweeps, burn_in, kept, trace, show) -> None:
         for it in tqdm(range(sweeps), desc="Gibbs sweeps", disable=not show, leave=False):
             loglik = state.sweep(rng)
             trace["loglik"][it] = loglik
@@ -170,12 +182,6 @@ class StickyHDPHMM:
             trace["gamma"][it], trace["alpha_plus_kappa"][it], trace["rho"][it] = state.concentrations()
             if it >= burn_in and (it - burn_in + 1) % self.thin == 0:
                 kept.append(state.snapshot())
-        if not kept:
-            kept.append(state.snapshot())
-        self.samples_ = PosteriorSamples(*(np.stack(parts) for parts in zip(*kept)))
-        self.trace_ = trace
-        self.state_sequences_ = [self._pad(state.z[a:b]) for a, b in zip(offsets[:-1], offsets[1:])]
-        return self
 
     def _pad(self, z: np.ndarray) -> np.ndarray:
         """Label the `order` conditioned-on frames with the state of the first modelled frame."""
