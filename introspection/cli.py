@@ -22,6 +22,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
                  "record snap-assembly trials by running the executor on the simulated world"),
     "run": ("introspection.commands.run",
             "run the snap assembly once with live introspection (simulated world, jr3-can or jr3-udp)"),
+    "train": ("introspection.commands.train",
+              "train a skill library (one model per skill) on nominal trials"),
+    "evaluate": ("introspection.commands.evaluate",
+                 "skill identification, decision times and anomaly ROC of a trained library on trials"),
+    "crossval": ("introspection.commands.crossval",
+                 "the paper's Table I and ROC by outer k-fold cross-validation over configurations"),
 }
 
 

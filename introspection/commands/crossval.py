@@ -1,0 +1,49 @@
+"""`introspect crossval`: the paper's Table I and Fig. 4 by outer k-fold cross-validation.
+
+Every nominal trial is scored by a library trained without it; anomalous trials are dealt to the
+fold libraries round robin (see `introspection.evaluation.protocol`)."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
+from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
+                                                  settings_from, show_progress, skills_from)
+from introspection.evaluation.protocol import run_crossval
+from introspection.skills import CONFIGS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("data", nargs="+", type=Path, metavar="DATA", help="nominal trials")
+    parser.add_argument("--anomalous", nargs="+", type=Path, default=[], metavar="DATA",
+                        help="anomalous trials, for the ROC and AUC")
+    parser.add_argument("--folds", type=int, required=True,
+                        help="outer folds (the number of nominal trials: leave-one-out)")
+    parser.add_argument("--configs", required=True,
+                        help=f"comma-separated configurations, or 'all' ({', '.join(CONFIGS)})")
+    parser.add_argument("--json", type=Path, required=True, help="write the results here")
+    parser.add_argument("--plots", type=Path, help="folder for the Fig. 3 curves (first fold), the ROC and table.md")
+    add_training_options(parser)
+    add_data_options(parser)
+
+
+def run(args) -> int:
+    configs = list(CONFIGS) if args.configs.strip() == "all" else [c.strip() for c in args.configs.split(",") if c.strip()]
+    if not configs:
+        raise ValueError(f"--configs {args.configs!r} names no configuration")
+    settings = settings_from(args)
+    nominal = load_all(args.data, args)
+    anomalous = load_all(args.anomalous, args, "--anomalous") if args.anomalous else []
+    run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
+                        progress=show_progress(args), skills=skills_from(args))
+    write_json(args.json, run_.result)
+    if args.plots:
+        panels = {c: curve_panels(run_.first_fold_scored[c], run_.first_fold_expected[c]) for c in configs}
+        write_plots(args.plots, run_.result, panels, settings.k, run_.frame_rate_hz)
+    for c, r in run_.result["configs"].items():
+        an = r["anomaly"]
+        print(f"{c}: overall accuracy {100 * r['overall_accuracy']:.2f} %"
+              + (f", AUC {an['auc']:.3f}" if an else ""))
+    print(f"written to {args.json}")
+    return 0

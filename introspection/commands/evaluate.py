@@ -1,0 +1,45 @@
+"""`introspect evaluate`: score nominal (and anomalous) trials with a trained skill library."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
+from introspection.commands.trial_options import load_all
+from introspection.evaluation.protocol import result_json, score_trials
+from introspection.skills import SkillLibrary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--library", type=Path, required=True, help="skill library folder (introspect train)")
+    parser.add_argument("--nominal", nargs="+", type=Path, required=True, metavar="DATA",
+                        help="nominal trials (not used in training, for an honest result)")
+    parser.add_argument("--anomalous", nargs="+", type=Path, default=[], metavar="DATA",
+                        help="anomalous trials, for the ROC and AUC")
+    parser.add_argument("--json", type=Path, required=True, help="write the results here")
+    parser.add_argument("--plots", type=Path, help="folder for the Fig. 3 curves, the ROC and table.md")
+    parser.add_argument("--min-skill-samples", type=int, default=2, metavar="N",
+                        help="drop skills shorter than N samples (HIRO's one-sample align); default 2")
+    parser.add_argument("--skip-bad", action="store_true", help="leave out unreadable trials with a warning")
+
+
+def run(args) -> int:
+    lib = SkillLibrary.load(args.library)
+    nominal = load_all(args.nominal, args, "--nominal")
+    anomalous = load_all(args.anomalous, args, "--anomalous") if args.anomalous else []
+    scored = score_trials(lib, nominal, anomalous)
+    if not scored.identifications:
+        raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")
+    result = result_json(scored, list(lib.skills))
+    result["config"] = lib.config.name
+    write_json(args.json, result)
+    if args.plots:
+        expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
+        write_plots(args.plots, {"configs": {lib.config.name: result}},
+                    {lib.config.name: curve_panels(scored, expected)}, lib.settings.k, lib.rate_hz / lib.q)
+    an = result["anomaly"]
+    print(f"{lib.config.name}: overall accuracy {100 * result['overall_accuracy']:.2f} % over "
+          f"{len(scored.identifications)} segments"
+          + (f", AUC {an['auc']:.3f} ({an['n_nominal']} nominal, {an['n_anomalous']} anomalous)" if an else "")
+          + f"; written to {args.json}")
+    return 0

@@ -1,0 +1,31 @@
+"""`introspect train`: train a skill library (one model per skill) on nominal trials and save it."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
+                                                  settings_from, show_progress, skills_from)
+from introspection.skills import CONFIGS, SkillLibrary
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("data", nargs="+", type=Path, metavar="DATA",
+                        help="nominal trials: dataset, group or trial folders (own format or HIRO)")
+    parser.add_argument("--out", type=Path, required=True, help="library folder to write")
+    parser.add_argument("--config", default="shdp-var2-wrench-pose",
+                        help=f"model configuration ({', '.join(CONFIGS)}); default shdp-var2-wrench-pose")
+    add_training_options(parser)
+    add_data_options(parser)
+
+
+def run(args) -> int:
+    settings = settings_from(args)
+    trials = load_all(args.data, args)
+    lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,
+                             progress=show_progress(args))
+    lib.save(args.out)
+    seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
+    print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
+          f"({seconds:.1f} s of final-model fitting); saved to {args.out}")
+    return 0

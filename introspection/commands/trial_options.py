@@ -1,0 +1,75 @@
+"""Options shared by `introspect train`, `evaluate` and `crossval`: loading trials and the
+training settings."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+
+from introspection.datasets import load_trials
+from introspection.skills import TrainingSettings
+
+
+def add_data_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--min-skill-samples", type=int, default=2, metavar="N",
+                        help="drop skills shorter than N samples from every trial (HIRO's one-sample "
+                             "align from S-22 on); default 2")
+    parser.add_argument("--skip-bad", action="store_true",
+                        help="leave out trials that cannot be read, with a warning, instead of stopping")
+    parser.add_argument("--skills", help="comma-separated skills to model (default: every skill of the "
+                                         "training trials)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def add_training_options(parser: argparse.ArgumentParser) -> None:
+    d = TrainingSettings()
+    parser.add_argument("--sweeps", type=int, default=d.sweeps, help=f"Gibbs sweeps per model (default {d.sweeps})")
+    parser.add_argument("--seed", type=int, default=d.seed, help=f"seed (default {d.seed})")
+    parser.add_argument("--inner-folds", type=int, default=d.folds, metavar="K",
+                        help=f"inner k-fold giving the expected curves (default {d.folds})")
+    parser.add_argument("--model-rate", type=float, default=d.model_rate_hz, metavar="HZ",
+                        help=f"rate the features are averaged down to, 0 keeps the recorded rate "
+                             f"(default {d.model_rate_hz:g})")
+    parser.add_argument("--truncation", type=int, default=d.truncation,
+                        help=f"states of the weak-limit sticky HDP (default {d.truncation})")
+    parser.add_argument("--k", type=float, default=d.k,
+                        help=f"anomaly threshold mu - k sigma stored in the library (default {d.k:g})")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
+
+
+def settings_from(args) -> TrainingSettings:
+    return TrainingSettings(sweeps=args.sweeps, seed=args.seed, folds=args.inner_folds,
+                            model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k)
+
+
+def skills_from(args) -> list[str] | None:
+    if not args.skills:
+        return None
+    names = [s.strip() for s in args.skills.split(",") if s.strip()]
+    if not names:
+        raise ValueError(f"--skills {args.skills!r} names no skill")
+    return names
+
+
+def show_progress(args) -> bool:
+    return not args.quiet and os.isatty(sys.stderr.fileno())
+
+
+def load_all(paths, args, what: str = "DATA") -> list:
+    """The trials under every path, in the order given; unreadable trials stop the command or, with
+    --skip-bad, are reported on stderr and left out."""
+    trials = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for path in paths:
+            trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    names = [t.name for t in trials]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{what}: trial(s) given more than once: {', '.join(dup)}")
+    if not trials:
+        raise ValueError(f"{what}: no trials")
+    return trials

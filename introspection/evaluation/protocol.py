@@ -1,0 +1,206 @@
+"""The paper's evaluation protocol: skill identification and anomaly detection on trials.
+
+- ``evaluate(library, nominal, anomalous)``: every skill segment of the nominal trials is scored by
+  every skill model of the library and identified (accuracy and decision time per skill, overall
+  accuracy); every trial, nominal or anomalous, gets the anomaly score of its segments against the
+  expected curves of their own skills, and the nominal and anomalous scores give the ROC and AUC.
+  A segment too short to score (fewer feature frames than the model order plus two, the same rule
+  as in training) or of a skill the library lacks is skipped and counted; a trial with no scorable
+  segment gets no score and is counted.
+- ``crossval(trials, anomalous, folds, configs, settings)``: outer k-fold over the nominal trials
+  (``folds == len(trials)`` is leave-one-out). Per configuration and fold, a library is trained on
+  the other folds and scores the held-out trials, so every nominal result comes from a model that
+  did not see the trial. The anomalous trials are dealt to the fold libraries round robin (the j-th
+  anomalous trial, in name order, is scored by the library of fold j mod k), so each is scored once
+  by a library of the same training size as the nominal trials'.
+
+(configuration, fold) jobs run in parallel with joblib; each job's seed is fixed by the settings'
+seed and the fold number, so a parallel run equals a serial one.
+"""
+from __future__ import annotations
+
+import os
+import time
+import zlib
+from dataclasses import dataclass, field, replace
+from typing import Iterable, Sequence
+
+import numpy as np
+from joblib import Parallel, delayed
+from tqdm import tqdm
+
+from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
+from introspection.skills.config import TrainingSettings, get_config
+from introspection.skills.library import SkillLibrary
+
+
+@dataclass
+class Scored:
+    """Everything one library said about a set of trials (kept in memory for plots)."""
+
+    identifications: list[Identification] = field(default_factory=list)
+    nominal_scores: dict[str, float] = field(default_factory=dict)      # trial name -> score
+    anomalous_scores: dict[str, float] = field(default_factory=dict)
+    curves: dict[str, list[np.ndarray]] = field(default_factory=dict)   # own-model curves, nominal
+    anomalous_curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    skipped_segments: int = 0
+    unscored_trials: list[str] = field(default_factory=list)
+
+
+def _segment_curves(library: SkillLibrary, trial, seg):
+    """Curves of one segment under every model, or None when it is too short to score."""
+    if seg.name not in library.skills or len(seg) < library.q * (library.config.lag + 2):
+        return None
+    pose = trial.pose[seg.slice]
+    if library.config.with_pose and not np.isfinite(pose).all():
+        raise ValueError(f"trial {trial.name!r}: no pose recorded in skill {seg.name!r}, "
+                         f"configuration {library.config.name} needs it")
+    curves = library.curves(trial.wrench[seg.slice], pose)
+    if len(curves[seg.name]) < library.config.lag + 2:  # rows lost to missing samples
+        return None
+    return curves
+
+
+def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Iterable = (),
+                 out: Scored | None = None) -> Scored:
+    """Identify the nominal trials' segments and score every trial; adds to ``out`` if given."""
+    out = out or Scored()
+    for trials, is_nominal in ((nominal, True), (anomalous, False)):
+        for trial in trials:
+            scores = []
+            for seg in trial.skills:
+                curves = _segment_curves(library, trial, seg)
+                if curves is None:
+                    out.skipped_segments += 1
+                    continue
+                own = curves[seg.name]
+                if is_nominal:
+                    out.identifications.append(identify(curves, seg.name))
+                (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
+                scores.append(float(anomaly_score_curve(own, library.skills[seg.name].expected).max()))
+            if not scores:
+                out.unscored_trials.append(trial.name)
+                continue
+            (out.nominal_scores if is_nominal else out.anomalous_scores)[trial.name] = max(scores)
+    return out
+
+
+def result_json(scored: Scored, skills: Sequence[str]) -> dict:
+    """The evaluate JSON of DESIGN.md, with counts of what was skipped and the trial scores."""
+    have = scored.nominal_scores and scored.anomalous_scores
+    out = summary(scored.identifications,
+                  list(scored.nominal_scores.values()) if have else None,
+                  list(scored.anomalous_scores.values()) if have else None, skills)
+    out["skipped"] = {"segments_too_short": scored.skipped_segments,
+                      "unscored_trials": sorted(scored.unscored_trials)}
+    out["scores"] = {"nominal": dict(sorted(scored.nominal_scores.items())),
+                     "anomalous": dict(sorted(scored.anomalous_scores.items()))}
+    return out
+
+
+def evaluate(library: SkillLibrary, nominal_trials, anomalous_trials=()) -> dict:
+    """The evaluate JSON for one trained library (the anomaly entry is None without anomalous
+    trials or without a scorable trial on either side)."""
+    nominal_trials = list(nominal_trials)
+    if not nominal_trials:
+        raise ValueError("evaluate: no nominal trials")
+    scored = score_trials(library, nominal_trials, anomalous_trials)
+    if not scored.identifications:
+        raise ValueError("evaluate: no nominal segment long enough to score, of the library's skills "
+                         f"{list(library.skills)}")
+    return result_json(scored, list(library.skills))
+
+
+# -- cross-validation ---------------------------------------------------------------------------
+def outer_folds(n: int, folds: int, seed: int) -> list[np.ndarray]:
+    """Held-out trial indices of each outer fold (a seeded shuffle split into ``folds`` parts)."""
+    if int(folds) != folds or not 2 <= folds <= n:
+        raise ValueError(f"folds must be a whole number between 2 and the number of nominal trials "
+                         f"({n}), got {folds!r}")
+    order = np.random.default_rng(np.random.SeedSequence([seed, 0x0F01D])).permutation(n)
+    return [np.sort(part) for part in np.array_split(order, int(folds))]
+
+
+def fold_settings(settings: TrainingSettings, fold: int) -> TrainingSettings:
+    """The training settings of one outer fold: its own seed, fixed by the base seed."""
+    seed = np.random.SeedSequence([settings.seed, zlib.crc32(b"outer-fold"), fold]).generate_state(1)[0]
+    return replace(settings, seed=int(seed))
+
+
+def _fold_job(config: str, fold: int, train, held, anomalous, settings, skills):
+    start = time.perf_counter()
+    lib = SkillLibrary.train(train, config, fold_settings(settings, fold), skills=skills, progress=False)
+    scored = score_trials(lib, held, anomalous)
+    expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
+    return scored, expected, list(lib.skills), lib.rate_hz / lib.q, time.perf_counter() - start
+
+
+@dataclass
+class CrossvalRun:
+    """The crossval JSON plus, per configuration, the scored results and the first fold's
+    expected curves (for the Fig. 3 plots)."""
+
+    result: dict
+    scored: dict[str, Scored]
+    first_fold_expected: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
+    first_fold_scored: dict[str, Scored]
+    frame_rate_hz: float
+
+
+def crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
+             settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
+             skills: Sequence[str] | None = None) -> dict:
+    """The crossval JSON: ``{"configs": {name: evaluate JSON}, "folds", "anomalous_folds",
+    "settings", "seconds"}``; see the module docstring."""
+    return run_crossval(trials, anomalous, folds, configs, settings, n_jobs, progress, skills).result
+
+
+def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
+                 settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
+                 skills: Sequence[str] | None = None) -> CrossvalRun:
+    """``crossval`` keeping the curves and the first fold's expected curves for plots."""
+    trials, anomalous = list(trials), sorted(anomalous, key=lambda t: t.name)
+    settings = settings or TrainingSettings()
+    configs = list(dict.fromkeys(configs))
+    if not configs:
+        raise ValueError("crossval: no configurations")
+    for c in configs:
+        get_config(c)
+    plan = outer_folds(len(trials), folds, settings.seed)
+    k = len(plan)
+    names = list(skills) if skills else list(dict.fromkeys(s.name for t in trials for s in t.skills))
+    jobs = []
+    for c in configs:
+        for f, held in enumerate(plan):
+            held_set = set(held.tolist())
+            jobs.append((c, f, [t for i, t in enumerate(trials) if i not in held_set],
+                         [trials[i] for i in held], anomalous[f::k]))
+    show = os.isatty(2) if progress is None else progress
+    tasks = (delayed(_fold_job)(c, f, train, held, anom, settings, names)
+             for c, f, train, held, anom in jobs)
+    results = list(tqdm(Parallel(n_jobs=n_jobs, return_as="generator")(tasks), total=len(jobs),
+                        desc="crossval", unit="fold", disable=not show))
+    out = {"configs": {}, "folds": [[trials[i].name for i in held] for held in plan],
+           "anomalous_folds": [[t.name for t in anomalous[f::k]] for f in range(k)],
+           "settings": settings.to_dict(), "seconds": {}}
+    scored_all, first_expected, first_scored, rate = {}, {}, {}, None
+    for c in configs:
+        total, secs = Scored(), 0.0
+        for (jc, f, *_), (scored, expected, lib_skills, rate, sec) in zip(jobs, results):
+            if jc != c:
+                continue
+            if f == 0:
+                first_expected[c], first_scored[c] = expected, scored
+            total.identifications += scored.identifications
+            total.nominal_scores.update(scored.nominal_scores)
+            total.anomalous_scores.update(scored.anomalous_scores)
+            for src, dst in ((scored.curves, total.curves), (scored.anomalous_curves, total.anomalous_curves)):
+                for n, cs in src.items():
+                    dst.setdefault(n, []).extend(cs)
+            total.skipped_segments += scored.skipped_segments
+            total.unscored_trials += scored.unscored_trials
+            secs += sec
+        scored_all[c] = total
+        out["configs"][c] = result_json(total, lib_skills)
+        out["seconds"][c] = round(secs, 1)
+    return CrossvalRun(out, scored_all, first_expected, first_scored, rate)
