@@ -14,10 +14,11 @@ and holds the mating force. The rim height is taken from where the first approac
 starts (`rim_z`), so the task does not depend on absolute coordinates.
 
 Recoveries by kind (what the world needs; `diagnose` names the kind when the detector did not):
-- misaligned: the front snaps sat on the lead-in, off the slots: lift, shift the approach by the
-  contact height plus the slot clearance along the lateral contact force, approach again;
-- wedged: back off until the hooks are out of the slots (3 mm above the rim), approach again
-  with the part upright, insert again;
+- misaligned: the front snaps sat on the lead-in, off the slots: lift, go back to the start pose
+  shifted by the contact height plus the slot clearance along the lateral contact force, and
+  approach again;
+- wedged: back off until the hooks are out of the slots (3 mm above the rim), go back to the start
+  pose and approach, align and insert again (the jam does not recur);
 - collision: hold still until the wrench has settled, then resume the interrupted skill;
 - missing_part, slip: not recoverable: give up (the trial fails safe, arm stopped).
 """
@@ -45,14 +46,15 @@ class SnapGuard(Plugin):
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
     below `lead_in_band` m above the rim), slip (insert travels more than
     `slip_travel` m without a snap; the collision check is off during the insertion, whose snap
-    releases jolt the part sideways). Also keeps `rim_z` and the lateral force at the last contact,
+    releases jolt the part sideways; `seated_depth` m below the rim the part is through). Keeps the
+    trial's first start pose, `rim_z` and the lateral force at the last contact,
     which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
     another plugin, e.g. the introspector, is to be the only detector)."""
 
     def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=55.0, jump_force=12.0,
                  level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008,
-                 detect=True):
-        self.detect = detect
+                 seated_depth=0.0022, detect=True):
+        self.detect, self.seated_depth = detect, seated_depth
         self.contact_distance, self.high_contact = contact_distance, high_contact
         self.lead_in_band = lead_in_band
         self.wedge_force, self.jump_force, self.level_tau = wedge_force, jump_force, level_tau
@@ -62,6 +64,7 @@ class SnapGuard(Plugin):
 
     def _new_trial(self):
         self.rim_z = None
+        self.start_pose = None
         self.lateral = np.zeros(2)
         self._level = None
         self._skill_start = None
@@ -72,6 +75,7 @@ class SnapGuard(Plugin):
 
     def on_skill_start(self, skill, obs):
         if self.rim_z is None and skill == "approach":
+            self.start_pose = np.array(obs.state.pose, float)
             self.rim_z = float(obs.state.pose[2]) - self.contact_distance
         self._skill_start = np.array(obs.state.pose, float)
         self._level = None
@@ -114,32 +118,38 @@ class SnapGuard(Plugin):
 
 def diagnose(ctx, guard: SnapGuard) -> str:
     """The anomaly kind from the current signals, for an anomaly raised without one."""
-    obs, rim = ctx.obs, guard.rim_z
+    obs, rim, skill = ctx.obs, guard.rim_z, ctx.skill.name
     z, push = float(obs.state.pose[2]), float(obs.wrench[2])
-    if rim is not None and push > 2.0 and guard._high(z) and ctx.skill.name != "mate":
+    if rim is None:
+        return "collision"
+    if skill in ("approach", "align") and push > 2.0 and guard._high(z):
         return "misaligned"
-    if ctx.skill.name == "insert" and push > 0.8 * guard.wedge_force:
-        return "wedged"
-    if rim is not None and ctx.skill.name == "approach" and z < rim - guard.overtravel:
+    if skill == "approach" and z < rim - guard.overtravel:
         return "missing_part"
-    if ctx.skill.name == "insert" and ctx.start_pose[2] - z > guard.slip_travel:
-        return "slip"
+    if skill == "insert":
+        if ctx.start_pose[2] - z > guard.slip_travel:
+            return "slip"
+        if z > rim - guard.seated_depth:  # not through yet: stuck on the way in
+            return "wedged"
     return "collision"
 
 
-def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.01, settle_s=0.5):
-    """The snap assembly's recovery registry (see the module docstring)."""
+def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, travel_speed=0.02,
+                    settle_s=0.5):
+    """The snap assembly's recovery registry (see the module docstring). A retried approach starts
+    from the trial's first start pose, so that it looks like a first one to the introspector."""
     reg = RecoveryRegistry()
     approach = task.skill("approach")
 
-    def upright_above(ctx, z, xy_shift=(0.0, 0.0), pitch=None):
-        pose = np.array(ctx.obs.state.pose, float)
-        pose[0] += xy_shift[0]
-        pose[1] += xy_shift[1]
-        pose[2] = z
-        if pitch is not None:
-            pose[4] = pitch
-        return pose
+    def restart(ctx, shift=(0.0, 0.0)):
+        """Lift clear of the part (slowly, in contact), then travel to the start pose + shift."""
+        up = np.array(ctx.obs.state.pose, float)
+        up[2] = max(up[2], guard.rim_z + 0.003) + lift
+        yield from ctx.move_to(up, speed)
+        start = guard.start_pose.copy()
+        start[:2] += shift
+        yield from ctx.move_to(start, travel_speed)
+        return approach.name
 
     @reg.register(kind="misaligned")
     def shift_and_reapproach(ctx):
@@ -147,15 +157,11 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.01, settle
         lateral = guard.lateral
         norm = float(np.linalg.norm(lateral))
         shift = (0.0008 + height) * lateral / norm if norm > 0.2 else np.zeros(2)
-        here = np.array(ctx.obs.state.pose, float)
-        yield from ctx.move_to(upright_above(ctx, here[2] + lift), speed)
-        yield from ctx.move_to(upright_above(ctx, here[2] + lift, shift, APPROACH_PITCH), speed)
-        return approach.name
+        return (yield from restart(ctx, shift))
 
     @reg.register(kind="wedged")
     def back_off_and_reinsert(ctx):
-        yield from ctx.move_to(upright_above(ctx, guard.rim_z + 0.003), speed / 2)
-        return approach.name
+        return (yield from restart(ctx))
 
     @reg.register(kind="collision")
     def settle_and_resume(ctx):
@@ -174,21 +180,21 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.01, settle
 
 class SnapInsert(PushUntilSnap):
     """The insertion: done on the snap (force drop) or, as a backstop for a release the force
-    missed, once the tool is `seated_depth` m below the rim the guard measured (past every
+    missed, once the tool is the guard's `seated_depth` m below the rim it measured (past every
     release, about 1.6 to 1.9 mm, short of the seat, about 2.4 mm) after the force has built up
     to `snap_peak` N (the snaps push back 30 to 40 N; a part sliding in a weak grip, 14 to 20 N,
     goes as deep)."""
 
-    def __init__(self, guard: SnapGuard, seated_depth=0.0022, snap_peak=25.0, **kwargs):
+    def __init__(self, guard: SnapGuard, snap_peak=25.0, **kwargs):
         super().__init__("insert", **kwargs)
-        self.guard, self.seated_depth, self.snap_peak = guard, seated_depth, snap_peak
+        self.guard, self.snap_peak = guard, snap_peak
 
     def done(self, obs):
         if super().done(obs):
             return True
         rim = self.guard.rim_z
         return (rim is not None and self.peak >= self.snap_peak
-                and float(obs.state.pose[2]) <= rim - self.seated_depth)
+                and float(obs.state.pose[2]) <= rim - self.guard.seated_depth)
 
 
 class SnapAssembly:
