@@ -17,7 +17,7 @@ def matched_accuracy(estimated, truth):
 
 def test_var2_recovers_four_modes_on_the_reference_problem():
     data = switching_var(seed=1, d=12, order=2, n_modes=4, n_sequences=10, length=400)
-    model = StickyHDPHMM("ar", order=2, truncation=20, seed=0, progress=False).fit(data.sequences, sweeps=200)
+    model = StickyHDPHMM("ar", order=2, truncation=20, seed=0, progress=False).fit(data.sequences, sweeps=400)
     accuracy, mapping = matched_accuracy(model.state_sequences_, data.states)
     assert accuracy >= 0.97
     occupancy = np.bincount(np.concatenate(model.state_sequences_), minlength=20) / (10 * 400)
