@@ -117,7 +117,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.library:
         from introspection import Introspector, SkillLibrary
-        make = lambda: Introspector(SkillLibrary.load(args.library))
+        library = SkillLibrary.load(args.library)
+        make = lambda: Introspector(library, rate_hz=args.rate)
         label = f"introspector: the real one, library {args.library}"
     else:
         make = StandInIntrospector

@@ -57,11 +57,17 @@ class IntrospectionPlugin(Plugin):
     `consecutive` anomalous verdicts in a row. Recovery ticks are not fed (the model knows only
     skills). Records the columns `anomaly`, `loglik` (of the running skill), `threshold` and, if
     `skills` are given, `loglik_<skill>` for each. `history` keeps (t, skill, verdict) per tick
-    when `keep_history` is set."""
+    when `keep_history` is set. With `watch_retries=False` a skill run again after a recovery is
+    still scored and recorded but raises no event (a retry starts where no training trial did,
+    which models with pose features may score as anomalous whatever happens)."""
 
-    def __init__(self, introspector, consecutive: int = 1, skills=(), keep_history: bool = False):
+    def __init__(self, introspector, consecutive: int = 1, skills=(), keep_history: bool = False,
+                 watch_retries: bool = True):
         if int(consecutive) != consecutive or consecutive < 1:
             raise ValueError(f"IntrospectionPlugin: consecutive must be an integer >= 1, got {consecutive!r}")
+        self.watch_retries = watch_retries
+        self._started: set = set()
+        self._quiet = False
         self.introspector = introspector
         self.consecutive = int(consecutive)
         self.skills = tuple(skills)
@@ -76,6 +82,11 @@ class IntrospectionPlugin(Plugin):
     def on_skill_start(self, skill, obs):
         self.introspector.reset(skill)
         self._streak = 0
+        self._quiet = not self.watch_retries and skill in self._started
+        self._started.add(skill)
+
+    def on_trial_end(self, result):
+        self._started.clear()
 
     def on_tick(self, obs):
         if obs.phase != "skill":
@@ -89,7 +100,7 @@ class IntrospectionPlugin(Plugin):
         self._values = (float(v.anomaly), ll, v.threshold) + tuple(
             v.loglik.get(s, math.nan) for s in self.skills)
         self._streak = self._streak + 1 if v.anomaly else 0
-        if self._streak == self.consecutive:
+        if self._streak == self.consecutive and not self._quiet:
             return Event("anomaly", kind=getattr(v, "kind", None), verdict=v, source=self.name,
                          reason=f"introspection in {obs.skill}: log-likelihood {ll:.2f} below "
                                 f"threshold {v.threshold:.2f} (identified {v.identified})")

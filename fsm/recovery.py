@@ -66,9 +66,9 @@ class RecoveryContext:
                                     f"{timeout_s} s (at {np.round(self.obs.state.pose[:3], 4).tolist()})")
             yield Setpoint(pose=start + frac * (goal - start), max_speed=2 * speed)
 
-    def hold(self, seconds: float):
-        """Yield set-points that hold the current pose for `seconds`."""
-        pose = np.array(self.obs.state.pose, float)
+    def hold(self, seconds: float, pose=None):
+        """Yield set-points that hold `pose` (default: the current one) for `seconds`."""
+        pose = np.array(self.obs.state.pose if pose is None else pose, float)
         t0 = self.obs.t
         while self.obs.t - t0 < seconds:
             yield Setpoint(pose=pose)

@@ -142,13 +142,15 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, trave
     approach = task.skill("approach")
 
     def restart(ctx, shift=(0.0, 0.0)):
-        """Lift clear of the part (slowly, in contact), then travel to the start pose + shift."""
+        """Lift clear of the part (slowly, in contact), travel to the start pose + shift and wait
+        there until the arm's mount has stopped ringing, as at the start of a trial."""
         up = np.array(ctx.obs.state.pose, float)
         up[2] = max(up[2], guard.rim_z + 0.003) + lift
         yield from ctx.move_to(up, speed)
         start = guard.start_pose.copy()
         start[:2] += shift
         yield from ctx.move_to(start, travel_speed)
+        yield from ctx.hold(settle_s, start)
         return approach.name
 
     @reg.register(kind="misaligned")

@@ -145,3 +145,18 @@ def test_diagram_image_needs_graphviz(tmp_path):
     else:
         out = write_diagram(task, tmp_path / "chart.png")
         assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_introspection_plugin_can_leave_retried_skills_unwatched():
+    intro = FakeIntrospector(skill="press", anomalous_calls=tuple(range(100)))
+    plugin = IntrospectionPlugin(intro, watch_retries=False)
+    world, sensor, arm = fake_rig()
+    s, st = sensor.read(), arm.state()
+    obs = Observation(0, 0.0, 0.0, s, st, np.zeros(6), "press", "skill")
+    plugin.on_skill_start("press", obs)
+    assert plugin.on_tick(obs) is not None  # the first run is watched
+    plugin.on_skill_start("press", obs)
+    assert plugin.on_tick(obs) is None and plugin.values()[0] == 1.0  # scored, no event
+    plugin.on_trial_end(None)
+    plugin.on_skill_start("press", obs)
+    assert plugin.on_tick(obs) is not None  # a new trial watches again

@@ -47,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--consecutive", type=int, default=3,
                         help="anomalous verdicts in a row before the introspector raises an anomaly")
     parser.add_argument("--no-guard", action="store_true", help="the task's physical guard raises no anomalies")
+    parser.add_argument("--unwatched-retries", action="store_true",
+                        help="the introspector raises no anomaly in a skill run again after a recovery")
     parser.add_argument("--realtime", action="store_true", help="pace the loop at --rate on the wall clock")
     parser.add_argument("--record", type=Path, help="record the trial into this (new) folder")
     parser.add_argument("--json", type=Path, help="write the run's summary as JSON")
@@ -54,12 +56,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-seconds", type=float, default=60.0, help="fail the trial after this long")
 
 
-def load_introspector(folder: Path, consecutive: int) -> IntrospectionPlugin:
+def load_introspector(folder: Path, consecutive: int, rate_hz: float,
+                      watch_retries: bool = True) -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
-    return IntrospectionPlugin(Introspector(SkillLibrary.load(folder)), consecutive=consecutive)
+    return IntrospectionPlugin(Introspector(SkillLibrary.load(folder), rate_hz=rate_hz),
+                               consecutive=consecutive, watch_retries=watch_retries)
 
 
 def _emulated(driver: str, options: dict, world):
@@ -138,7 +142,8 @@ def run(args) -> int:
         write_diagram(kit.task, args.diagram)
     plugins = [kit.guard]
     if args.library:
-        plugins.append(load_introspector(args.library, args.consecutive))
+        plugins.append(load_introspector(args.library, args.consecutive, rate_hz,
+                                         not args.unwatched_retries))
     sensor, arm, world, emulator = _open(args, rate_hz)
     # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began
     truth = world_truth(world, rate_hz) if world is not None and emulator is None else None
