@@ -12,6 +12,7 @@ kept sample each), and the output says so.
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from dataclasses import dataclass
@@ -141,8 +142,9 @@ def main() -> None:
     tick, work, read = (np.concatenate(a) for a in (ticks, work, reads))
     p = lambda a, q: np.percentile(a, q)
     print(label)
+    print(f"load average at the end (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cpus")
     print(f"rate {args.rate:g} Hz, {len(tick)} ticks over {args.trials} nominal trials, recording on")
-    print(f"full tick      p50 {p(tick, 50):7.1f} us   p99 {p(tick, 99):7.1f} us   max {tick.max():8.1f} us")
+    print(f"full tick      p50 {p(tick, 50):7.1f} us   p95 {p(tick, 95):7.1f} us   p99 {p(tick, 99):7.1f} us   max {tick.max():8.1f} us")
     print(f"  sensor read  p50 {p(read, 50):7.1f} us   p99 {p(read, 99):7.1f} us   (simulated world physics step)")
     print(f"  after read   p50 {p(work, 50):7.1f} us   p99 {p(work, 99):7.1f} us   (controller, plugins, chart, recording)")
     print(f"ticks over the {1e6 / args.rate:.0f} us period: {int(np.sum(tick > 1e6 / args.rate))}")
