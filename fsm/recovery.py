@@ -16,7 +16,7 @@ Lookup order: (skill, kind), then skill, then kind, then the default (`back_off_
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,7 +40,7 @@ class RecoveryContext:
     log: object             # the TrialLog (events so far, the TrialWriter or None)
     obs: object = None
     task: object = None
-    start_pose: np.ndarray = field(default=None)
+    start_pose: np.ndarray = None
 
     @property
     def verdict(self):

@@ -1,6 +1,5 @@
 """The hybrid controller on the simulated snap-assembly world (compliant servoed arm, JR3 model)."""
 import numpy as np
-import pytest
 
 from controllers import ForceWatchdog, Gains, HybridController, Limits
 from fsm import GuardedMove, HoldForce, Plugin, Task, run_trial

@@ -1,14 +1,12 @@
 """The executor end to end on the fake spring floor: recording, recovery, failures, crash."""
-import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from controllers import HybridController, ForceWatchdog
+from controllers import ForceWatchdog, HybridController
 from fsm import IntrospectionPlugin, RecoveryRegistry, run_trial
 from fsm_helpers import FakeIntrospector, RaisingPlugin, floor_task
 from fake_world import fake_rig
@@ -131,9 +129,7 @@ def test_sensor_falling_silent_mid_trial_fails_safe(tmp_path):
 def test_force_watchdog_fails_safe_with_reason():
     world, sensor, arm = fake_rig(start_pose=START)
     ctrl = HybridController(watchdog=ForceWatchdog(max_force=30.0))
-    world.stiffness = 20000.0
     task = floor_task()
-    task.skills[1].force = 8.0
 
     class Shove(RaisingPlugin):
         def on_tick(self, obs):

@@ -8,7 +8,6 @@ per tick, so the loop closes through the real driver, protocol and socket or bus
 import itertools
 
 import numpy as np
-import pytest
 
 from drivers import open_sensor
 from fsm import Plugin, run_trial
