@@ -231,10 +231,12 @@ class Executor:
     def _decide(self, obs, events, finished, result):
         """Turn this tick's completion test, plugin events and recovery result into chart events."""
         task, skill = self.task, self._skill
-        failed = next((e for e in events if e.name == "failed"), None)
-        # an anomaly that names its kind wins over one that does not (it selects the recovery)
-        anomalies = sorted((e for e in events if e.name == "anomaly"), key=lambda e: e.kind is None)
-        anomaly = anomalies[0] if anomalies else None
+        failed = anomaly = None
+        if events:
+            failed = next((e for e in events if e.name == "failed"), None)
+            # an anomaly that names its kind wins over one that does not (it selects the recovery)
+            anomalies = sorted((e for e in events if e.name == "anomaly"), key=lambda e: e.kind is None)
+            anomaly = anomalies[0] if anomalies else None
         if failed is not None:
             self._send("failed", skill.name, reason=failed.reason, source=failed.source)
             return "failure", f"{failed.source}: {failed.reason}"
