@@ -48,3 +48,5 @@ def test_run_user_errors_are_one_line(capsys):
     assert err.count("\n") == 1 and "needs an arm" in err
     assert main(["run", "--driver", "sim", "--rate", "-5"]) == 2
     assert "--rate" in capsys.readouterr().err
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--realtime"]) == 2
+    assert "streams at its own rate" in capsys.readouterr().err

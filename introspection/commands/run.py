@@ -49,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-guard", action="store_true", help="the task's physical guard raises no anomalies")
     parser.add_argument("--unwatched-retries", action="store_true",
                         help="the introspector raises no anomaly in a skill run again after a recovery")
-    parser.add_argument("--realtime", action="store_true", help="pace the loop at --rate on the wall clock")
+    parser.add_argument("--realtime", action="store_true",
+                        help="sim: pace the loop at --rate on the wall clock (a sensor stream paces itself)")
     parser.add_argument("--record", type=Path, help="record the trial into this (new) folder")
     parser.add_argument("--json", type=Path, help="write the run's summary as JSON")
     parser.add_argument("--diagram", type=Path, help="write the task chart (.mmd, .md, .dot, .png, .svg)")
@@ -137,6 +138,10 @@ def run(args) -> int:
     rate_hz = args.rate or (200.0 if args.driver == "sim" else 1000.0)
     if not rate_hz > 0 or not args.max_seconds > 0:
         raise ValueError(f"--rate and --max-seconds must be > 0, got {rate_hz} and {args.max_seconds}")
+    if args.realtime and args.driver != "sim":
+        # a timer on top of a stream lets samples queue up behind it: stale wrenches, unstable control
+        raise ValueError(f"--realtime paces the simulated world; --driver {args.driver} streams at "
+                         "its own rate, which paces the loop already")
     kit = SnapAssembly(detect=not args.no_guard)
     if args.diagram:
         write_diagram(kit.task, args.diagram)
