@@ -27,6 +27,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 from joblib import Parallel, delayed
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
@@ -129,8 +130,13 @@ def fold_settings(settings: TrainingSettings, fold: int) -> TrainingSettings:
 
 def _fold_job(config: str, fold: int, train, held, anomalous, settings, skills):
     start = time.perf_counter()
-    lib = SkillLibrary.train(train, config, fold_settings(settings, fold), skills=skills, progress=False)
-    scored = score_trials(lib, held, anomalous)
+    # one BLAS and OpenMP thread in every job, as joblib's workers have: otherwise a serial run's
+    # EM (hmmlearn, k-means start) sums in another order and differs from a parallel run's in the
+    # last bits. threadpoolctl limits only loaded libraries, hence the import first.
+    import hmmlearn.hmm  # noqa: F401
+    with threadpool_limits(limits=1):
+        lib = SkillLibrary.train(train, config, fold_settings(settings, fold), skills=skills, progress=False)
+        scored = score_trials(lib, held, anomalous)
     expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
     return scored, expected, list(lib.skills), lib.rate_hz / lib.q, time.perf_counter() - start
 

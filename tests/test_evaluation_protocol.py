@@ -1,0 +1,123 @@
+"""The evaluation protocol (evaluate, crossval) on small synthetic trials."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from introspection import SkillLibrary, TrainingSettings
+from introspection.datasets import Segment
+from introspection.evaluation.protocol import crossval, evaluate, fold_settings, outer_folds
+
+from skill_trials import SKILLS, make_trial
+
+SETTINGS = TrainingSettings(sweeps=25, folds=2, truncation=6, scoring_samples=2, model_rate_hz=50.0,
+                            hmm_states=3)
+
+
+@pytest.fixture(scope="module")
+def trials():
+    return [make_trial(seed, length=200) for seed in range(5)]
+
+
+@pytest.fixture(scope="module")
+def anomalous():
+    return [make_trial(100 + s, length=200, gain=3.0, name=f"anomalous-{s}") for s in range(3)]
+
+
+@pytest.fixture(scope="module")
+def library(trials):
+    return SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False)
+
+
+def test_evaluate_json_schema_and_counts(library, trials, anomalous):
+    res = evaluate(library, trials[3:], anomalous)
+    assert list(res["skills"]) == list(SKILLS)
+    for skill, r in res["skills"].items():
+        assert r["n"] == 2 and 0 <= r["accuracy"] <= 1
+        assert r["decision_time_pct"] is None or 0 <= r["decision_time_pct"] < 100
+    total = sum(r["accuracy"] * r["n"] for r in res["skills"].values())
+    assert res["overall_accuracy"] == pytest.approx(total / 8)
+    an = res["anomaly"]
+    assert an["n_nominal"] == 2 and an["n_anomalous"] == 3
+    assert an["roc"][0] == [0.0, 0.0] and an["roc"][-1] == [1.0, 1.0]
+    # the anomalous insert fluctuates three times as much: every anomalous trial scores above
+    # every held-out nominal one
+    assert min(res["scores"]["anomalous"].values()) > max(res["scores"]["nominal"].values())
+    assert an["auc"] == 1.0
+    assert res["skipped"] == {"segments_too_short": 0, "unscored_trials": []}
+
+
+def test_evaluate_without_anomalous_trials_has_no_roc(library, trials):
+    res = evaluate(library, trials[3:])
+    assert res["anomaly"] is None and len(res["scores"]["nominal"]) == 2
+
+
+def test_short_segments_and_unlabelled_trials_are_skipped_and_counted(library, trials):
+    short = replace(trials[3], name="short", skills=[Segment("approach", 0, 3)] + trials[3].skills[1:])
+    unknown = replace(trials[4], name="screws", skills=[Segment("screw", 0, 200)])
+    no_skills = replace(trials[4], name="unlabelled", skills=[])
+    res = evaluate(library, [short], [unknown, no_skills, trials[4]])
+    assert res["skills"]["approach"]["n"] == 0 and res["skills"]["approach"]["accuracy"] is None
+    assert res["skills"]["align"]["n"] == 1
+    assert res["skipped"]["segments_too_short"] == 2  # the short approach and the unknown skill
+    assert res["skipped"]["unscored_trials"] == ["screws", "unlabelled"]
+    assert res["anomaly"]["n_anomalous"] == 1
+
+
+def test_evaluate_input_errors(library, trials):
+    with pytest.raises(ValueError, match="no nominal trials"):
+        evaluate(library, [])
+    lib = SkillLibrary.train(trials[:2], "shdp-hmm-wrench-pose", SETTINGS, progress=False)
+    no_pose = replace(trials[3], name="blind", pose=np.full_like(trials[3].pose, np.nan))
+    with pytest.raises(ValueError, match="'blind'.*needs it"):
+        evaluate(lib, [no_pose])
+    with pytest.raises(ValueError, match="no nominal segment"):
+        evaluate(library, [replace(trials[3], skills=[])])
+
+
+def test_outer_folds_partition_the_trials():
+    plan = outer_folds(7, 3, seed=0)
+    assert sorted(np.concatenate(plan).tolist()) == list(range(7))
+    assert sorted(len(p) for p in plan) == [2, 2, 3]
+    assert all(len(p) == 1 for p in outer_folds(5, 5, seed=0))
+    assert [p.tolist() for p in outer_folds(7, 3, 0)] == [p.tolist() for p in outer_folds(7, 3, 0)]
+    for bad in (1, 8, 2.5):
+        with pytest.raises(ValueError, match="folds must be"):
+            outer_folds(7, bad, seed=0)
+    assert fold_settings(SETTINGS, 0).seed != fold_settings(SETTINGS, 1).seed
+
+
+def test_crossval_parallel_equals_serial_and_holds_every_trial_out(trials, anomalous):
+    trials = trials[:4]
+    kw = dict(folds=2, configs=["shdp-var1-wrench", "hmm-wrench"], settings=SETTINGS, progress=False)
+    serial = crossval(trials, anomalous, n_jobs=1, **kw)
+    parallel = crossval(trials, anomalous, n_jobs=2, **kw)
+    serial.pop("seconds"), parallel.pop("seconds")
+    assert serial == parallel
+    assert sorted(n for f in serial["folds"] for n in f) == sorted(t.name for t in trials)
+    # anomalous trials dealt round robin, each scored once
+    assert all(len(f) == 2 for f in serial["folds"])
+    assert serial["anomalous_folds"] == [["anomalous-0", "anomalous-2"], ["anomalous-1"]]
+    for res in serial["configs"].values():
+        assert sorted(res["scores"]["nominal"]) == sorted(t.name for t in trials)
+        assert sorted(res["scores"]["anomalous"]) == [a.name for a in anomalous]
+        assert all(r["n"] == len(trials) for r in res["skills"].values())
+
+
+def test_crossval_scores_each_trial_with_a_library_that_did_not_see_it(trials):
+    trials = trials[:3]
+    res = crossval(trials, [], folds=len(trials), configs=["shdp-var1-wrench"], settings=SETTINGS,
+                   progress=False)
+    fold = next(i for i, f in enumerate(res["folds"]) if f == [trials[0].name])
+    train = [t for t in trials if t.name != trials[0].name]
+    lib = SkillLibrary.train(train, "shdp-var1-wrench", fold_settings(SETTINGS, fold), progress=False)
+    expected = evaluate(lib, [trials[0]])["scores"]["nominal"][trials[0].name]
+    assert res["configs"]["shdp-var1-wrench"]["scores"]["nominal"][trials[0].name] == expected
+    assert res["configs"]["shdp-var1-wrench"]["anomaly"] is None
+
+
+def test_crossval_input_errors(trials):
+    with pytest.raises(ValueError, match="unknown configuration 'var9'"):
+        crossval(trials, folds=2, configs=["var9"], settings=SETTINGS)
+    with pytest.raises(ValueError, match="folds must be"):
+        crossval(trials, folds=6, configs=["hmm-wrench"], settings=SETTINGS)
