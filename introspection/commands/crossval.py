@@ -11,7 +11,7 @@ from introspection.commands.evaluation_output import curve_panels, write_json, w
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
                                                   settings_from, show_progress, skills_from)
 from introspection.evaluation.protocol import run_crossval
-from introspection.skills import CONFIGS
+from introspection.skills import CONFIGS, get_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,6 +32,8 @@ def run(args) -> int:
     configs = list(CONFIGS) if args.configs.strip() == "all" else [c.strip() for c in args.configs.split(",") if c.strip()]
     if not configs:
         raise ValueError(f"--configs {args.configs!r} names no configuration")
+    for c in configs:
+        get_config(c)
     settings = settings_from(args)
     nominal = load_all(args.data, args)
     anomalous = load_all(args.anomalous, args, "--anomalous") if args.anomalous else []

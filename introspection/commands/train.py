@@ -6,7 +6,7 @@ from pathlib import Path
 
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
                                                   settings_from, show_progress, skills_from)
-from introspection.skills import CONFIGS, SkillLibrary
+from introspection.skills import CONFIGS, SkillLibrary, get_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    get_config(args.config)
     settings = settings_from(args)
     trials = load_all(args.data, args)
     lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,

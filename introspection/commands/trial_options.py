@@ -3,7 +3,6 @@ training settings."""
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import warnings
 
@@ -53,7 +52,7 @@ def skills_from(args) -> list[str] | None:
 
 
 def show_progress(args) -> bool:
-    return not args.quiet and os.isatty(sys.stderr.fileno())
+    return not args.quiet and sys.stderr.isatty()
 
 
 def load_all(paths, args, what: str = "DATA") -> list:

@@ -1,0 +1,105 @@
+"""`introspect train`, `evaluate` and `crossval` on small synthetic trials written to folders."""
+import json
+
+import pytest
+
+from introspection.cli import main
+from introspection.datasets import TrialWriter
+
+from skill_trials import SKILLS, make_trial
+
+FAST = ["--sweeps", "15", "--inner-folds", "2", "--truncation", "5", "--quiet"]
+
+
+def write(trial, folder):
+    with TrialWriter(folder, rate_hz=trial.rate_hz) as w:
+        for i in range(len(trial)):
+            for s in trial.skills:
+                if s.start == i:
+                    w.start_skill(s.name)
+            w.append(trial.t[i], trial.wrench[i], trial.pose[i])
+        w.finish("success")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("trials")
+    for s in range(4):
+        write(make_trial(s, length=150), root / "nominal" / f"n{s}")
+    for s in range(2):
+        write(make_trial(50 + s, length=150, gain=3.0), root / "anomalous" / f"a{s}")
+    return root
+
+
+def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
+    lib = tmp_path / "lib"
+    assert main(["train", str(data / "nominal" / "n0"), str(data / "nominal" / "n1"), "--out", str(lib),
+                 "--config", "shdp-var1-wrench", *FAST]) == 0
+    doc = json.loads((lib / "library.json").read_text())
+    assert doc["config"] == "shdp-var1-wrench" and doc["settings"]["sweeps"] == 15
+    assert list(doc["skills"]) == list(SKILLS)
+    out = tmp_path / "res.json"
+    assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
+                 str(data / "nominal" / "n3"), "--anomalous", str(data / "anomalous"),
+                 "--json", str(out), "--plots", str(tmp_path / "plots")]) == 0
+    res = json.loads(out.read_text())
+    assert res["config"] == "shdp-var1-wrench"
+    assert all(res["skills"][s]["n"] == 2 for s in SKILLS)
+    assert res["anomaly"]["n_nominal"] == 2 and res["anomaly"]["n_anomalous"] == 2
+    assert {p.name for p in (tmp_path / "plots").iterdir()} == {"loglik-shdp-var1-wrench.png", "roc.png",
+                                                                "table.md"}
+    table = (tmp_path / "plots" / "table.md").read_text()
+    assert "| shdp-var1-wrench |" in table and "paper: shdp-var2-wrench-pose" in table
+    assert "overall accuracy" in capsys.readouterr().out
+
+
+def test_crossval_writes_one_result_per_configuration(data, tmp_path):
+    out = tmp_path / "cv.json"
+    assert main(["crossval", str(data / "nominal"), "--anomalous", str(data / "anomalous"), "--folds", "2",
+                 "--configs", "shdp-var1-wrench,shdp-hmm-wrench", "--json", str(out),
+                 "--plots", str(tmp_path / "plots"), "--jobs", "1", *FAST]) == 0
+    res = json.loads(out.read_text())
+    assert list(res["configs"]) == ["shdp-var1-wrench", "shdp-hmm-wrench"]
+    assert sorted(n for f in res["folds"] for n in f) == ["n0", "n1", "n2", "n3"]
+    for r in res["configs"].values():
+        assert r["anomaly"]["n_nominal"] == 4 and r["anomaly"]["n_anomalous"] == 2
+    names = {p.name for p in (tmp_path / "plots").iterdir()}
+    assert {"roc.png", "table.md", "loglik-shdp-var1-wrench.png", "loglik-shdp-hmm-wrench.png"} <= names
+
+
+def _error(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    return err
+
+
+def test_user_errors_are_one_line_and_exit_2(data, tmp_path, capsys):
+    missing = str(tmp_path / "nowhere")
+    assert "nowhere" in _error(capsys, ["train", missing, "--out", str(tmp_path / "l")])
+    err = _error(capsys, ["train", str(data / "nominal"), "--out", str(tmp_path / "l"), "--config", "var9"])
+    assert "unknown configuration 'var9'" in err
+    err = _error(capsys, ["crossval", str(data / "nominal"), "--folds", "2", "--configs", "var9",
+                          "--json", str(tmp_path / "x.json")])
+    assert "var9" in err
+    err = _error(capsys, ["crossval", str(data / "nominal"), "--folds", "9", "--configs", "hmm-wrench",
+                          "--json", str(tmp_path / "x.json")])
+    assert "folds must be" in err
+    assert "no library.json" in _error(capsys, ["evaluate", "--library", missing, "--nominal",
+                                                str(data / "nominal"), "--json", str(tmp_path / "x.json")])
+
+
+def test_a_broken_trial_is_named_or_skipped_with_a_warning(data, tmp_path, capsys):
+    broken = tmp_path / "set" / "broken"
+    write(make_trial(9, length=150), broken)
+    (broken / "trial.json").write_text("{not json")
+    for s in range(2):
+        write(make_trial(s, length=150), tmp_path / "set" / f"ok{s}")
+    err = _error(capsys, ["train", str(tmp_path / "set"), "--out", str(tmp_path / "l")])
+    assert "broken" in err
+    assert main(["train", str(tmp_path / "set"), "--out", str(tmp_path / "l"), "--skip-bad",
+                 "--config", "shdp-var1-wrench", *FAST]) == 0
+    captured = capsys.readouterr()
+    assert "warning:" in captured.err and "broken" in captured.err
+    assert "on 2 trials" in captured.out
