@@ -54,7 +54,8 @@ class Plugin:
 class IntrospectionPlugin(Plugin):
     """Live introspection: feeds each skill tick's raw wrench and pose to an `Introspector`
     (`reset(skill)`, `update(row, skill=...) -> verdict`) and raises an "anomaly" event after
-    `consecutive` anomalous verdicts in a row. Recovery ticks are not fed (the model knows only
+    `consecutive` anomalous verdicts in a row (fresh ones: the models advance once per block of
+    ticks). Recovery ticks are not fed (the model knows only
     skills). Records the columns `anomaly`, `loglik` (of the running skill), `threshold` and, if
     `skills` are given, `loglik_<skill>` for each. `history` keeps (t, skill, verdict) per tick
     when `keep_history` is set. With `watch_retries=False` a skill run again after a recovery is
@@ -99,8 +100,11 @@ class IntrospectionPlugin(Plugin):
         ll = v.loglik.get(obs.skill, math.nan)
         self._values = (float(v.anomaly), ll, v.threshold) + tuple(
             v.loglik.get(s, math.nan) for s in self.skills)
-        self._streak = self._streak + 1 if v.anomaly else 0
-        if self._streak == self.consecutive and not self._quiet:
+        # verdicts change only when the models advance (once per block of ticks): count those
+        fresh = getattr(v, "fresh", True)
+        if fresh:
+            self._streak = self._streak + 1 if v.anomaly else 0
+        if fresh and self._streak == self.consecutive and not self._quiet:
             return Event("anomaly", kind=getattr(v, "kind", None), verdict=v, source=self.name,
                          reason=f"introspection in {obs.skill}: log-likelihood {ll:.2f} below "
                                 f"threshold {v.threshold:.2f} (identified {v.identified})")

@@ -14,6 +14,8 @@ import sys
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("introspection.commands.demo",
+             "the whole system on the simulated snap assembly: record, train, run with live introspection and recovery"),
     "synthetic": ("introspection.commands.synthetic",
                   "fit the sticky HDP VAR(r) HMM to synthetic switching data and print what it learned"),
     "sensor": ("introspection.commands.sensor",

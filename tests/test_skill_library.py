@@ -151,3 +151,21 @@ def test_training_input_errors(trials):
     no_pose.pose[:] = np.nan
     with pytest.raises(ValueError, match="needs it"):
         SkillLibrary.train([no_pose], "shdp-var1-wrench-pose", SETTINGS)
+
+
+def test_expected_spread_is_at_least_the_noise_of_the_frames(library):
+    for model in library.skills.values():
+        t = np.arange(1, len(model.expected.sigma) + 1) - library.config.lag
+        assert np.all(model.expected.sigma >= np.sqrt(np.maximum(t, 0) * model.scorer.dim / 2) - 1e-12)
+
+
+def test_a_skill_running_far_longer_than_in_training_is_an_anomaly(library, trials):
+    intro = Introspector(library)
+    trial = trials[5]
+    sl = trial.segment("approach")
+    rows = np.column_stack([trial.wrench[sl], trial.pose[sl]])
+    intro.reset("approach")
+    verdicts = [intro.update(r, "approach") for r in np.vstack([rows, rows])]  # twice as long
+    limit = library.settings.overtime * len(library.skills["approach"].expected.mu)
+    assert not any(v.overtime for v in verdicts if v.t <= limit)
+    assert verdicts[-1].overtime and verdicts[-1].anomaly

@@ -52,7 +52,10 @@ class TrainingSettings:
     held-out curve for mu(t), sigma(t); model_rate_hz: signals are averaged over blocks of ticks
     down to about this rate before features are taken (0 keeps the recorded rate); hmm_states:
     states of the parametric baseline; k: the default anomaly threshold mu(t) - k sigma(t);
-    sigma_floor: the smallest sigma(t), in log-likelihood units.
+    sigma_floor: the smallest sigma(t), in log-likelihood units (sigma(t) is also kept above the
+    noise spread sqrt(t d / 2) of t frames); overtime: online, a skill still running after this
+    many times its longest training segment is an anomaly too (0: never), as when a guarded move
+    meets no contact because the part is missing.
     """
 
     sweeps: int = 500
@@ -64,6 +67,7 @@ class TrainingSettings:
     hmm_states: int = 5
     k: float = 3.0
     sigma_floor: float = 1.0
+    overtime: float = 1.5
     seed: int = 0
 
     def __post_init__(self):
@@ -76,6 +80,8 @@ class TrainingSettings:
             raise ValueError(f"model_rate_hz must be >= 0, not {self.model_rate_hz!r}")
         if not 0 <= self.min_state_share < 1:
             raise ValueError(f"min_state_share must lie in [0, 1), not {self.min_state_share!r}")
+        if not self.overtime >= 0:
+            raise ValueError(f"overtime must be >= 0, not {self.overtime!r}")
         if not (self.k > 0 and self.sigma_floor > 0):
             raise ValueError("k and sigma_floor must be positive")
 

@@ -25,7 +25,8 @@ class Verdict:
     the largest; confidence: its posterior probability over the library's skills (uniform prior);
     expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill; score:
     (mu(t) - c(t)) / sigma(t); anomaly: c(t) below the threshold; skipped: this tick held no
-    finite signal and was left out; fresh: the models advanced on this tick.
+    finite signal and was left out; fresh: the models advanced on this tick; overtime: the skill
+    has run longer than `overtime` times its longest training segment (also an anomaly).
     """
 
     skill: str
@@ -39,6 +40,7 @@ class Verdict:
     anomaly: bool
     skipped: bool = False
     fresh: bool = False
+    overtime: bool = False
 
 
 @njit(cache=True)
@@ -156,6 +158,8 @@ class Introspector:
         self.row0[self.n_states > 0] = np.cumsum([0] + [len(r) for r in rows[:-1]])
         self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer)
         self.expected = {n: library.skills[n].expected for n in self.names}
+        factor = library.settings.overtime
+        self.max_frames = {n: factor * len(e.mu) if factor > 0 else np.inf for n, e in self.expected.items()}
         self.skill: str | None = None
         self.verdict: Verdict | None = None
 
@@ -212,5 +216,6 @@ class Introspector:
         mu, sigma = _expected_at(self.expected[self.skill], t)
         c = loglik[self.skill]
         score = (mu - c) / sigma
+        overtime = t > self.max_frames[self.skill]
         return Verdict(self.skill, t, loglik, identified, confidence, mu, mu - self.k * sigma, score,
-                       bool(t > self.order and score > self.k), skipped, fresh)
+                       bool((t > self.order and score > self.k) or overtime), skipped, fresh, overtime)

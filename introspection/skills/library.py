@@ -142,8 +142,9 @@ class SkillLibrary:
             if in_sample:
                 curves = {i: scorer.cumulative(y) for i, y in enumerate(segs)}
             info = dict(info, in_sample=in_sample)
-            self.skills[name] = SkillModel(scorer, expected_from([curves[i] for i in sorted(curves)],
-                                                                 self.settings), info)
+            expected = expected_from([curves[i] for i in sorted(curves)], self.settings,
+                                     scorer.dim, self.config.lag)
+            self.skills[name] = SkillModel(scorer, expected, info)
 
     # ------------------------------------------------------------------ persistence
     def save(self, folder) -> None:

@@ -66,5 +66,12 @@ def run_fold(config, settings, segments, held, seed):
     return scorer, info, {i: scorer.cumulative(segments[i]) for i in sorted(held)}
 
 
-def expected_from(curves, settings) -> ExpectedCurve:
-    return expected_curve(curves, sigma_floor=settings.sigma_floor)
+def expected_from(curves, settings, dim: int, lag: int) -> ExpectedCurve:
+    """mu(t), sigma(t) of the held-out curves, with sigma no smaller than the spread that the
+    frames' own noise gives a cumulative log-likelihood even under a perfect model: each modelled
+    frame adds -chi2_d / 2 plus a constant, of variance d / 2, so t frames spread by sqrt(t d / 2).
+    Few training curves otherwise make sigma(t) too small early in a skill (false alarms)."""
+    exp = expected_curve(curves, sigma_floor=settings.sigma_floor)
+    frames = np.maximum(np.arange(1, len(exp.mu) + 1) - lag, 0)
+    exp.sigma = np.maximum(exp.sigma, np.sqrt(frames * dim / 2.0))
+    return exp

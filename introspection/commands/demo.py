@@ -1,0 +1,245 @@
+"""`introspect demo`: the whole system on the simulated snap assembly.
+
+1. record nominal trials by running the executor on the simulated world;
+2. train a skill library on them (one sticky HDP VAR(2) HMM per skill);
+3. run nominal and anomalous trials with live introspection as the only anomaly detector: an
+   anomaly verdict makes the chart run the recovery for the diagnosed kind (back off and retry,
+   re-localise, or fail safe);
+4. print a summary, write plots and, with --json, the figures below.
+
+JSON: {"nominal": {"trials", "completed", "false_alarms"}, "anomalous": {"trials", "detected",
+"recovered", "by_kind": {KIND: {"trials", "detected", "recovered"}}}, "skill_accuracy",
+"tick_us": {"p50", "p99"}, ...}. An anomalous trial counts as detected when the introspector
+raised an anomaly at or after the true onset, and as recovered when, after that, the assembly
+succeeded; a nominal trial with any introspection anomaly is a false alarm. Skill accuracy is the
+share of nominal skill segments whose own model leads the cumulative log-likelihoods at the
+segment's end (the paper's measure), with the decision time beside it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from fsm import IntrospectionPlugin
+from introspection import Introspector, SkillLibrary, TrainingSettings
+from introspection.commands.sim_trials import run_sim_trial
+from introspection.datasets import load_trials, read_trial
+from introspection.evaluation.metrics import identify
+from sim_drivers.scenario import ANOMALY_KINDS, RECOVERABLE
+
+SKILLS = ("approach", "align", "insert", "mate")
+RATE_HZ = 200.0
+ONSET_TOLERANCE_S = 0.02   # the sensor's filter and the block averaging delay a reaction a little
+
+
+@dataclass(frozen=True)
+class Plan:
+    train: int
+    nominal: int
+    per_kind: int
+    sweeps: int
+    folds: int
+
+
+PLANS = {"default": Plan(train=16, nominal=10, per_kind=4, sweeps=300, folds=4),
+         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=100, folds=3)}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true", help="fewer trials and sweeps (about a minute)")
+    parser.add_argument("--out", type=Path, default=Path("demo-output"),
+                        help="folder for recordings, the library and plots (default demo-output)")
+    parser.add_argument("--json", type=Path, metavar="OUT", help="write the summary as JSON")
+    parser.add_argument("--config", default="shdp-var2-wrench-pose", help="model configuration")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--consecutive", type=int, default=2,
+                        help="anomalous verdicts in a row that raise an anomaly (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _progress(args) -> bool:
+    return not args.quiet and sys.stderr.isatty()
+
+
+def _say(args, text: str) -> None:
+    if not args.quiet:
+        print(text, flush=True)
+
+
+def record_training(out: Path, n: int, seed: int, progress: bool) -> list:
+    for i in tqdm(range(n), desc="recording nominal trials", disable=not progress, leave=False):
+        result, _ = run_sim_trial(None, seed + i, RATE_HZ, out=out / f"{i:04d}-nominal", detect=False)
+        if result.outcome != "success":
+            raise RuntimeError(f"nominal training trial {i} (seed {seed + i}) failed: {result.reason}")
+    return load_trials(out)
+
+
+def introspection_alarms(result) -> list[float]:
+    return [e["t"] for e in result.events
+            if e.get("event") == "anomaly" and e.get("source") == "IntrospectionPlugin"]
+
+
+def segment_identification(history) -> list:
+    """Per skill segment of a trial (first run of each skill), the identification result from
+    the verdicts: the cumulative log-likelihoods at each model frame."""
+    out, seen = [], set()
+    runs: list[tuple[str, list]] = []
+    last_t = 0
+    for _, skill, v in history:
+        if not runs or runs[-1][0] != skill or v.t < last_t:
+            runs.append((skill, []))
+        last_t = v.t
+        if v.fresh:
+            runs[-1][1].append(v)
+    for skill, verdicts in runs:
+        if skill in seen or not verdicts:
+            continue
+        seen.add(skill)
+        curves = {n: np.array([v.loglik[n] for v in verdicts]) for n in verdicts[0].loglik}
+        out.append((identify(curves, skill), curves))
+    return out
+
+
+def run_tests(args, plan: Plan, library_path: Path, out: Path):
+    library = SkillLibrary.load(library_path)
+    kinds = [None] * plan.nominal + [k for k in ANOMALY_KINDS for _ in range(plan.per_kind)]
+    rows, ticks, segments = [], [], []
+    for i, kind in enumerate(tqdm(kinds, desc="running trials with introspection",
+                                  disable=not _progress(args), leave=False)):
+        plugin = IntrospectionPlugin(Introspector(library, rate_hz=RATE_HZ), consecutive=args.consecutive,
+                                     skills=SKILLS, keep_history=True, watch_retries=False)
+        folder = out / f"{i:04d}-{kind or 'nominal'}"
+        seed = args.seed + 10_000 + i
+        result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False)
+        alarms = introspection_alarms(result)
+        onset = truth["anomaly"][1] if truth["anomaly"] else None
+        if kind is None:
+            segments.extend(segment_identification(plugin.history))
+        detected = bool(kind and onset is not None and any(a >= onset - ONSET_TOLERANCE_S for a in alarms))
+        rows.append({"trial": folder.name, "seed": seed, "kind": kind, "outcome": result.outcome,
+                     "reason": result.reason, "alarms_s": alarms, "onset_s": onset,
+                     "detected": detected, "recovered": bool(detected and result.outcome == "success"),
+                     "recoveries": result.recoveries})
+        ticks.append(result.tick_us)
+    return library, rows, np.concatenate(ticks), segments
+
+
+def summarise(rows, ticks, segments) -> dict:
+    nominal = [r for r in rows if r["kind"] is None]
+    anomalous = [r for r in rows if r["kind"] is not None]
+    by_kind = {}
+    for kind in ANOMALY_KINDS:
+        mine = [r for r in anomalous if r["kind"] == kind]
+        by_kind[kind] = {"trials": len(mine), "detected": sum(r["detected"] for r in mine),
+                         "recovered": sum(r["recovered"] for r in mine),
+                         "recoverable": kind in RECOVERABLE}
+    recoverable = [r for r in anomalous if r["kind"] in RECOVERABLE]
+    per_skill = {}
+    for skill in SKILLS:
+        mine = [ident for ident, _ in segments if ident.skill == skill]
+        times = [i.decision_time_pct for i in mine if i.correct]
+        per_skill[skill] = {"accuracy": float(np.mean([i.correct for i in mine])) if mine else None,
+                            "decision_time_pct": float(np.mean(times)) if times else None, "n": len(mine)}
+    return {
+        "nominal": {"trials": len(nominal), "completed": sum(r["outcome"] == "success" for r in nominal),
+                    "false_alarms": sum(bool(r["alarms_s"]) for r in nominal)},
+        "anomalous": {"trials": len(anomalous), "detected": sum(r["detected"] for r in anomalous),
+                      "recovered": sum(r["recovered"] for r in anomalous),
+                      "recoverable_trials": len(recoverable),
+                      "recovered_recoverable": sum(r["recovered"] for r in recoverable),
+                      "unrecoverable_failed_safe": sum(r["outcome"] == "failure" for r in anomalous
+                                                       if r["kind"] not in RECOVERABLE),
+                      "by_kind": by_kind},
+        "skill_accuracy": float(np.mean([i.correct for i, _ in segments])) if segments else None,
+        "skills": per_skill,
+        "tick_us": {"p50": float(np.percentile(ticks, 50)), "p99": float(np.percentile(ticks, 99))},
+        "trials": rows,
+    }
+
+
+def write_plots(out: Path, library, rows, segments, runs: Path) -> list[Path]:
+    from introspection.plots import plot_loglik_curves, plot_trial
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    shown = set()
+    for r in rows:
+        key = r["kind"] or "nominal"
+        if key in shown:
+            continue
+        shown.add(key)
+        trial = read_trial(runs / r["trial"])
+        written.append(plot_trial(out / f"trial-{key}.png", trial, alarms_s=r["alarms_s"],
+                                  title=f"{r['trial']}: {r['outcome']}"))
+    panels = {}
+    for skill in SKILLS:
+        exp = library.skills[skill].expected
+        curves = [c[skill] for ident, c in segments if ident.skill == skill]
+        if curves:
+            panels[skill] = {"curves": curves, "mu": exp.mu, "sigma": exp.sigma}
+    if panels:
+        written.append(plot_loglik_curves(out / "loglik.png", panels, library.settings.k,
+                                          rate_hz=library.rate_hz / library.q,
+                                          title="nominal test trials against the expected curves"))
+    return written
+
+
+def print_summary(summary: dict) -> None:
+    n, a = summary["nominal"], summary["anomalous"]
+    print(f"nominal trials: {n['completed']}/{n['trials']} completed, {n['false_alarms']} false alarms")
+    print(f"anomalous trials: {a['detected']}/{a['trials']} detected; recoverable kinds recovered "
+          f"{a['recovered_recoverable']}/{a['recoverable_trials']}; unrecoverable ended failed and safe "
+          f"{a['unrecoverable_failed_safe']}/{a['trials'] - a['recoverable_trials']}")
+    print(f"  {'kind':14s} trials detected recovered")
+    for kind, k in a["by_kind"].items():
+        rec = str(k["recovered"]) if k["recoverable"] else "-"
+        print(f"  {kind:14s} {k['trials']:6d} {k['detected']:8d} {rec:>9s}")
+    acc = summary["skill_accuracy"]
+    print("skill identification on nominal trials: "
+          + ("n/a" if acc is None else f"{100 * acc:.1f}%") + "  ("
+          + ", ".join(f"{s} {100 * v['accuracy']:.0f}% in {v['decision_time_pct']:.1f}% of the skill"
+                      for s, v in summary["skills"].items()
+                      if v["accuracy"] is not None and v["decision_time_pct"] is not None) + ")")
+    print(f"tick time: p50 {summary['tick_us']['p50']:.0f} us, p99 {summary['tick_us']['p99']:.0f} us")
+
+
+def run(args) -> int:
+    plan = PLANS["quick" if args.quick else "default"]
+    if args.consecutive < 1 or args.jobs < 1:
+        raise ValueError("--consecutive and --jobs must be at least 1")
+    out = args.out
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
+    start = time.perf_counter()
+    _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
+    trials = record_training(out / "train", plan.train, args.seed, _progress(args))
+    _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
+    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed)
+    library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
+                                 progress=_progress(args))
+    library.save(out / "library")
+    _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
+               "with live introspection and recovery ...")
+    library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs")
+    summary = summarise(rows, ticks, segments)
+    summary["seconds"] = round(time.perf_counter() - start, 1)
+    summary["settings"] = {"config": args.config, "consecutive": args.consecutive, "k": library.settings.k,
+                           **plan.__dict__}
+    plots = write_plots(out / "plots", library, rows, segments, out / "runs")
+    if not args.quiet:
+        print_summary(summary)
+        print(f"recordings, library and plots in {out} ({len(plots)} plots); {summary['seconds']:.0f} s")
+    if args.json:
+        tmp = args.json.with_name(args.json.name + ".tmp")
+        tmp.write_text(json.dumps(summary, indent=1, default=float) + "\n")
+        os.replace(tmp, args.json)
+    return 0
