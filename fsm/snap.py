@@ -40,7 +40,8 @@ UNRECOVERABLE = ("missing_part", "slip")
 
 class SnapGuard(Plugin):
     """Physical monitors that raise kind-labelled anomalies (a rule-based detector, independent of
-    the learned models): misaligned (contact more than `high_contact` m above the rim), wedged
+    the learned models): misaligned (contact more than `high_contact` m above the rim for
+    `high_hold_s` s), wedged
     (push above `wedge_force` N in insert), collision (the horizontal contact force jumps by more
     than `jump_force` N from its running level, time constant `level_tau` s), missing_part (the
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
@@ -53,8 +54,8 @@ class SnapGuard(Plugin):
 
     def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=55.0, jump_force=12.0,
                  level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008,
-                 seated_depth=0.0022, detect=True):
-        self.detect, self.seated_depth = detect, seated_depth
+                 seated_depth=0.0022, high_hold_s=0.1, detect=True):
+        self.detect, self.seated_depth, self.high_hold_s = detect, seated_depth, high_hold_s
         self.contact_distance, self.high_contact = contact_distance, high_contact
         self.lead_in_band = lead_in_band
         self.wedge_force, self.jump_force, self.level_tau = wedge_force, jump_force, level_tau
@@ -69,6 +70,7 @@ class SnapGuard(Plugin):
         self._level = None
         self._skill_start = None
         self._prev_t = None
+        self._high_since = None
 
     def on_trial_end(self, result):
         self._new_trial()
@@ -79,6 +81,15 @@ class SnapGuard(Plugin):
             self.rim_z = float(obs.state.pose[2]) - self.contact_distance
         self._skill_start = np.array(obs.state.pose, float)
         self._level = None
+
+    def _resting_high(self, skill: str, push: float, z: float, t: float) -> bool:
+        """In contact above the rim for `high_hold_s` (a collision's push is shorter)."""
+        if skill not in ("approach", "align") or push <= 2.0 or not self._high(z):
+            self._high_since = None
+            return False
+        if self._high_since is None:
+            self._high_since = t
+        return t - self._high_since >= self.high_hold_s
 
     def _high(self, z: float) -> bool:
         """In the band where the snaps rest on the lead-in (higher up, a contact is no landing)."""
@@ -103,7 +114,7 @@ class SnapGuard(Plugin):
         # the snaps' release rattles the part sideways: no collision check during the insertion
         if jump > self.jump_force and obs.skill != "insert":
             kind, why = "collision", f"horizontal force jumped by {jump:.1f} N"
-        elif obs.skill in ("approach", "align") and push > 2.0 and self._high(z):
+        elif self._resting_high(obs.skill, push, z, obs.t):
             kind, why = "misaligned", f"contact {1e3 * (z - self.rim_z):.1f} mm above the rim"
         elif obs.skill == "insert" and push > self.wedge_force:
             kind, why = "wedged", f"insertion force {push:.1f} N without a snap"
