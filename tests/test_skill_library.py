@@ -50,9 +50,11 @@ def online_curves(intro, trial, skill, nan_ticks=()):
     return np.array(fresh), verdicts
 
 
-@pytest.mark.parametrize("config", ["shdp-var2-wrench-pose", "shdp-hmm-wrench", "hmm-wrench"])
-def test_online_introspector_reproduces_the_offline_curves(config, trials):
-    lib = SkillLibrary.train(trials[:2], config, SETTINGS, progress=False)
+@pytest.mark.parametrize("config, relative", [("shdp-var2-wrench-pose", False), ("shdp-var1-wrench-pose", True),
+                                              ("shdp-hmm-wrench", False), ("hmm-wrench", False)])
+def test_online_introspector_reproduces_the_offline_curves(config, relative, trials):
+    settings = TrainingSettings(**{**SETTINGS.to_dict(), "relative_pose": relative})
+    lib = SkillLibrary.train(trials[:2], config, settings, progress=False)
     intro = Introspector(lib)
     assert intro.q == 2
     for skill in SKILLS:
@@ -169,3 +171,13 @@ def test_a_skill_running_far_longer_than_in_training_is_an_anomaly(library, tria
     limit = library.settings.overtime * len(library.skills["approach"].expected.mu)
     assert not any(v.overtime for v in verdicts if v.t <= limit)
     assert verdicts[-1].overtime and verdicts[-1].anomaly
+
+
+def test_relative_pose_features_ignore_where_a_skill_starts(trials):
+    settings = TrainingSettings(**{**SETTINGS.to_dict(), "relative_pose": True})
+    lib = SkillLibrary.train(trials[:2], "shdp-var1-wrench-pose", settings, progress=False)
+    w, p = segment(trials[5], "align")
+    moved = p.copy()
+    moved[:, :3] += [0.004, -0.003, 0.01]
+    moved[:, 5] += 2 * np.pi  # the same orientation, yaw wrapped
+    np.testing.assert_allclose(lib.segment_features(w, moved), lib.segment_features(w, p), atol=1e-9)

@@ -49,7 +49,7 @@ class Plan:
     folds: int
 
 
-PLANS = {"default": Plan(train=16, nominal=10, per_kind=4, sweeps=300, folds=4),
+PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=500, folds=5),
          "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=100, folds=3)}
 
 
@@ -119,7 +119,10 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path):
                                      skills=SKILLS, keep_history=True, watch_retries=False)
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         seed = args.seed + 10_000 + i
-        result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False)
+        # a collision strikes at a random time while the task runs (about 13 s when all goes well)
+        onset = float(np.random.default_rng(seed).uniform(1.0, 12.0)) if kind == "collision" else None
+        result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False,
+                                      onset_s=onset)
         alarms = introspection_alarms(result)
         onset = truth["anomaly"][1] if truth["anomaly"] else None
         if kind is None:
@@ -223,7 +226,7 @@ def run(args) -> int:
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_training(out / "train", plan.train, args.seed, _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
-    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed)
+    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True)
     library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                  progress=_progress(args))
     library.save(out / "library")

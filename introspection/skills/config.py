@@ -55,7 +55,9 @@ class TrainingSettings:
     sigma_floor: the smallest sigma(t), in log-likelihood units (sigma(t) is also kept above the
     noise spread sqrt(t d / 2) of t frames); overtime: online, a skill still running after this
     many times its longest training segment is an anomaly too (0: never), as when a guarded move
-    meets no contact because the part is missing.
+    meets no contact because the part is missing; relative_pose: pose features relative to the
+    pose at the skill's start instead of absolute (the paper's), so that a skill retried from a
+    re-localised pose (a recovery) is not an anomaly for its position alone.
     """
 
     sweeps: int = 500
@@ -68,6 +70,7 @@ class TrainingSettings:
     k: float = 3.0
     sigma_floor: float = 1.0
     overtime: float = 1.5
+    relative_pose: bool = False
     seed: int = 0
 
     def __post_init__(self):

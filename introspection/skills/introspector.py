@@ -156,7 +156,8 @@ class Introspector:
         self.W = np.ascontiguousarray(np.vstack(rows))
         self.row0 = np.zeros((M, S), dtype=np.int64)
         self.row0[self.n_states > 0] = np.cumsum([0] + [len(r) for r in rows[:-1]])
-        self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer)
+        self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer,
+                                     library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
         factor = library.settings.overtime
         self.max_frames = {n: factor * len(e.mu) if factor > 0 else np.inf for n, e in self.expected.items()}

@@ -74,14 +74,15 @@ class SkillLibrary:
                 if pose is not None and not np.isfinite(pose).all():
                     raise ValueError(f"trial {trial.name!r}: no pose recorded, configuration "
                                      f"{self.config.name} needs it")
-                x = raw_features(trial.wrench[sl], pose, self.rate_hz, self.q, self.config.with_pose)
+                x = raw_features(trial.wrench[sl], pose, self.rate_hz, self.q, self.config.with_pose,
+                                 self.settings.relative_pose)
                 out.append(x[np.isfinite(x).all(axis=1)])
         return out
 
     def segment_features(self, wrench, pose=None) -> np.ndarray:
         """Standardised model features of one segment of raw signals (missing rows removed)."""
         x = raw_features(np.asarray(wrench, float), None if pose is None else np.asarray(pose, float),
-                         self.rate_hz, self.q, self.config.with_pose)
+                         self.rate_hz, self.q, self.config.with_pose, self.settings.relative_pose)
         x = x[np.isfinite(x).all(axis=1)]
         return self.standardizer.transform(x)
 
