@@ -44,7 +44,8 @@ def test_evaluate_json_schema_and_counts(library, trials, anomalous):
     # every held-out nominal one
     assert min(res["scores"]["anomalous"].values()) > max(res["scores"]["nominal"].values())
     assert an["auc"] == 1.0
-    assert res["skipped"] == {"segments_too_short": 0, "unscored_trials": []}
+    assert res["skipped"] == {"segments_too_short": 0, "anomalous_segments_without_pose": 0,
+                              "unscored_trials": []}
 
 
 def test_evaluate_without_anomalous_trials_has_no_roc(library, trials):
@@ -71,6 +72,10 @@ def test_evaluate_input_errors(library, trials):
     no_pose = replace(trials[3], name="blind", pose=np.full_like(trials[3].pose, np.nan))
     with pytest.raises(ValueError, match="'blind'.*needs it"):
         evaluate(lib, [no_pose])
+    # an anomalous trial without pose cannot be scored by a pose configuration: counted, not fatal
+    res = evaluate(lib, [trials[3]], [no_pose, trials[4]])
+    assert res["skipped"]["anomalous_segments_without_pose"] == 4
+    assert res["skipped"]["unscored_trials"] == ["blind"] and res["anomaly"]["n_anomalous"] == 1
     with pytest.raises(ValueError, match="no nominal segment"):
         evaluate(library, [replace(trials[3], skills=[])])
 

@@ -5,8 +5,9 @@
   accuracy); every trial, nominal or anomalous, gets the anomaly score of its segments against the
   expected curves of their own skills, and the nominal and anomalous scores give the ROC and AUC.
   A segment too short to score (fewer feature frames than the model order plus two, the same rule
-  as in training) or of a skill the library lacks is skipped and counted; a trial with no scorable
-  segment gets no score and is counted.
+  as in training) or of a skill the library lacks is skipped and counted, and so is a segment of an
+  anomalous trial without the pose a pose configuration needs (a nominal one raises); a trial
+  with no scorable segment gets no score and is listed.
 - ``crossval(trials, anomalous, folds, configs, settings)``: outer k-fold over the nominal trials
   (``folds == len(trials)`` is leave-one-out). Per configuration and fold, a library is trained on
   the other folds and scores the held-out trials, so every nominal result comes from a model that
@@ -45,7 +46,12 @@ class Scored:
     curves: dict[str, list[np.ndarray]] = field(default_factory=dict)   # own-model curves, nominal
     anomalous_curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
     skipped_segments: int = 0
+    no_pose_segments: int = 0   # of anomalous trials (a nominal one without pose is an error)
     unscored_trials: list[str] = field(default_factory=list)
+
+
+class NoPose(ValueError):
+    """A segment without the pose that the library's configuration needs."""
 
 
 def _segment_curves(library: SkillLibrary, trial, seg):
@@ -54,8 +60,8 @@ def _segment_curves(library: SkillLibrary, trial, seg):
         return None
     pose = trial.pose[seg.slice]
     if library.config.with_pose and not np.isfinite(pose).all():
-        raise ValueError(f"trial {trial.name!r}: no pose recorded in skill {seg.name!r}, "
-                         f"configuration {library.config.name} needs it")
+        raise NoPose(f"trial {trial.name!r}: no pose recorded in skill {seg.name!r}, "
+                     f"configuration {library.config.name} needs it")
     curves = library.curves(trial.wrench[seg.slice], pose)
     if len(curves[seg.name]) < library.config.lag + 2:  # rows lost to missing samples
         return None
@@ -70,7 +76,13 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
         for trial in trials:
             scores = []
             for seg in trial.skills:
-                curves = _segment_curves(library, trial, seg)
+                try:
+                    curves = _segment_curves(library, trial, seg)
+                except NoPose:
+                    if is_nominal:
+                        raise
+                    out.no_pose_segments += 1
+                    continue
                 if curves is None:
                     out.skipped_segments += 1
                     continue
@@ -93,6 +105,7 @@ def result_json(scored: Scored, skills: Sequence[str]) -> dict:
                   list(scored.nominal_scores.values()) if have else None,
                   list(scored.anomalous_scores.values()) if have else None, skills)
     out["skipped"] = {"segments_too_short": scored.skipped_segments,
+                      "anomalous_segments_without_pose": scored.no_pose_segments,
                       "unscored_trials": sorted(scored.unscored_trials)}
     out["scores"] = {"nominal": dict(sorted(scored.nominal_scores.items())),
                      "anomalous": dict(sorted(scored.anomalous_scores.items()))}
@@ -204,6 +217,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
                 for n, cs in src.items():
                     dst.setdefault(n, []).extend(cs)
             total.skipped_segments += scored.skipped_segments
+            total.no_pose_segments += scored.no_pose_segments
             total.unscored_trials += scored.unscored_trials
             secs += sec
         scored_all[c] = total
