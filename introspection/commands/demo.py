@@ -55,8 +55,9 @@ PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=500, folds=5),
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer trials and sweeps (about a minute)")
-    parser.add_argument("--out", type=Path, default=Path("demo-output"),
-                        help="folder for recordings, the library and plots (default demo-output)")
+    parser.add_argument("--out", type=Path,
+                        help="a new folder for recordings, the library and plots "
+                             "(default demo-output/run-DATE-TIME)")
     parser.add_argument("--json", type=Path, metavar="OUT", help="write the summary as JSON")
     parser.add_argument("--config", default="shdp-var2-wrench-pose", help="model configuration")
     parser.add_argument("--seed", type=int, default=0)
@@ -219,7 +220,7 @@ def run(args) -> int:
     plan = PLANS["quick" if args.quick else "default"]
     if args.consecutive < 1 or args.jobs < 1:
         raise ValueError("--consecutive and --jobs must be at least 1")
-    out = args.out
+    out = args.out or Path("demo-output") / time.strftime("run-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
     start = time.perf_counter()

@@ -7,7 +7,8 @@ to rounding error, since both follow the same feature rules and the same forward
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from copy import copy
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -16,7 +17,7 @@ from introspection.skills.library import SkillLibrary
 from introspection.skills.signals import TickFeatures, decimation
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Verdict:
     """What the introspector says after a tick.
 
@@ -175,9 +176,13 @@ class Introspector:
         self.features.reset()
         self._la = np.zeros(self.log_pi0.shape)
         self._cum = np.zeros(self.n_states.shape)
-        self._lags: list[np.ndarray] = []
+        # the regression input [y(t-1) .. y(t-r); y(t)] (VAR) or [1; y(t)] (Gaussian), shifted in place
+        d = self.library.standardizer.mean.shape[0]
+        self._x = np.zeros(d * (self.order + 1) if self.order else d + 1)
+        if not self.order:
+            self._x[0] = 1.0
         self._frames = 0
-        self._mix = np.zeros(len(self.names))
+        self._mix = [0.0] * len(self.names)
         self.verdict = self._idle = self._verdict(fresh=False, skipped=False)
 
     def update(self, row, skill: str | None = None) -> Verdict:
@@ -189,29 +194,33 @@ class Introspector:
         f = self.features.push(np.asarray(row, dtype=np.float64))
         if f is None:
             return self._idle
-        if not np.isfinite(f).all():
+        if f is self.features._missing:
             self.verdict = self._idle = self._verdict(fresh=False, skipped=True)
             return self.verdict
         self._frames += 1
-        self._lags.insert(0, f)
-        if len(self._lags) > self.order + 1:
-            self._lags.pop()
-        if self._frames > self.order:
-            x = np.concatenate(self._lags[1:] + [f]) if self.order else np.concatenate([[1.0], f])
-            self._mix = _forward_step(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi, self.n_states,
-                                      self.n_samples, self._la, self._cum, self._frames == self.order + 1)
+        x, d, r = self._x, len(f), self.order
+        if r:
+            x[d:r * d] = x[:(r - 1) * d].copy()  # older lags move right
+            x[:d] = x[r * d:]                     # the previous frame becomes lag 1
+            x[r * d:] = f
+        else:
+            x[1:] = f
+        if self._frames > r:
+            self._mix = _forward_step(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi,
+                                      self.n_states, self.n_samples, self._la, self._cum,
+                                      self._frames == r + 1).tolist()
         self.verdict = self._verdict(fresh=True, skipped=False)
-        self._idle = replace(self.verdict, fresh=False)
+        self._idle = copy(self.verdict)
+        self._idle.fresh = False
         return self.verdict
 
     def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
-        t = self._frames
-        loglik = dict(zip(self.names, self._mix.tolist()))
+        t, mix = self._frames, self._mix
+        loglik = dict(zip(self.names, mix))
         if t > self.order:
-            best = int(np.argmax(self._mix))
+            best = max(range(len(mix)), key=mix.__getitem__)
             identified = self.names[best]
-            w = np.exp(self._mix - self._mix[best])
-            confidence = float(1.0 / w.sum())
+            confidence = 1.0 / sum(math.exp(m - mix[best]) for m in mix)
         else:
             identified, confidence = None, 1.0 / len(self.names)
         mu, sigma = _expected_at(self.expected[self.skill], t)

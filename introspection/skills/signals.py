@@ -13,7 +13,9 @@ import math
 
 import numpy as np
 
-from introspection.features import FeatureStream, Standardizer, features
+from numba import njit
+
+from introspection.features import Standardizer, features
 
 
 def decimation(rate_hz: float, model_rate_hz: float) -> int:
@@ -56,43 +58,88 @@ def raw_features(wrench, pose, rate_hz: float, q: int, with_pose: bool,
     return features(blocks[:, :6], rate_hz / q, blocks[:, 6:] if with_pose else None)
 
 
+@njit(cache=True)
+def _push_tick(row, width, q, relative, rate, mean, std, acc, origin, prev, counters, out):
+    """One tick into the running block; see TickFeatures.push. counters: finite ticks in the
+    block, ticks in the block, origin set, previous block set, blocks since the previous one."""
+    finite = True
+    for i in range(width):
+        if not math.isfinite(row[i]):
+            finite = False
+    if finite:
+        if relative and counters[2] == 0:
+            for i in range(6):
+                origin[i] = row[6 + i]
+            counters[2] = 1
+        for i in range(6):
+            acc[i] += row[i]
+        for i in range(6, width):
+            v = row[i]
+            if relative:
+                v -= origin[i - 6]
+                if i >= 9:  # angles: wrap the difference to (-pi, pi] as relative_to does
+                    v = -((-v + math.pi) % (2.0 * math.pi)) + math.pi
+            acc[i] += v
+        counters[0] += 1
+    counters[1] += 1
+    if counters[1] < q:
+        return 0
+    counters[4] += 1
+    n = counters[0]
+    counters[0] = 0
+    counters[1] = 0
+    if n == 0:
+        return 2
+    for i in range(width):
+        acc[i] /= n
+    gap = counters[4]
+    for i in range(6):
+        w = acc[i]
+        if counters[3] == 0:
+            d = 0.0
+        elif gap == 1:
+            d = (w - prev[i]) * rate
+        else:
+            d = (w - prev[i]) * rate / gap
+        out[i] = (w - mean[i]) / std[i]
+        out[6 + i] = (d - mean[6 + i]) / std[6 + i]
+        prev[i] = w
+    for i in range(6, width):
+        out[i + 6] = (acc[i] - mean[i + 6]) / std[i + 6]
+    counters[3] = 1
+    counters[4] = 0
+    for i in range(width):
+        acc[i] = 0.0
+    return 1
+
+
 class TickFeatures:
-    """The per-tick twin of `segment_features`: feed ticks, get a standardised row per full block."""
+    """The per-tick twin of `raw_features` plus standardisation, compiled: feed ticks, get a
+    standardised row per full block."""
 
     def __init__(self, rate_hz: float, q: int, with_pose: bool, standardizer: Standardizer,
                  relative_pose: bool = False):
         self.q, self.with_pose, self.relative = q, with_pose, with_pose and relative_pose
         self.width = 12 if with_pose else 6
-        self.stream = FeatureStream(rate_hz / q, with_pose)
-        self.mean = np.asarray(standardizer.mean, dtype=float)
-        self.std = np.asarray(standardizer.std, dtype=float)
+        self.rate = float(rate_hz) / q
+        self.mean = np.ascontiguousarray(standardizer.mean, dtype=float)
+        self.std = np.ascontiguousarray(standardizer.std, dtype=float)
+        self._out = np.empty(self.width + 6)
+        self._missing = np.full(self.width + 6, np.nan)
         self.reset()
 
     def reset(self) -> None:
-        self.stream.reset()
-        self._sum = np.zeros(self.width)
-        self._n = self._ticks = 0
-        self._origin = None
+        self._acc = np.zeros(self.width)
+        self._origin = np.zeros(6)
+        self._prev = np.zeros(6)
+        self._counters = np.zeros(5, dtype=np.int64)
 
     def push(self, row: np.ndarray):
         """Add one tick (12 raw values: wrench then pose). Returns the standardised feature row
-        when a block completes, None otherwise, or an all-NaN row for a block with no finite tick."""
-        x = row[: self.width]
-        if all(map(math.isfinite, x)):
-            if self.relative:
-                if self._origin is None:
-                    self._origin = x[6:].copy()
-                x = np.concatenate([x[:6], relative_to(x[6:], self._origin)])
-            self._sum += x
-            self._n += 1
-        self._ticks += 1
-        if self._ticks < self.q:
+        (a buffer reused by the next block) when a block completes, None otherwise, or an all-NaN
+        row for a block with no finite tick."""
+        code = _push_tick(row, self.width, self.q, self.relative, self.rate, self.mean, self.std,
+                          self._acc, self._origin, self._prev, self._counters, self._out)
+        if code == 0:
             return None
-        if self._n:
-            block = self._sum / self._n
-            f = self.stream.update(block[:6], block[6:] if self.with_pose else None)
-        else:
-            f = self.stream.update(np.full(6, np.nan), np.full(6, np.nan) if self.with_pose else None)
-        self._sum = np.zeros(self.width)
-        self._n = self._ticks = 0
-        return (f - self.mean) / self.std
+        return self._out if code == 1 else self._missing
