@@ -61,8 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, metavar="OUT", help="write the summary as JSON")
     parser.add_argument("--config", default="shdp-var2-wrench-pose", help="model configuration")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--consecutive", type=int, default=2,
-                        help="anomalous verdicts in a row that raise an anomaly (default 2)")
+    parser.add_argument("--consecutive", type=int, default=3,
+                        help="anomalous model frames in a row that raise an anomaly (default 3)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 

@@ -44,11 +44,12 @@ def get_config(name: str) -> ModelConfig:
 class TrainingSettings:
     """How skill models are trained and scored.
 
-    sweeps, truncation: of the Gibbs sampler (the paper: 500 and 20); scoring_samples: how many
-    kept posterior samples score new data (evenly spaced over the kept ones; each costs one
-    forward step per tick online); min_state_share: a sample's states holding less than this share
-    of the training frames (the sampler's strays of a few frames) are left out of scoring, which
-    keeps the per-tick work to the states that describe the skill; folds: the inner k-fold giving each training segment a
+    sweeps, truncation: of the Gibbs sampler (the paper: 500 and 20); scoring_samples: about how
+    many kept posterior samples score new data, pooled evenly from the final chain and the chains
+    of the inner folds (each sample costs one forward step per tick online); stray_frames_per_segment: a sample's states holding fewer than
+    max(2, this x the number of training segments) frames are the sampler's strays and are left
+    out of scoring, which keeps the per-tick work to the states that describe the skill; a state a
+    skill passes through briefly in every segment (a contact transient) stays; folds: the inner k-fold giving each training segment a
     held-out curve for mu(t), sigma(t); model_rate_hz: signals are averaged over blocks of ticks
     down to about this rate before features are taken (0 keeps the recorded rate); hmm_states:
     states of the parametric baseline; k: the default anomaly threshold mu(t) - k sigma(t);
@@ -63,7 +64,7 @@ class TrainingSettings:
     sweeps: int = 500
     truncation: int = 20
     scoring_samples: int = 5
-    min_state_share: float = 0.005
+    stray_frames_per_segment: float = 0.5
     folds: int = 5
     model_rate_hz: float = 50.0
     hmm_states: int = 5
@@ -81,8 +82,8 @@ class TrainingSettings:
             raise ValueError(f"folds must be a whole number >= 2, not {self.folds!r}")
         if not self.model_rate_hz >= 0:
             raise ValueError(f"model_rate_hz must be >= 0, not {self.model_rate_hz!r}")
-        if not 0 <= self.min_state_share < 1:
-            raise ValueError(f"min_state_share must lie in [0, 1), not {self.min_state_share!r}")
+        if not self.stray_frames_per_segment >= 0:
+            raise ValueError(f"stray_frames_per_segment must be >= 0, not {self.stray_frames_per_segment!r}")
         if not self.overtime >= 0:
             raise ValueError(f"overtime must be >= 0, not {self.overtime!r}")
         if not (self.k > 0 and self.sigma_floor > 0):

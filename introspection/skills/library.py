@@ -138,6 +138,10 @@ class SkillLibrary:
         for name, segs in segments.items():
             mine = [r for (n, _, _), r in zip(jobs, results) if n == name]
             scorer, info, _ = mine[0]
+            if self.config.kind != "hmm" and len(mine) > 1:
+                # score with samples of every chain: the final one and the inner folds' (one
+                # chain can settle in a local mode that misses a brief state, e.g. the contact)
+                scorer = SkillScorer.pooled([r[0] for r in mine], self.settings.scoring_samples)
             curves = {i: c for _, _, held in mine[1:] for i, c in held.items()}
             in_sample = not curves
             if in_sample:

@@ -42,14 +42,14 @@ class SkillScorer:
         return mixture_cumulative(per_sample, self.order)
 
     @classmethod
-    def from_sticky(cls, model, max_samples: int, min_share: float = 0.0) -> "SkillScorer":
+    def from_sticky(cls, model, max_samples: int, min_frames: int = 1) -> "SkillScorer":
         """From a fitted StickyHDPHMM: up to `max_samples` of its kept samples, evenly spaced. Each
-        sample keeps the states that held more than `min_share` of the training frames in its sweep
-        (at least one frame), with its probabilities renormalised over them."""
+        sample keeps the states that held at least `min_frames` training frames in its sweep (and
+        always its most occupied one), with its probabilities renormalised over them."""
         s = model.samples_
         pick = np.unique(np.linspace(0, len(s) - 1, min(max_samples, len(s))).round().astype(int))
-        keep = [np.flatnonzero((s.occupancy[i] > 0) & (s.occupancy[i] >= min_share * s.occupancy[i].sum()))
-                for i in pick]
+        keep = [np.flatnonzero((s.occupancy[i] >= max(min_frames, 1))
+                               | (s.occupancy[i] == s.occupancy[i].max())) for i in pick]
         width = max(len(k) for k in keep)
         d, p = s.W.shape[2:]
         W = np.zeros((len(pick), width, d, p))
@@ -65,6 +65,32 @@ class SkillScorer:
             sub = s.log_Pi[i][np.ix_(k, k)]
             log_Pi[row, :n, :n] = sub - logsumexp(sub, axis=1, keepdims=True)
         return cls(model.lag, W, lognorm, log_pi0, log_Pi)
+
+    @classmethod
+    def pooled(cls, scorers: list["SkillScorer"], n_samples: int) -> "SkillScorer":
+        """Samples of several chains in one scorer: ceil(n_samples / chains) from each, evenly
+        spaced, padded to a common number of states with unreachable ones."""
+        per = -(-n_samples // len(scorers))
+        parts = []
+        for sc in scorers:
+            pick = np.unique(np.linspace(0, len(sc) - 1, min(per, len(sc))).round().astype(int))
+            parts.append((sc, pick))
+        width = max(sc.W.shape[1] for sc, _ in parts)
+        S = sum(len(p) for _, p in parts)
+        d, p = scorers[0].W.shape[2:]
+        W = np.zeros((S, width, d, p))
+        W[:, :, :, -d:] = np.eye(d)
+        lognorm = np.zeros((S, width))
+        log_pi0 = np.full((S, width), -np.inf)
+        log_Pi = np.full((S, width, width), -np.inf)
+        row = 0
+        for sc, pick in parts:
+            n = sc.W.shape[1]
+            for i in pick:
+                W[row, :n], lognorm[row, :n] = sc.W[i], sc.lognorm[i]
+                log_pi0[row, :n], log_Pi[row, :n, :n] = sc.log_pi0[i], sc.log_Pi[i]
+                row += 1
+        return cls(scorers[0].order, W, lognorm, log_pi0, log_Pi)
 
     @classmethod
     def from_gaussian_hmm(cls, hmm) -> "SkillScorer":

@@ -25,7 +25,8 @@ def fit_scorer(config: ModelConfig, settings: TrainingSettings, segments: list[n
         model = StickyHDPHMM("ar" if config.kind == "ar" else "gaussian", order=max(config.order, 1),
                              truncation=settings.truncation, seed=seed, progress=False)
         model.fit(usable, sweeps=settings.sweeps)
-        scorer = SkillScorer.from_sticky(model, settings.scoring_samples, settings.min_state_share)
+        min_frames = max(2, int(np.ceil(settings.stray_frames_per_segment * len(usable))))
+        scorer = SkillScorer.from_sticky(model, settings.scoring_samples, min_frames)
         info = {"states_used": float(np.median(model.trace_["n_states"][len(model.trace_["n_states"]) // 2:])),
                 "concentrations": dict(zip(("gamma", "alpha_plus_kappa", "rho"),
                                            model.samples_.concentrations[-1].tolist()))}

@@ -1,0 +1,32 @@
+"""`introspect demo` end to end on a tiny plan: the schema of its JSON and its plots."""
+import json
+
+from introspection import cli
+from introspection.commands import demo
+
+
+def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
+    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2))
+    out, js = tmp_path / "demo", tmp_path / "demo.json"
+    assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1"]) == 0
+    summary = json.loads(js.read_text())
+    assert summary["nominal"]["trials"] == 1 and summary["anomalous"]["trials"] == 5
+    assert set(summary["nominal"]) >= {"trials", "completed", "false_alarms"}
+    assert set(summary["anomalous"]) >= {"trials", "detected", "recovered", "by_kind"}
+    for kind in ("misaligned", "wedged", "missing_part", "collision", "slip"):
+        assert set(summary["anomalous"]["by_kind"][kind]) >= {"trials", "detected", "recovered"}
+    assert 0 <= summary["skill_accuracy"] <= 1
+    assert summary["tick_us"]["p50"] > 0 and summary["tick_us"]["p99"] >= summary["tick_us"]["p50"]
+    # unrecoverable kinds never end as a success
+    for row in summary["trials"]:
+        if row["kind"] in ("missing_part", "slip"):
+            assert row["outcome"] == "failure"
+    assert (out / "library" / "library.json").is_file()
+    assert {p.name for p in (out / "plots").iterdir()} >= {"loglik.png", "trial-nominal.png"}
+
+
+def test_demo_refuses_a_used_output_folder(tmp_path, capsys):
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "file").write_text("x")
+    assert cli.main(["demo", "--quick", "--out", str(tmp_path / "used"), "--quiet"]) == 2
+    assert "not empty" in capsys.readouterr().err
