@@ -14,7 +14,7 @@ def draw_many(X, prior, rng, n_draws=N_DRAWS):
     S = np.repeat(S, n_draws, axis=0)
     counts = np.repeat(counts, n_draws)
     chi2 = rng.chisquare(prior.nu0 + counts[:, None] - np.arange(d)[None, :])
-    W, lognorm = mniw_draws(S, counts, prior.block(), prior.nu0, m, chi2,
+    W, lognorm = mniw_draws(S, prior.block(), m, chi2,
                             rng.standard_normal((n_draws, d, d)), rng.standard_normal((n_draws, d, m)))
     A, Sig = zip(*(whitening_to_parameters(w, m) for w in W))
     A, Sig = np.array(A), np.array(Sig)
@@ -93,6 +93,6 @@ def test_degenerate_states_draw_finite_parameters():
     assert np.all(np.linalg.eigvalsh(S0) > 0)
     prior = RegressionPrior(M=np.zeros((d, d * r)), K=10 * np.eye(d * r), nu0=d + 2.0, S0=S0)
     chi2 = rng.chisquare(prior.nu0 + counts[:, None] - np.arange(d)[None, :])
-    W, lognorm = mniw_draws(S, counts, prior.block(), prior.nu0, d * r, chi2,
+    W, lognorm = mniw_draws(S, prior.block(), d * r, chi2,
                             rng.standard_normal((L, d, d)), rng.standard_normal((L, d, d * r)))
     assert np.all(np.isfinite(W)) and np.all(np.isfinite(lognorm))

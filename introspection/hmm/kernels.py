@@ -199,12 +199,13 @@ def scatter_by_state(X, z, L):
 
 
 @njit(cache=True)
-def mniw_draws(S, counts, prior_block, nu0, m, chi2, tril_normal, Z):
+def mniw_draws(S, prior_block, m, chi2, tril_normal, Z):
     """Draw (A_k, Sigma_k) for every state from its MNIW posterior, as whitening matrices.
 
     S: (L, p, p) data scatter of x = [psi; y] (p = m + d); prior_block: (p, p) =
     [[K, K M^T], [M K, M K M^T + S0]]; chi2: (L, d) chi-square draws with nu0 + n_k - i degrees of
-    freedom; tril_normal: (L, d, d) and Z: (L, d, m) standard normals.
+    freedom (nu0 the prior's, n_k the state's frames); tril_normal: (L, d, d) and Z: (L, d, m)
+    standard normals.
 
     The Cholesky factor of the augmented block [[S_xx, S_xy], [S_yx, S_yy + S0]] holds chol(S_xx)
     top left and a factor E of S0 + S_y|x bottom right, so the posterior scale is positive definite

@@ -271,7 +271,7 @@ class _GibbsState:
         chi2 = rng.chisquare(dof)
         tril = rng.standard_normal((L, d, d))
         Z = rng.standard_normal((L, d, m))
-        self.W, self.lognorm = mniw_draws(S, counts, self.prior_block, self.prior.nu0, m, chi2, tril, Z)
+        self.W, self.lognorm = mniw_draws(S, self.prior_block, m, chi2, tril, Z)
         self.Wt = np.ascontiguousarray(self.W.reshape(L * d, m + d).T, dtype=np.float32)
 
     def sweep(self, rng) -> float:
