@@ -44,7 +44,7 @@ def test_evaluate_json_schema_and_counts(library, trials, anomalous):
     # every held-out nominal one
     assert min(res["scores"]["anomalous"].values()) > max(res["scores"]["nominal"].values())
     assert an["auc"] == 1.0
-    assert res["skipped"] == {"segments_too_short": 0, "anomalous_segments_without_pose": 0,
+    assert res["skipped"] == {"segments_skipped": 0, "anomalous_segments_without_pose": 0,
                               "unscored_trials": []}
 
 
@@ -60,7 +60,7 @@ def test_short_segments_and_unlabelled_trials_are_skipped_and_counted(library, t
     res = evaluate(library, [short], [unknown, no_skills, trials[4]])
     assert res["skills"]["approach"]["n"] == 0 and res["skills"]["approach"]["accuracy"] is None
     assert res["skills"]["align"]["n"] == 1
-    assert res["skipped"]["segments_too_short"] == 2  # the short approach and the unknown skill
+    assert res["skipped"]["segments_skipped"] == 2  # the short approach and the unknown skill
     assert res["skipped"]["unscored_trials"] == ["screws", "unlabelled"]
     assert res["anomaly"]["n_anomalous"] == 1
 

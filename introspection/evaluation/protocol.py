@@ -45,7 +45,7 @@ class Scored:
     anomalous_scores: dict[str, float] = field(default_factory=dict)
     curves: dict[str, list[np.ndarray]] = field(default_factory=dict)   # own-model curves, nominal
     anomalous_curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
-    skipped_segments: int = 0
+    skipped_segments: int = 0   # too short to score, or of a skill the library lacks
     no_pose_segments: int = 0   # of anomalous trials (a nominal one without pose is an error)
     unscored_trials: list[str] = field(default_factory=list)
 
@@ -104,7 +104,7 @@ def result_json(scored: Scored, skills: Sequence[str]) -> dict:
     out = summary(scored.identifications,
                   list(scored.nominal_scores.values()) if have else None,
                   list(scored.anomalous_scores.values()) if have else None, skills)
-    out["skipped"] = {"segments_too_short": scored.skipped_segments,
+    out["skipped"] = {"segments_skipped": scored.skipped_segments,
                       "anomalous_segments_without_pose": scored.no_pose_segments,
                       "unscored_trials": sorted(scored.unscored_trials)}
     out["scores"] = {"nominal": dict(sorted(scored.nominal_scores.items())),
