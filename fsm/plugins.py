@@ -81,6 +81,12 @@ class IntrospectionPlugin(Plugin):
         self._values = self._nan
 
     def on_skill_start(self, skill, obs):
+        # a frame of the previous skill may still be spreading its work over ticks: finish it
+        flush = getattr(self.introspector, "flush", None)
+        if flush is not None and self.verdict is not None:
+            v = flush()
+            if v is not self.verdict and self.keep_history:
+                self.history.append((obs.t, v.skill, v))
         self.introspector.reset(skill)
         self._streak = 0
         self._quiet = not self.watch_retries and skill in self._started

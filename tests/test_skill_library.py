@@ -47,6 +47,11 @@ def online_curves(intro, trial, skill, nan_ticks=()):
         verdicts.append(v)
         if v.fresh:
             fresh.append([v.loglik[n] for n in intro.names])
+    last = intro.verdict
+    v = intro.flush()
+    if v is not last:  # the frame still spreading over the next block's ticks
+        verdicts.append(v)
+        fresh.append([v.loglik[n] for n in intro.names])
     return np.array(fresh), verdicts
 
 
@@ -55,13 +60,31 @@ def online_curves(intro, trial, skill, nan_ticks=()):
 def test_online_introspector_reproduces_the_offline_curves(config, relative, trials):
     settings = TrainingSettings(**{**SETTINGS.to_dict(), "relative_pose": relative})
     lib = SkillLibrary.train(trials[:2], config, settings, progress=False)
-    intro = Introspector(lib)
-    assert intro.q == 2
-    for skill in SKILLS:
-        online, _ = online_curves(intro, trials[5], skill)
-        offline = lib.curves(*segment(trials[5], skill))
-        np.testing.assert_allclose(online, np.column_stack([offline[n] for n in intro.names]),
-                                   rtol=1e-9, atol=1e-9)
+    for spread in (False, True):
+        intro = Introspector(lib, spread=spread)
+        assert intro.q == 2
+        for skill in SKILLS:
+            online, verdicts = online_curves(intro, trials[5], skill)
+            offline = lib.curves(*segment(trials[5], skill))
+            np.testing.assert_allclose(online, np.column_stack([offline[n] for n in intro.names]),
+                                       rtol=1e-9, atol=1e-9)
+            assert [v.t for v in verdicts if v.fresh] == list(range(1, len(online) + 1))
+
+
+def test_spread_forward_steps_share_the_work_over_the_next_block(library, trials):
+    """At 4 ticks per frame the filters of a frame advance over 4 ticks: its verdict comes one
+    block later than without spreading, with the same numbers."""
+    slow = TrainingSettings(**{**SETTINGS.to_dict(), "model_rate_hz": 25.0})
+    lib = SkillLibrary.train(trials[:2], "shdp-var1-wrench", slow, progress=False)
+    plain, spread = Introspector(lib, spread=False), Introspector(lib, spread=True)
+    assert plain.q == spread.q == 4 and spread._chunk == -(-len(spread.pairs) // 4)
+    a, va = online_curves(plain, trials[5], "mate")
+    b, vb = online_curves(spread, trials[5], "mate")
+    np.testing.assert_array_equal(a, b)
+    ticks_a = [i for i, v in enumerate(va) if v.fresh]
+    ticks_b = [i for i, v in enumerate(vb) if v.fresh]
+    # the first frame (conditioned on, order 1) is immediate; later ones arrive a block late
+    assert ticks_b[0] == ticks_a[0] and all(tb >= ta for ta, tb in zip(ticks_a, ticks_b))
 
 
 def test_a_nan_tick_is_flagged_and_skipped_without_corrupting_the_filters(library, trials):

@@ -45,49 +45,60 @@ class Verdict:
 
 
 @njit(cache=True)
-def _forward_step(x, W, row0, lognorm, log_pi0, log_Pi, n_states, n_samples, la, cum, first):
-    """Advance every (model, sample) filter by one frame x = [psi; y]; update la and cum in place
-    and return each model's mixture log-likelihood.
+def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, hi, la, cum, first):
+    """Advance the (model, sample) filters pairs[lo:hi] by one frame x = [psi; y], updating la
+    and cum in place.
 
-    W: (R, p) the whitening rows of every reachable state of every sample, stacked; row0[m, s]:
-    where sample s of model m begins in W (its states' d rows follow one another).
+    W: (R, p) the whitening rows of every reachable state of every sample, stacked in the order
+    of `pairs`; row0[m, s]: where sample s of model m begins in W (its states' d rows follow one
+    another), so the filters of a range own one block of rows: one matrix-vector product.
     """
-    M, S, L = lognorm.shape
+    L = lognorm.shape[2]
     d = W.shape[0] // max(1, n_states.sum())
-    r = np.dot(W, x)
+    m0, s0 = pairs[lo, 0], pairs[lo, 1]
+    m1, s1 = pairs[hi - 1, 0], pairs[hi - 1, 1]
+    start = row0[m0, s0]
+    r = np.dot(W[start:row0[m1, s1] + n_states[m1, s1] * d], x)
     ll = np.empty(L)
     nxt = np.empty(L)
+    for f in range(lo, hi):
+        m, s = pairs[f, 0], pairs[f, 1]
+        n = n_states[m, s]
+        base = row0[m, s] - start
+        for k in range(n):
+            acc = 0.0
+            for i in range(base + k * d, base + (k + 1) * d):
+                acc += r[i] * r[i]
+            ll[k] = lognorm[m, s, k] - 0.5 * acc
+        if first:
+            for k in range(n):
+                nxt[k] = log_pi0[m, s, k] + ll[k]
+        else:
+            for k in range(n):
+                mx = -np.inf
+                for j in range(n):
+                    v = la[m, s, j] + log_Pi[m, s, j, k]
+                    if v > mx:
+                        mx = v
+                if mx > -np.inf:
+                    acc = 0.0
+                    for j in range(n):
+                        acc += math.exp(la[m, s, j] + log_Pi[m, s, j, k] - mx)
+                    nxt[k] = mx + math.log(acc) + ll[k]
+                else:
+                    nxt[k] = -np.inf
+        c = _lse(nxt[:n])
+        for k in range(n):
+            la[m, s, k] = nxt[k] - c
+        cum[m, s] += c
+
+
+@njit(cache=True)
+def _mixtures(cum, n_samples):
+    """Each model's posterior predictive: log of the mean of its samples' likelihoods."""
+    M = cum.shape[0]
     out = np.empty(M)
     for m in range(M):
-        for s in range(n_samples[m]):
-            n = n_states[m, s]
-            base = row0[m, s]
-            for k in range(n):
-                acc = 0.0
-                for i in range(base + k * d, base + (k + 1) * d):
-                    acc += r[i] * r[i]
-                ll[k] = lognorm[m, s, k] - 0.5 * acc
-            if first:
-                for k in range(n):
-                    nxt[k] = log_pi0[m, s, k] + ll[k]
-            else:
-                for k in range(n):
-                    mx = -np.inf
-                    for j in range(n):
-                        v = la[m, s, j] + log_Pi[m, s, j, k]
-                        if v > mx:
-                            mx = v
-                    if mx > -np.inf:
-                        acc = 0.0
-                        for j in range(n):
-                            acc += math.exp(la[m, s, j] + log_Pi[m, s, j, k] - mx)
-                        nxt[k] = mx + math.log(acc) + ll[k]
-                    else:
-                        nxt[k] = -np.inf
-            c = _lse(nxt[:n])
-            for k in range(n):
-                la[m, s, k] = nxt[k] - c
-            cum[m, s] += c
         out[m] = _lse(cum[m, :n_samples[m]]) - math.log(n_samples[m])
     return out
 
@@ -122,9 +133,15 @@ class Introspector:
     `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
     the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. `k` overrides the library's default
     threshold width; `rate_hz` is the tick rate (the library's recording rate by default).
+
+    With `spread` (the default where a model frame spans several ticks) the forward steps of a
+    completed block are shared out over the ticks of the next block, so no tick carries them all:
+    a frame's verdict then arrives one block later (20 ms at the default 50 Hz model rate), with
+    the same numbers. `flush()` finishes a pending frame at once.
     """
 
-    def __init__(self, library: SkillLibrary, k: float | None = None, rate_hz: float | None = None):
+    def __init__(self, library: SkillLibrary, k: float | None = None, rate_hz: float | None = None,
+                 spread: bool | None = None):
         if not library.skills:
             raise ValueError("the skill library holds no skill")
         self.library = library
@@ -157,6 +174,9 @@ class Introspector:
         self.W = np.ascontiguousarray(np.vstack(rows))
         self.row0 = np.zeros((M, S), dtype=np.int64)
         self.row0[self.n_states > 0] = np.cumsum([0] + [len(r) for r in rows[:-1]])
+        self.pairs = np.array([(m, s) for m, sc in enumerate(scorers) for s in range(len(sc))], dtype=np.int64)
+        self.spread = self.q > 1 if spread is None else bool(spread)
+        self._chunk = -(-len(self.pairs) // self.q) if self.spread else len(self.pairs)
         self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer,
                                      library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
@@ -171,7 +191,8 @@ class Introspector:
         return skill
 
     def reset(self, skill: str) -> None:
-        """A new skill segment starts: filters and features begin afresh."""
+        """A new skill segment starts: filters and features begin afresh (a frame still pending
+        from the previous segment is dropped; `flush()` first to have its verdict)."""
         self.skill = self._check_skill(skill)
         self.features.reset()
         self._la = np.zeros(self.log_pi0.shape)
@@ -181,7 +202,10 @@ class Introspector:
         self._x = np.zeros(d * (self.order + 1) if self.order else d + 1)
         if not self.order:
             self._x[0] = 1.0
-        self._frames = 0
+        self._pending = None    # (input, first) of a frame whose filters are still advancing
+        self._done = 0          # filters advanced for the pending frame
+        self._frames = 0        # frames taken in; the verdicts' t counts the finished ones
+        self._finished = 0
         self._mix = [0.0] * len(self.names)
         self.verdict = self._idle = self._verdict(fresh=False, skipped=False)
 
@@ -192,11 +216,30 @@ class Introspector:
         elif self.skill is None:
             raise RuntimeError("call reset(skill) before the first update")
         f = self.features.push(np.asarray(row, dtype=np.float64))
-        if f is None:
-            return self._idle
+        published = None
+        if f is not None and self._pending is not None:
+            published = self._advance(len(self.pairs))   # the previous frame finishes first
         if f is self.features._missing:
-            self.verdict = self._idle = self._verdict(fresh=False, skipped=True)
-            return self.verdict
+            skipped = self._verdict(fresh=False, skipped=True)
+            self._idle = skipped
+            if published is None:
+                self.verdict = skipped
+            return published or skipped
+        if f is not None:
+            self._take(f)
+            if self._pending is None:                     # a conditioned-on frame: no filter moves
+                published = self._publish()
+        if self._pending is not None:
+            published = self._advance(self._chunk) or published
+        return published or self._idle
+
+    def flush(self) -> Verdict:
+        """Finish the pending frame now; returns the latest verdict."""
+        if self._pending is not None:
+            self._advance(len(self.pairs))
+        return self.verdict
+
+    def _take(self, f: np.ndarray) -> None:
         self._frames += 1
         x, d, r = self._x, len(f), self.order
         if r:
@@ -206,16 +249,31 @@ class Introspector:
         else:
             x[1:] = f
         if self._frames > r:
-            self._mix = _forward_step(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi,
-                                      self.n_states, self.n_samples, self._la, self._cum,
-                                      self._frames == r + 1).tolist()
+            self._pending = (x.copy(), self._frames == r + 1)
+            self._done = 0
+
+    def _advance(self, n: int) -> Verdict | None:
+        """Advance up to n more filters of the pending frame; its verdict once all have moved."""
+        x, first = self._pending
+        lo, hi = self._done, min(self._done + n, len(self.pairs))
+        _forward_filters(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi, self.n_states,
+                         self.pairs, lo, hi, self._la, self._cum, first)
+        self._done = hi
+        if hi < len(self.pairs):
+            return None
+        self._pending = None
+        self._mix = _mixtures(self._cum, self.n_samples).tolist()
+        return self._publish()
+
+    def _publish(self) -> Verdict:
+        self._finished += 1
         self.verdict = self._verdict(fresh=True, skipped=False)
         self._idle = copy(self.verdict)
         self._idle.fresh = False
         return self.verdict
 
     def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
-        t, mix = self._frames, self._mix
+        t, mix = self._finished, self._mix
         loglik = dict(zip(self.names, mix))
         if t > self.order:
             best = max(range(len(mix)), key=mix.__getitem__)
