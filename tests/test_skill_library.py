@@ -204,3 +204,19 @@ def test_relative_pose_features_ignore_where_a_skill_starts(trials):
     moved[:, :3] += [0.004, -0.003, 0.01]
     moved[:, 5] += 2 * np.pi  # the same orientation, yaw wrapped
     np.testing.assert_allclose(lib.segment_features(w, moved), lib.segment_features(w, p), atol=1e-9)
+
+
+def test_the_default_model_rate_sees_the_final_tick_of_every_200_hz_segment():
+    """A skill's ending event (the snap's force drop that ends an insert) is its last tick or two:
+    at the default rate it is in the features whatever the segment's length, as it is not with
+    blocks of ticks (there it falls in the dropped tail of some segments, by the blocks' phase)."""
+    from introspection.skills.signals import decimation, raw_features
+
+    q = decimation(200.0, TrainingSettings().model_rate_hz)
+    rng = np.random.default_rng(0)
+    for n in range(40, 44):  # every phase of a block of 4 ticks
+        wrench = rng.standard_normal((n, 6))
+        dropped = wrench.copy()
+        dropped[-1, 2] -= 15.0
+        plain, ends = raw_features(wrench, None, 200.0, q, False), raw_features(dropped, None, 200.0, q, False)
+        assert not np.allclose(plain[-1], ends[-1]), n

@@ -51,7 +51,12 @@ class TrainingSettings:
     out of scoring, which keeps the per-tick work to the states that describe the skill; a state a
     skill passes through briefly in every segment (a contact transient) stays; folds: the inner k-fold giving each training segment a
     held-out curve for mu(t), sigma(t); model_rate_hz: signals are averaged over blocks of ticks
-    down to about this rate before features are taken (0 keeps the recorded rate); hmm_states:
+    down to about this rate before features are taken (0 keeps the recorded rate); the default,
+    200 Hz, is the paper's control rate, at which a 200 Hz recording is modelled tick by tick:
+    with blocks, a skill's ending event (the snap's force drop that ends an insert, one or two
+    ticks) falls in the last full block of some segments and in the dropped tail of others, by
+    the blocks' phase alone, so the model met it too rarely to keep a state for it and scored it
+    as an outlier; hmm_states:
     states of the parametric baseline; k: the default anomaly threshold mu(t) - k sigma(t);
     sigma_floor: the smallest sigma(t), in log-likelihood units (sigma(t) is also kept above the
     noise spread sqrt(t d / 2) of t frames); overtime: online, a skill still running after this
@@ -66,7 +71,7 @@ class TrainingSettings:
     scoring_samples: int = 5
     stray_frames_per_segment: float = 0.5
     folds: int = 5
-    model_rate_hz: float = 50.0
+    model_rate_hz: float = 200.0
     hmm_states: int = 5
     k: float = 3.0
     sigma_floor: float = 1.0
