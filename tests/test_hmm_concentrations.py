@@ -147,3 +147,18 @@ def test_log_dirichlet_is_accurate_for_tiny_concentrations():
     np.testing.assert_allclose(draws.mean(axis=0), alpha / alpha.sum(), atol=0.01)
     logs = np.array([conc.log_dirichlet(np.full(20, 1e-4)) for _ in range(100)])
     assert np.all(np.isfinite(logs))
+
+
+def test_gamma_update_survives_a_tiny_gamma():
+    """Beta(gamma, M) underflows to 0 for a tiny gamma; the update works with its logarithm."""
+    conc.seed(6)
+    dish = np.array([3000] + [0] * 7, dtype=np.int64)
+    draws = [conc.resample_gamma(1e-6, dish, 8, 1.0, 0.01, 1) for _ in range(200)]
+    assert np.all(np.isfinite(draws)) and np.all(np.array(draws) > 0)
+    logs = np.array([conc.log_beta_draw(1e-4, 50.0) for _ in range(20000)])
+    assert np.all(np.isfinite(logs))
+    conc.seed(7)
+    # its distribution is that of log Beta(a, b): check the mean E[log X] = psi(a) - psi(a + b)
+    from scipy.special import digamma
+    logs = np.array([conc.log_beta_draw(2.0, 5.0) for _ in range(40000)])
+    assert abs(logs.mean() - (digamma(2.0) - digamma(7.0))) < 0.01

@@ -81,12 +81,22 @@ def resample_gamma(gamma, dish_tables, L, a, b, iters):
     if M == 0:
         return np.random.gamma(a, 1.0 / b)
     for _ in range(iters):
-        eta = np.random.beta(gamma, M)
+        log_eta = log_beta_draw(gamma, M)
         u = 0
         for k in range(dish_tables.shape[0]):
             u += crt_count(dish_tables[k], gamma / L)
-        gamma = np.random.gamma(a + u, 1.0 / (b - math.log(eta)))
+        gamma = np.random.gamma(a + u, 1.0 / (b - log_eta))
     return gamma
+
+
+@njit(cache=True)
+def log_beta_draw(a, b):
+    """log of a Beta(a, b) draw, finite even when a is so small that the draw itself underflows
+    (log Gamma(a) = log Gamma(a + 1) + log(U) / a, as in log_dirichlet)."""
+    lg1 = math.log(np.random.standard_gamma(a + 1.0)) + math.log(np.random.random()) / a
+    lg2 = math.log(np.random.standard_gamma(b))
+    hi = max(lg1, lg2)
+    return lg1 - (hi + math.log(math.exp(lg1 - hi) + math.exp(lg2 - hi)))
 
 
 @njit(cache=True)
