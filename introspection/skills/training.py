@@ -43,8 +43,10 @@ def _fit_parametric(segments, settings, seed):
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)  # EM's convergence chatter
     X = np.vstack(segments)
     n = min(settings.hmm_states, len(X))
+    # a weak Dirichlet prior on the initial and transition rows keeps EM from emptying a state's
+    # row (hmmlearn then stops with "transmat_ rows must sum to 1")
     hmm = GaussianHMM(n_components=n, covariance_type="full", n_iter=100, random_state=seed,
-                      min_covar=1e-3)
+                      min_covar=1e-3, startprob_prior=2.0, transmat_prior=2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # hmmlearn warns about convergence and degenerate rows
         hmm.fit(X, lengths=[len(y) for y in segments])
