@@ -49,8 +49,8 @@ class Plan:
     folds: int
 
 
-PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=500, folds=5),
-         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=100, folds=3)}
+PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=300, folds=4),
+         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
