@@ -30,3 +30,9 @@ def test_demo_refuses_a_used_output_folder(tmp_path, capsys):
     (tmp_path / "used" / "file").write_text("x")
     assert cli.main(["demo", "--quick", "--out", str(tmp_path / "used"), "--quiet"]) == 2
     assert "not empty" in capsys.readouterr().err
+
+
+def test_demo_rejects_an_unknown_configuration_before_recording(tmp_path, capsys):
+    assert cli.main(["demo", "--quick", "--config", "shdp-var9", "--out", str(tmp_path / "d"), "--quiet"]) == 2
+    assert "unknown configuration 'shdp-var9'" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()

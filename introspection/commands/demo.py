@@ -33,6 +33,7 @@ from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
+from introspection.skills import get_config
 from sim_drivers.scenario import ANOMALY_KINDS, RECOVERABLE
 
 SKILLS = ("approach", "align", "insert", "mate")
@@ -220,6 +221,7 @@ def run(args) -> int:
     plan = PLANS["quick" if args.quick else "default"]
     if args.consecutive < 1 or args.jobs < 1:
         raise ValueError("--consecutive and --jobs must be at least 1")
+    get_config(args.config)  # an unknown name fails now, not after the recording
     out = args.out or Path("demo-output") / time.strftime("run-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
