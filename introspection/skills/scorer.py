@@ -11,6 +11,11 @@ from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
 _FIELDS = ("W", "lognorm", "log_pi0", "log_Pi")
 
 
+def _evenly(n: int, k: int) -> np.ndarray:
+    """Up to k of the indices 0..n-1, evenly spaced, the last included."""
+    return np.unique(np.linspace(0, n - 1, min(k, n)).round().astype(int))
+
+
 @dataclass
 class SkillScorer:
     """S parameter samples of an HMM over one regression design (see `introspection.hmm`).
@@ -47,50 +52,40 @@ class SkillScorer:
         sample keeps the states that held at least `min_frames` training frames in its sweep (and
         always its most occupied one), with its probabilities renormalised over them."""
         s = model.samples_
-        pick = np.unique(np.linspace(0, len(s) - 1, min(max_samples, len(s))).round().astype(int))
-        keep = [np.flatnonzero((s.occupancy[i] >= max(min_frames, 1))
-                               | (s.occupancy[i] == s.occupancy[i].max())) for i in pick]
-        width = max(len(k) for k in keep)
-        d, p = s.W.shape[2:]
-        W = np.zeros((len(pick), width, d, p))
-        lognorm = np.zeros((len(pick), width))
-        log_pi0 = np.full((len(pick), width), -np.inf)
-        log_Pi = np.full((len(pick), width, width), -np.inf)
-        for row, (i, k) in enumerate(zip(pick, keep)):
-            n = len(k)
-            W[row, :n] = s.W[i, k]
-            W[row, n:, :, -d:] = np.eye(d)  # unreachable padding, kept well defined
-            lognorm[row, :n] = s.lognorm[i, k]
-            log_pi0[row, :n] = s.log_pi0[i, k] - logsumexp(s.log_pi0[i, k])
+        samples = []
+        for i in _evenly(len(s), max_samples):
+            occ = s.occupancy[i]
+            k = np.flatnonzero((occ >= max(min_frames, 1)) | (occ == occ.max()))
             sub = s.log_Pi[i][np.ix_(k, k)]
-            log_Pi[row, :n, :n] = sub - logsumexp(sub, axis=1, keepdims=True)
-        return cls(model.lag, W, lognorm, log_pi0, log_Pi)
+            samples.append((s.W[i, k], s.lognorm[i, k], s.log_pi0[i, k] - logsumexp(s.log_pi0[i, k]),
+                            sub - logsumexp(sub, axis=1, keepdims=True)))
+        return cls._stack(model.lag, samples)
 
     @classmethod
     def pooled(cls, scorers: list["SkillScorer"], n_samples: int) -> "SkillScorer":
         """Samples of several chains in one scorer: ceil(n_samples / chains) from each, evenly
-        spaced, padded to a common number of states with unreachable ones."""
+        spaced."""
         per = -(-n_samples // len(scorers))
-        parts = []
-        for sc in scorers:
-            pick = np.unique(np.linspace(0, len(sc) - 1, min(per, len(sc))).round().astype(int))
-            parts.append((sc, pick))
-        width = max(sc.W.shape[1] for sc, _ in parts)
-        S = sum(len(p) for _, p in parts)
-        d, p = scorers[0].W.shape[2:]
+        samples = [(sc.W[i], sc.lognorm[i], sc.log_pi0[i], sc.log_Pi[i])
+                   for sc in scorers for i in _evenly(len(sc), per)]
+        return cls._stack(scorers[0].order, samples)
+
+    @classmethod
+    def _stack(cls, order: int, samples) -> "SkillScorer":
+        """Samples (W, lognorm, log_pi0, log_Pi) with their own state counts, padded to a common
+        count with states that cannot be entered (log-probability -inf, identity whitening)."""
+        width = max(len(lognorm) for _, lognorm, _, _ in samples)
+        d, p = samples[0][0].shape[1:]
+        S = len(samples)
         W = np.zeros((S, width, d, p))
         W[:, :, :, -d:] = np.eye(d)
         lognorm = np.zeros((S, width))
         log_pi0 = np.full((S, width), -np.inf)
         log_Pi = np.full((S, width, width), -np.inf)
-        row = 0
-        for sc, pick in parts:
-            n = sc.W.shape[1]
-            for i in pick:
-                W[row, :n], lognorm[row, :n] = sc.W[i], sc.lognorm[i]
-                log_pi0[row, :n], log_Pi[row, :n, :n] = sc.log_pi0[i], sc.log_Pi[i]
-                row += 1
-        return cls(scorers[0].order, W, lognorm, log_pi0, log_Pi)
+        for row, (w, ln, lp0, lP) in enumerate(samples):
+            n = len(ln)
+            W[row, :n], lognorm[row, :n], log_pi0[row, :n], log_Pi[row, :n, :n] = w, ln, lp0, lP
+        return cls(order, W, lognorm, log_pi0, log_Pi)
 
     @classmethod
     def from_gaussian_hmm(cls, hmm) -> "SkillScorer":
