@@ -46,10 +46,15 @@ class TrainingSettings:
 
     sweeps, truncation: of the Gibbs sampler (the paper: 500 and 20); scoring_samples: about how
     many kept posterior samples score new data, pooled evenly from the final chain and the chains
-    of the inner folds (each sample costs one forward step per tick online); stray_frames_per_segment: a sample's states holding fewer than
-    max(2, this x the number of training segments) frames are the sampler's strays and are left
-    out of scoring, which keeps the per-tick work to the states that describe the skill; a state a
-    skill passes through briefly in every segment (a contact transient) stays; folds: the inner k-fold giving each training segment a
+    of the inner folds (each sample costs one forward step per tick online);
+    stray_frames_per_segment: a sample's states holding fewer than max(2, this x the number of
+    training segments) frames in its sweep are left out of scoring; the default, 0, keeps every
+    state that held two frames or more: a skill's brief ending event (the snap's release, the last
+    one or two frames of an insert) gets a state of its own in each training segment, since each
+    release differs, and pruning those states left the insert model nothing for its own ending
+    (scored thousands of nats below the rest, so the insert was identified in 5 to 70% of the
+    demo's segments, by chance of the chain; 100% with them kept); a positive value trades such
+    coverage for per-tick work; folds: the inner k-fold giving each training segment a
     held-out curve for mu(t), sigma(t); model_rate_hz: signals are averaged over blocks of ticks
     down to about this rate before features are taken (0 keeps the recorded rate); the default,
     200 Hz, is the paper's control rate, at which a 200 Hz recording is modelled tick by tick:
@@ -69,7 +74,7 @@ class TrainingSettings:
     sweeps: int = 500
     truncation: int = 20
     scoring_samples: int = 5
-    stray_frames_per_segment: float = 0.5
+    stray_frames_per_segment: float = 0.0
     folds: int = 5
     model_rate_hz: float = 200.0
     hmm_states: int = 5
