@@ -77,7 +77,9 @@ def test_spread_forward_steps_share_the_work_over_the_next_block(library, trials
     slow = TrainingSettings(**{**SETTINGS.to_dict(), "model_rate_hz": 25.0})
     lib = SkillLibrary.train(trials[:2], "shdp-var1-wrench", slow, progress=False)
     plain, spread = Introspector(lib, spread=False), Introspector(lib, spread=True)
-    assert plain.q == spread.q == 4 and spread._chunk == -(-len(spread.pairs) // 4)
+    assert plain.q == spread.q == 4
+    assert plain.chunks == [0, len(plain.pairs)] and len(spread.chunks) == 5
+    assert spread.chunks[0] == 0 and spread.chunks[-1] == len(spread.pairs)
     a, va = online_curves(plain, trials[5], "mate")
     b, vb = online_curves(spread, trials[5], "mate")
     np.testing.assert_array_equal(a, b)
@@ -85,6 +87,29 @@ def test_spread_forward_steps_share_the_work_over_the_next_block(library, trials
     ticks_b = [i for i, v in enumerate(vb) if v.fresh]
     # the first frame (conditioned on, order 1) is immediate; later ones arrive a block late
     assert ticks_b[0] == ticks_a[0] and all(tb >= ta for ta, tb in zip(ticks_a, ticks_b))
+
+
+def test_chunks_of_spread_work_are_as_even_as_they_can_be():
+    from itertools import combinations
+
+    from introspection.skills.introspector import _balanced_chunks
+
+    def largest(work, bounds):
+        return max(work[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:]))
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):   # against every contiguous cut of a few filters into 3 runs
+        states = rng.integers(1, 17, size=7)
+        work = states * (4 * 10 + states)
+        bounds = _balanced_chunks(states, 4, 10, 3)
+        best = min(largest(work, [0, *c, 7]) for c in combinations(range(8), 2) if c[0] <= c[1])
+        assert bounds[0] == 0 and bounds[-1] == 7 and np.all(np.diff(bounds) >= 0)
+        assert largest(work, bounds) == best
+    states = np.array([2] * 5 + [9] * 5 + [16] * 5 + [12] * 5)   # the demo's four skill models
+    work = states * (18 * 54 + states)
+    by_count = largest(work, [0, 4, 8, 12, 16, 20])                 # four filters a tick
+    assert largest(work, _balanced_chunks(states, 18, 54, 5)) < 0.8 * by_count
+    assert _balanced_chunks(states, 18, 54, 1) == [0, 20]
 
 
 def test_a_nan_tick_is_flagged_and_skipped_without_corrupting_the_filters(library, trials):
@@ -220,3 +245,34 @@ def test_the_default_model_rate_sees_the_final_tick_of_every_200_hz_segment():
         dropped[-1, 2] -= 15.0
         plain, ends = raw_features(wrench, None, 200.0, q, False), raw_features(dropped, None, 200.0, q, False)
         assert not np.allclose(plain[-1], ends[-1]), n
+
+
+def _segments_ending_in_a_release(n, seed):
+    """AR(1) segments whose last two frames jump far (40-80 noise sd), differently in each: the
+    snap release that ends an insertion."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        y = np.zeros((int(rng.integers(60, 90)), 4))
+        for t in range(1, len(y)):
+            y[t] = 0.6 * y[t - 1] + rng.standard_normal(4) * 0.5
+        jump = rng.standard_normal(4)
+        y[-2:] += jump * rng.uniform(40, 80) / np.linalg.norm(jump)
+        out.append(y)
+    return out
+
+
+def test_states_of_a_brief_ending_event_are_kept_for_scoring():
+    from introspection.skills import get_config
+    from introspection.skills.training import fit_scorer
+
+    train, held_out = _segments_ending_in_a_release(20, 0), _segments_ending_in_a_release(5, 1)
+    config = get_config("shdp-var1-wrench")
+    ends = {}
+    for stray in (0.0, 0.5):   # the default keeps them; 0.5 prunes states of < 10 frames
+        settings = TrainingSettings(sweeps=60, truncation=10, scoring_samples=3, stray_frames_per_segment=stray)
+        ends[stray] = np.array([[np.diff(scorer.cumulative(y))[-2:].sum() for y in held_out]
+                                for scorer in (fit_scorer(config, settings, train, seed)[0] for seed in range(4))])
+    assert TrainingSettings().stray_frames_per_segment == 0.0
+    assert np.all(ends[0.0].mean(axis=1) >= ends[0.5].mean(axis=1) - 1.0)   # chain by chain, never worse
+    assert ends[0.0].mean() > 1.5 * ends[0.5].mean()                         # and far better overall

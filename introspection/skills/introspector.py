@@ -117,6 +117,29 @@ def _lse(x):
     return mx + math.log(acc)
 
 
+def _balanced_chunks(states: np.ndarray, d: int, p: int, parts: int) -> list[int]:
+    """Boundaries 0 = b_0 <= ... <= b_parts = n cutting the n filters (in order) into `parts`
+    runs whose largest work is as small as it can be (per filter: its states' whitening products
+    and transition sums); found by bisection on that largest work, filling runs greedily."""
+    work = (np.asarray(states) * (d * p + np.asarray(states))).tolist()
+
+    def cuts(capacity):
+        bounds, load = [0], 0
+        for i, w in enumerate(work):
+            if load + w > capacity and load > 0:
+                bounds.append(i)
+                load = 0
+            load += w
+        return bounds
+
+    lo, hi = max(work, default=0), sum(work)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if len(cuts(mid)) <= parts else (mid + 1, hi)
+    bounds = cuts(lo)
+    return bounds + [len(work)] * (parts + 1 - len(bounds))
+
+
 def _expected_at(expected, t: int) -> tuple[float, float]:
     """mu and sigma after t frames (frame index t - 1), extrapolated as ExpectedCurve.extended does."""
     if t == 0:
@@ -135,7 +158,8 @@ class Introspector:
     threshold width; `rate_hz` is the tick rate (the library's recording rate by default).
 
     With `spread` (the default where a model frame spans several ticks) the forward steps of a
-    completed block are shared out over the ticks of the next block, so no tick carries them all:
+    completed block are shared out over the ticks of the next block, in chunks of about equal
+    work (a model's samples may keep 2 states or 16), so no tick carries them all:
     a frame's verdict then arrives one block later (20 ms at the default 50 Hz model rate), with
     the same numbers. `flush()` finishes a pending frame at once.
     """
@@ -176,7 +200,8 @@ class Introspector:
         self.row0[self.n_states > 0] = np.cumsum([0] + [len(r) for r in rows[:-1]])
         self.pairs = np.array([(m, s) for m, sc in enumerate(scorers) for s in range(len(sc))], dtype=np.int64)
         self.spread = self.q > 1 if spread is None else bool(spread)
-        self._chunk = -(-len(self.pairs) // self.q) if self.spread else len(self.pairs)
+        self.chunks = _balanced_chunks(self.n_states[self.pairs[:, 0], self.pairs[:, 1]], d, p,
+                                       self.q if self.spread else 1)
         self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer,
                                      library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
@@ -203,7 +228,7 @@ class Introspector:
         if not self.order:
             self._x[0] = 1.0
         self._pending = None    # (input, first) of a frame whose filters are still advancing
-        self._done = 0          # filters advanced for the pending frame
+        self._done = 0          # chunks of filters advanced for the pending frame
         self._frames = 0        # frames taken in; the verdicts' t counts the finished ones
         self._finished = 0
         self._mix = [0.0] * len(self.names)
@@ -218,7 +243,7 @@ class Introspector:
         f = self.features.push(np.asarray(row, dtype=np.float64))
         published = None
         if f is not None and self._pending is not None:
-            published = self._advance(len(self.pairs))   # the previous frame finishes first
+            published = self._advance(everything=True)   # the previous frame finishes first
         if f is self.features._missing:
             skipped = self._verdict(fresh=False, skipped=True)
             self._idle = skipped
@@ -230,13 +255,13 @@ class Introspector:
             if self._pending is None:                     # a conditioned-on frame: no filter moves
                 published = self._publish()
         if self._pending is not None:
-            published = self._advance(self._chunk) or published
+            published = self._advance() or published
         return published or self._idle
 
     def flush(self) -> Verdict:
         """Finish the pending frame now; returns the latest verdict."""
         if self._pending is not None:
-            self._advance(len(self.pairs))
+            self._advance(everything=True)
         return self.verdict
 
     def _take(self, f: np.ndarray) -> None:
@@ -252,14 +277,17 @@ class Introspector:
             self._pending = (x.copy(), self._frames == r + 1)
             self._done = 0
 
-    def _advance(self, n: int) -> Verdict | None:
-        """Advance up to n more filters of the pending frame; its verdict once all have moved."""
+    def _advance(self, everything: bool = False) -> Verdict | None:
+        """Advance the next chunk of filters of the pending frame (all that remain with
+        `everything`); its verdict once all have moved."""
         x, first = self._pending
-        lo, hi = self._done, min(self._done + n, len(self.pairs))
-        _forward_filters(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi, self.n_states,
-                         self.pairs, lo, hi, self._la, self._cum, first)
-        self._done = hi
-        if hi < len(self.pairs):
+        lo = self.chunks[self._done]
+        self._done = len(self.chunks) - 1 if everything else self._done + 1
+        hi = self.chunks[self._done]
+        if hi > lo:
+            _forward_filters(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi,
+                             self.n_states, self.pairs, lo, hi, self._la, self._cum, first)
+        if self._done < len(self.chunks) - 1:
             return None
         self._pending = None
         self._mix = _mixtures(self._cum, self.n_samples).tolist()
