@@ -68,7 +68,7 @@ class ForceWatchdog:
 
     def check(self, wrench: np.ndarray, t: float) -> None:
         """Raise ForceLimitExceeded, naming the excess, once it has lasted `samples` ticks."""
-        fx, fy, fz, mx, my, mz = (float(v) for v in wrench)
+        fx, fy, fz, mx, my, mz = np.asarray(wrench, float).tolist()
         force = math.sqrt(fx * fx + fy * fy + fz * fz)
         torque = math.sqrt(mx * mx + my * my + mz * mz)
         if force <= self.max_force and torque <= self.max_torque:

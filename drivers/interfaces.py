@@ -28,7 +28,10 @@ class WrenchSample:
     """One force-torque reading in the sensor frame.
 
     t: seconds on the driver's monotonic clock; force [N] and torque [N m] as float arrays of 3;
-    seq: the sample counter (monotonic, gaps mean dropped samples); status: device flags, 0 = ok.
+    seq: the sample counter (monotonic, gaps mean dropped samples); status: device flags, 0 = ok;
+    wrench: force then torque (6,), read-only, shared by the controller, the plugins and the
+    recorder of the tick (built from force and torque when not given; `from_wrench` builds the
+    sample the other way round).
     """
 
     t: float
@@ -36,10 +39,22 @@ class WrenchSample:
     torque: np.ndarray
     seq: int
     status: int = 0
+    wrench: np.ndarray = field(default=None, repr=False, compare=False)
 
-    @property
-    def wrench(self) -> np.ndarray:
-        return np.concatenate([self.force, self.torque])
+    def __post_init__(self):
+        if self.wrench is None:
+            wrench = np.concatenate([self.force, self.torque])
+            wrench.flags.writeable = False
+            object.__setattr__(self, "wrench", wrench)
+
+    @classmethod
+    def from_wrench(cls, t: float, wrench, seq: int, status: int = 0) -> "WrenchSample":
+        """A sample from one (6,) array: its force and torque are views of a read-only copy."""
+        w = np.array(wrench, dtype=float)
+        if w.shape != (6,):
+            raise ValueError(f"WrenchSample.from_wrench: need 6 values, got shape {w.shape}")
+        w.flags.writeable = False
+        return cls(t, w[:3], w[3:], seq, status, w)
 
 
 @dataclass(frozen=True)

@@ -138,7 +138,7 @@ class Jr3UdpSensor(StreamingSensor):
             self._counts["status_errors"] += 1
         wrench = np.array(counts, float) / self._counts_per_unit
         self._counts["received"] += 1
-        self._deliver(WrenchSample(time.monotonic(), wrench[:3], wrench[3:], seq, status))
+        self._deliver(WrenchSample.from_wrench(time.monotonic(), wrench, seq, status))
 
     @property
     def full_scales(self) -> np.ndarray:

@@ -55,7 +55,7 @@ class SimSensor(ForceTorqueSensor):
                               else "sim sensor: read() after close()")
         t, w, status = self.world.step()
         self._seq += 1
-        return WrenchSample(t=t, force=w[:3], torque=w[3:], seq=self._seq, status=status)
+        return WrenchSample.from_wrench(t, w, self._seq, status)
 
     def zero(self) -> None:
         self.world.tare()
