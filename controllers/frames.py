@@ -10,6 +10,37 @@ from numba import njit
 
 
 @njit(cache=True)
+def mat_vec(m, v):
+    """m @ v for a 3x3 m and a 3-vector v (numba's @ goes through BLAS, slow at this size)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2]
+    return out
+
+
+@njit(cache=True)
+def mat_t_vec(m, v):
+    """m.T @ v for a 3x3 m and a 3-vector v."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = m[0, i] * v[0] + m[1, i] * v[1] + m[2, i] * v[2]
+    return out
+
+
+@njit(cache=True)
+def mat_mat(a, b, transpose_b=False):
+    """a @ b (a @ b.T with `transpose_b`) for 3x3 matrices."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += a[i, k] * (b[j, k] if transpose_b else b[k, j])
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
 def rpy_to_matrix(rpy):
     cr, sr = np.cos(rpy[0]), np.sin(rpy[0])
     cp, sp = np.cos(rpy[1]), np.sin(rpy[1])
@@ -61,4 +92,4 @@ def rotation_matrix(v):
         return np.eye(3)
     k = v / angle
     kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)
+    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * mat_mat(kx, kx)

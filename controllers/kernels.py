@@ -4,19 +4,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.frames import matrix_to_rpy, rotation_matrix, rotation_vector, rpy_to_matrix
+from controllers.frames import (mat_mat, mat_t_vec, mat_vec, matrix_to_rpy, rotation_matrix,
+                               rotation_vector, rpy_to_matrix)
 
 
 @njit(cache=True)
 def contact_wrench_base(raw, pose, sensor_rotation, offset, weight_base, com):
     """Raw sensor wrench -> contact wrench in the base frame (offset and tool weight removed)."""
-    rot = rpy_to_matrix(pose[3:]) @ sensor_rotation
-    g = rot.T @ weight_base
+    rot = mat_mat(rpy_to_matrix(pose[3:]), sensor_rotation)
+    g = mat_t_vec(rot, weight_base)
     out = np.empty(6)
     f = raw[:3] - offset[:3] - g
     m = raw[3:] - offset[3:] - np.cross(com, g)
-    out[:3] = rot @ f
-    out[3:] = rot @ m
+    out[:3] = mat_vec(rot, f)
+    out[3:] = mat_vec(rot, m)
     return out
 
 
@@ -45,8 +46,8 @@ def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force
     if dist > max_lead:
         ref_pose[:3] = measured[:3] + lead * (max_lead / dist)
     w_task = np.empty(6)
-    w_task[:3] = frame.T @ w_base[:3]
-    w_task[3:] = frame.T @ w_base[3:]
+    w_task[:3] = mat_t_vec(frame, w_base[:3])
+    w_task[3:] = mat_t_vec(frame, w_base[3:])
     # wrench set-point: clipped to the wrench limits, then ramped at the rate limits; the ramp
     # starts from the measurement so that switching an axis to force control is bumpless
     target = np.empty(6)
@@ -61,8 +62,8 @@ def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force
 
     rot = rpy_to_matrix(ref_pose[3:])
     pose_err = np.empty(6)
-    pose_err[:3] = frame.T @ (target_pose[:3] - ref_pose[:3])
-    pose_err[3:] = frame.T @ rotation_vector(rpy_to_matrix(target_pose[3:]) @ rot.T)
+    pose_err[:3] = mat_t_vec(frame, target_pose[:3] - ref_pose[:3])
+    pose_err[3:] = mat_t_vec(frame, rotation_vector(mat_mat(rpy_to_matrix(target_pose[3:]), rot, True)))
     v_task = np.empty(6)
     force_err = w_task - ramp
     for i in range(6):
@@ -74,8 +75,8 @@ def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force
             integral[i] = 0.0
             v_task[i] = (gains[0] if i < 3 else gains[1]) * pose_err[i]
     twist = np.empty(6)
-    twist[:3], sat_v = _scale_to(frame @ v_task[:3], max_speed)
-    twist[3:], sat_w = _scale_to(frame @ v_task[3:], limits[4])
+    twist[:3], sat_v = _scale_to(mat_vec(frame, v_task[:3]), max_speed)
+    twist[3:], sat_w = _scale_to(mat_vec(frame, v_task[3:]), limits[4])
     saturated = sat_v or sat_w
     if not saturated:  # conditional integration: no windup while the output is clipped
         for i in range(6):
@@ -83,5 +84,5 @@ def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force
                 integral[i] += force_err[i] * dt
     next_pose = np.empty(6)
     next_pose[:3] = ref_pose[:3] + twist[:3] * dt
-    next_pose[3:] = matrix_to_rpy(rotation_matrix(twist[3:] * dt) @ rot)
+    next_pose[3:] = matrix_to_rpy(mat_mat(rotation_matrix(twist[3:] * dt), rot))
     return next_pose, twist, w_task, saturated
