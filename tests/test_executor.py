@@ -173,5 +173,5 @@ def test_crash_mid_trial_leaves_a_readable_recording(tmp_path):
     trial = read_trial(tmp_path / "t")
     assert trial.outcome == "aborted" and trial.meta["finished"] is False
     assert [s.name for s in trial.skills] == ["approach", "press"]
-    assert 300 <= len(trial.t) <= 400  # at most the last 0.1 s of rows is lost
+    assert 390 <= len(trial.t) <= 400  # at most the last 10 ms of rows is lost
     assert trial.skills[-1].end == len(trial.t)

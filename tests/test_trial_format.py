@@ -61,11 +61,11 @@ def test_anomaly_and_meta(tmp_path):
 
 
 def test_killed_mid_way_reads_as_aborted(tmp_path):
-    # 350 rows at 1 kHz, never finished: everything up to the last 0.1 s flush is on disk
-    writer, w, _ = _record(tmp_path / "k", n=350, finish=None)
+    # 355 rows at 1 kHz, never finished: everything up to the last 10 ms flush is on disk
+    writer, w, _ = _record(tmp_path / "k", n=355, finish=None)
     tr = read_trial(tmp_path / "k")
     assert tr.outcome == "aborted" and tr.meta["finished"] is False
-    assert 350 - 100 <= len(tr) <= 350
+    assert len(tr) == 350
     np.testing.assert_array_equal(tr.wrench, w[:len(tr)])
     assert tr.skills[-1] == Segment("insert", 180, len(tr))
     # a row cut by the crash is dropped with a warning
@@ -90,12 +90,12 @@ def test_context_manager_aborts_on_exception(tmp_path):
     assert tr.skills == [Segment("approach", 0, 30)]
 
 
-def test_flush_at_most_every_tenth_of_a_second(tmp_path):
+def test_flush_at_least_every_ten_milliseconds(tmp_path):
     w = TrialWriter(tmp_path / "f", rate_hz=1000)
-    for i in range(101):
+    for i in range(11):
         w.append(i / 1000, [0] * 6, [0] * 6)
     rows = (tmp_path / "f" / "signals.csv").read_text().count("\n") - 1
-    assert rows == 100      # the 100th row (0.1 s) triggered a flush; the 101st is buffered
+    assert rows == 10       # the 10th row (10 ms) triggered a flush; the 11th is buffered
     w.finish("success")
 
 

@@ -7,7 +7,7 @@ tick. The writer records into a folder while the task runs:
 - ``trial.json`` is replaced atomically (temporary file, then rename) at creation, at every skill
   start, when an anomaly is set and at ``finish``. Until ``finish`` it says ``"outcome": "aborted"``,
   ``meta.finished = false`` and the running skill has ``"end": null``.
-- ``signals.csv`` rows are buffered and flushed at least every 0.1 s of signal and before every
+- ``signals.csv`` rows are buffered and flushed at least every 10 ms of signal and before every
   ``trial.json`` write, so skill starts never point past the flushed rows.
 
 A trial killed mid-way therefore reads as an ``"aborted"`` trial with ``meta.finished == False``:
@@ -30,7 +30,7 @@ FORMAT = "introspection-trial/1"
 TRIAL_JSON = "trial.json"
 SIGNALS_CSV = "signals.csv"
 BASE_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz", "x", "y", "z", "roll", "pitch", "yaw")
-FLUSH_PERIOD_S = 0.1
+FLUSH_PERIOD_S = 0.01  # small writes: a flush costs a tick a few us, not tens, and a crash loses 10 ms
 
 
 def _atomic_write_json(path: Path, obj: dict) -> None:
@@ -59,7 +59,7 @@ def _json_safe(value):
 
 
 def _floats(values) -> list:
-    """Python floats (``repr`` of a numpy scalar is not a plain number)."""
+    """Python floats (numpy scalars and arrays in, plain floats out)."""
     if isinstance(values, np.ndarray):
         return values.astype(float, copy=False).tolist()
     return [float(v) for v in values]
@@ -101,6 +101,7 @@ class TrialWriter:
         self._buf: list[str] = []
         self._flush_rows = max(1, int(self.rate_hz * FLUSH_PERIOD_S))
         self._n_extra = len(self.extra_columns)
+        self._row_format = ",".join(["%.17g"] * (len(BASE_COLUMNS) + self._n_extra)) + "\n"
         self._csv = open(self.path / SIGNALS_CSV, "w", encoding="utf-8", newline="\n")
         self._csv.write(",".join(BASE_COLUMNS + self.extra_columns) + "\n")
         self._csv.flush()
@@ -131,8 +132,9 @@ class TrialWriter:
             values += _floats(extra)
         elif extra:
             raise ValueError("TrialWriter: extra values given but no extra_columns declared")
-        # repr of a Python float is the shortest string that reads back to the same value
-        self._buf.append(",".join(map(repr, values)) + "\n")
+        # 17 significant digits read back to the same double, at about half the cost of repr's
+        # shortest-digits search (and a measured value rarely has a shorter exact form)
+        self._buf.append(self._row_format % tuple(values))
         self._last_t = t
         self._n += 1
         if len(self._buf) >= self._flush_rows:
