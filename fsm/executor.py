@@ -80,12 +80,17 @@ def _percentile(values, q: float) -> float:
     return float(np.percentile(values, q)) if len(values) else float("nan")
 
 
-def _call(where: str, fn, *args):
+def _call(where, fn, *args):
+    """fn(*args), an exception in it turned into UserCodeError naming `where`: a string, or
+    (template, owner) formatted only then, since most calls are per tick and never fail."""
     try:
         return fn(*args)
     except (SensorTimeout, ForceLimitExceeded, DriverError, UserCodeError, KeyboardInterrupt):
         raise
     except Exception as exc:  # user code: name the culprit, the trial fails safe
+        if not isinstance(where, str):
+            template, owner = where
+            where = template.format(getattr(owner, "name", owner))
         raise UserCodeError(f"exception in {where}: {type(exc).__name__}: {exc}") from exc
 
 
@@ -127,6 +132,7 @@ class Executor:
         chart = build_chart(self.task)
         self.chart = chart
         self.log = TrialLog(self._open_writer())
+        self._recorded = [p for p in self.plugins if p.columns]   # plugins with recorded columns
         self._segments: list = []
         self._attempts: dict = {}
         self._anomalies = 0
@@ -208,7 +214,7 @@ class Executor:
                           skill.name if in_skill else None, self._phase)
         finished, result = False, None
         if in_skill:
-            sp = _call(f"{skill.name}.setpoint", skill.setpoint, obs)
+            sp = _call(("{}.setpoint", skill), skill.setpoint, obs)
         else:
             self._rctx.obs = obs
             sp, result, finished = self._advance_recovery(self._recovery, skill)
@@ -217,13 +223,13 @@ class Executor:
             ctrl.send(self.arm, obs.command)
         events = []
         for p in self.plugins:
-            ev = _call(f"plugin {p.name}.on_tick", p.on_tick, obs)
+            ev = _call(("plugin {}.on_tick", p), p.on_tick, obs)
             if ev is not None:
                 if not isinstance(ev, Event):
                     raise UserCodeError(f"plugin {p.name}.on_tick returned {ev!r}, not an Event or None")
                 events.append(ev)
         if writer is not None:
-            extra = [v for p in self.plugins if p.columns for v in p.values()] or None
+            extra = [v for p in self._recorded for v in p.values()] if self._recorded else None
             writer.append(t, sample.wrench, state.pose, extra)
         self._index += 1
         return self._decide(obs, events, finished, result)
@@ -241,7 +247,7 @@ class Executor:
             self._send("failed", skill.name, reason=failed.reason, source=failed.source)
             return "failure", f"{failed.source}: {failed.reason}"
         if self._phase == "skill":
-            if _call(f"{skill.name}.done", skill.done, obs):
+            if _call(("{}.done", skill), skill.done, obs):
                 self._send("done", skill.name)
                 if self.chart.state_id == "success":
                     return "success", None

@@ -100,12 +100,13 @@ class IntrospectionPlugin(Plugin):
             self._values = self._nan
             return None
         v = self.introspector.update(obs.row, skill=obs.skill)
-        self.verdict = v
         if self.keep_history:
             self.history.append((obs.t, obs.skill, v))
         ll = v.loglik.get(obs.skill, math.nan)
-        self._values = (float(v.anomaly), ll, v.threshold) + tuple(
-            v.loglik.get(s, math.nan) for s in self.skills)
+        if v is not self.verdict or self._values is self._nan:   # the same verdict: same values
+            self._values = (float(v.anomaly), ll, v.threshold) + tuple(
+                v.loglik.get(s, math.nan) for s in self.skills)
+        self.verdict = v
         # verdicts change only when the models advance (once per block of ticks): count those
         fresh = getattr(v, "fresh", True)
         if fresh:

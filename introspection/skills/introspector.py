@@ -7,7 +7,6 @@ to rounding error, since both follow the same feature rules and the same forward
 from __future__ import annotations
 
 import math
-from copy import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -140,14 +139,14 @@ def _balanced_chunks(states: np.ndarray, d: int, p: int, parts: int) -> list[int
     return bounds + [len(work)] * (parts + 1 - len(bounds))
 
 
-def _expected_at(expected, t: int) -> tuple[float, float]:
+def _expected_at(mu: list, sigma: list, slope: float, t: int) -> tuple[float, float]:
     """mu and sigma after t frames (frame index t - 1), extrapolated as ExpectedCurve.extended does."""
     if t == 0:
         return 0.0, 1.0
-    n = len(expected.mu)
+    n = len(mu)
     if t <= n:
-        return float(expected.mu[t - 1]), float(expected.sigma[t - 1])
-    return float(expected.mu[-1] + expected.slope * (t - n)), float(expected.sigma[-1])
+        return mu[t - 1], sigma[t - 1]
+    return mu[-1] + slope * (t - n), sigma[-1]
 
 
 class Introspector:
@@ -219,6 +218,8 @@ class Introspector:
         """A new skill segment starts: filters and features begin afresh (a frame still pending
         from the previous segment is dropped; `flush()` first to have its verdict)."""
         self.skill = self._check_skill(skill)
+        exp = self.expected[skill]   # as Python floats: read once a frame
+        self._mu, self._sigma, self._slope = exp.mu.tolist(), exp.sigma.tolist(), float(exp.slope)
         self.features.reset()
         self._la = np.zeros(self.log_pi0.shape)
         self._cum = np.zeros(self.n_states.shape)
@@ -267,14 +268,11 @@ class Introspector:
     def _take(self, f: np.ndarray) -> None:
         self._frames += 1
         x, d, r = self._x, len(f), self.order
-        if r:
-            x[d:r * d] = x[:(r - 1) * d].copy()  # older lags move right
-            x[:d] = x[r * d:]                     # the previous frame becomes lag 1
-            x[r * d:] = f
-        else:
-            x[1:] = f
+        # a new input each frame (the pending one is read while the next block fills): the
+        # previous frame becomes lag 1, older lags move right
+        x = self._x = np.concatenate((x[r * d:], x[:(r - 1) * d], f)) if r else np.concatenate((x[:1], f))
         if self._frames > r:
-            self._pending = (x.copy(), self._frames == r + 1)
+            self._pending = (x, self._frames == r + 1)
             self._done = 0
 
     def _advance(self, everything: bool = False) -> Verdict | None:
@@ -295,21 +293,21 @@ class Introspector:
 
     def _publish(self) -> Verdict:
         self._finished += 1
-        self.verdict = self._verdict(fresh=True, skipped=False)
-        self._idle = copy(self.verdict)
-        self._idle.fresh = False
-        return self.verdict
+        v = self.verdict = self._verdict(fresh=True, skipped=False)
+        self._idle = Verdict(v.skill, v.t, v.loglik, v.identified, v.confidence, v.expected,
+                             v.threshold, v.score, v.anomaly, False, False, v.overtime)
+        return v
 
     def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
         t, mix = self._finished, self._mix
         loglik = dict(zip(self.names, mix))
         if t > self.order:
-            best = max(range(len(mix)), key=mix.__getitem__)
-            identified = self.names[best]
-            confidence = 1.0 / sum(math.exp(m - mix[best]) for m in mix)
+            top = max(mix)
+            identified = self.names[mix.index(top)]
+            confidence = 1.0 / sum([math.exp(m - top) for m in mix])
         else:
             identified, confidence = None, 1.0 / len(self.names)
-        mu, sigma = _expected_at(self.expected[self.skill], t)
+        mu, sigma = _expected_at(self._mu, self._sigma, self._slope, t)
         c = loglik[self.skill]
         score = (mu - c) / sigma
         overtime = t > self.max_frames[self.skill]
