@@ -25,8 +25,9 @@ from controllers.limits import ForceWatchdog, Limits
 
 _NO_FORCE = (False,) * 6
 _IDENTITY = np.eye(3)
+# never written (the kernel only reads its wrench target); left writeable because numba compiles
+# read-only arrays as another type, whose first use would stall a tick mid-trial loading it
 _ZERO_WRENCH = np.zeros(6)
-_ZERO_WRENCH.flags.writeable = False
 
 
 @dataclass(slots=True)

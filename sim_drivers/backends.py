@@ -90,7 +90,8 @@ class SimArm(Arm):
             raise DriverError(f"sim arm: {what} after close()")
 
     def state(self) -> ArmState:
-        return ArmState(t=self.world.t, pose=self.world.pose, twist=self.world.twist)
+        world = self.world
+        return ArmState(world.t, world.pose, world.twist)
 
     def command_pose(self, pose) -> None:
         self._check("command_pose")

@@ -41,6 +41,10 @@ def _vector6(value, what: str) -> np.ndarray:
     return v
 
 
+# where the measured pose (TCP position, servo orientation) and twist sit in the state vector
+_POSE = np.r_[ph.S_X:ph.S_X + 3, ph.S_REF + 3:ph.S_REF + 6]
+_TWIST = np.r_[ph.S_V:ph.S_V + 3, ph.S_REFV + 3:ph.S_REFV + 6]
+
 class World:
     def __init__(self, scenario: Scenario | None = None, seed: int = 0, rate_hz: float = 200.0,
                  start_pose=START_POSE):
@@ -78,9 +82,9 @@ class World:
         self._st = st
         self._hooks = np.zeros((4, ph.H_N))
         self.clipped_commands = 0
-        self._block = max(self._ticks, int(p.sensor_hz) // self._ticks * self._ticks)
-        self._noise = np.empty((0, 12))
-        self._k = 0
+        # noise drawn each period into one buffer: the same stream as drawing it in blocks, but
+        # without a millisecond's stall once a second to draw the next block
+        self._noise = np.empty((self._ticks, 12))
         self._out = np.zeros(6)
         self.sensor.sens[ph.R_LAST:ph.R_LAST + 6] = np.rint(
             (st[ph.S_FILT:ph.S_FILT + 6] + self.sensor.sens[ph.R_BIAS:ph.R_BIAS + 6])
@@ -114,12 +118,9 @@ class World:
     # time -----------------------------------------------------------------------------------
     def step(self) -> tuple[float, np.ndarray, int]:
         """Advance one control period; return (t, sensor wrench (6,), status flags)."""
-        if self._k + self._ticks > len(self._noise):  # noise in blocks of about a second
-            self._noise = self._noise_rng.standard_normal((self._block, 12))
-            self._k = 0
-        status = ph.period(self._st, self._hooks, self._p, self._noise, self._k, self._ticks,
+        self._noise_rng.standard_normal(out=self._noise)
+        status = ph.period(self._st, self._hooks, self._p, self._noise, 0, self._ticks,
                            self.sensor.sens, 1.0 / self.rate_hz, self._lo, self._hi, self._out)
-        self._k += self._ticks
         return float(self._st[ph.S_T]), self._out.copy(), int(status)
 
     # observation ----------------------------------------------------------------------------
@@ -129,11 +130,11 @@ class World:
 
     @property
     def pose(self) -> np.ndarray:
-        return np.concatenate([self._st[ph.S_X:ph.S_X + 3], self._st[ph.S_REF + 3:ph.S_REF + 6]])
+        return self._st[_POSE]
 
     @property
     def twist(self) -> np.ndarray:
-        return np.concatenate([self._st[ph.S_V:ph.S_V + 3], self._st[ph.S_REFV + 3:ph.S_REFV + 6]])
+        return self._st[_TWIST]
 
     @property
     def true_wrench(self) -> np.ndarray:
