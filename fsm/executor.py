@@ -229,7 +229,10 @@ class Executor:
                     raise UserCodeError(f"plugin {p.name}.on_tick returned {ev!r}, not an Event or None")
                 events.append(ev)
         if writer is not None:
-            extra = [v for p in self._recorded for v in p.values()] if self._recorded else None
+            rec = self._recorded
+            # one recording plugin's values pass as they are (the writer reuses the text of a
+            # tuple it has just written)
+            extra = (rec[0].values() if len(rec) == 1 else [v for p in rec for v in p.values()]) if rec else None
             writer.append(t, sample.wrench, state.pose, extra)
         self._index += 1
         return self._decide(obs, events, finished, result)

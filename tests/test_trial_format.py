@@ -33,7 +33,7 @@ def test_round_trip_exact(tmp_path):
     _, w, p = _record(tmp_path / "tr", extra_columns=("cmd_fz",))
     tr = read_trial(tmp_path / "tr")
     assert tr.name == "tr" and tr.rate_hz == 1000.0 and tr.outcome == "success"
-    np.testing.assert_array_equal(tr.wrench, w)           # repr round-trips floats exactly
+    np.testing.assert_array_equal(tr.wrench, w)           # 17 significant digits round-trip exactly
     np.testing.assert_array_equal(tr.pose, p)
     np.testing.assert_array_equal(tr.extra["cmd_fz"], np.arange(250.0))
     assert tr.skills == [Segment("approach", 0, 100), Segment("align", 100, 180),
@@ -58,6 +58,23 @@ def test_anomaly_and_meta(tmp_path):
     assert tr.anomaly == {"kind": "wedged", "onset_s": 12.5}
     assert tr.meta["reason"] == "force limit" and tr.meta["gain"] is None
     assert tr.outcome == "failure"
+
+
+def test_extra_values_reused_only_for_the_same_tuple(tmp_path):
+    w = TrialWriter(tmp_path / "e", rate_hz=100, extra_columns=("a", "b"))
+    same, values = (1.5, -0.0), [1.0, 2.0]
+    w.append(0.00, [0] * 6, [0] * 6, same)
+    w.append(0.01, [0] * 6, [0] * 6, same)           # the very tuple again: text reused
+    w.append(0.02, [0] * 6, [0] * 6, values)
+    values[0] = 7.0                                  # a list changed in place is written anew
+    w.append(0.03, [0] * 6, [0] * 6, values)
+    w.append(0.04, [0] * 6, [0] * 6, (1.5, 0.0))     # an equal-looking new tuple: formatted
+    w.append(0.05, [0] * 6, [0] * 6, {"b": 3.0})
+    w.finish("success")
+    tr = read_trial(tmp_path / "e")
+    np.testing.assert_array_equal(tr.extra["a"], [1.5, 1.5, 1.0, 7.0, 1.5, np.nan])
+    np.testing.assert_array_equal(tr.extra["b"], [-0.0, -0.0, 2.0, 2.0, 0.0, 3.0])
+    assert np.signbit(tr.extra["b"][:2]).all() and not np.signbit(tr.extra["b"][4])
 
 
 def test_killed_mid_way_reads_as_aborted(tmp_path):

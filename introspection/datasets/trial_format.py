@@ -101,7 +101,9 @@ class TrialWriter:
         self._buf: list[str] = []
         self._flush_rows = max(1, int(self.rate_hz * FLUSH_PERIOD_S))
         self._n_extra = len(self.extra_columns)
-        self._row_format = ",".join(["%.17g"] * (len(BASE_COLUMNS) + self._n_extra)) + "\n"
+        self._row_format = ",".join(["%.17g"] * len(BASE_COLUMNS))
+        self._extra_format = ",%.17g" * self._n_extra
+        self._last_extra, self._extra_text = None, ""
         self._csv = open(self.path / SIGNALS_CSV, "w", encoding="utf-8", newline="\n")
         self._csv.write(",".join(BASE_COLUMNS + self.extra_columns) + "\n")
         self._csv.flush()
@@ -122,23 +124,31 @@ class TrialWriter:
         values = [t]
         values += _floats(wrench)
         values += _floats(pose)
-        if self._n_extra:
-            if extra is None:
-                extra = (math.nan,) * self._n_extra
-            elif isinstance(extra, dict):
-                extra = [extra.get(c, math.nan) for c in self.extra_columns]
-            elif len(extra) != self._n_extra:
-                raise ValueError(f"TrialWriter: {len(extra)} extra values for columns {self.extra_columns}")
-            values += _floats(extra)
-        elif extra:
-            raise ValueError("TrialWriter: extra values given but no extra_columns declared")
         # 17 significant digits read back to the same double, at about half the cost of repr's
         # shortest-digits search (and a measured value rarely has a shorter exact form)
-        self._buf.append(self._row_format % tuple(values))
+        row = self._row_format % tuple(values)
+        if self._n_extra:
+            # a tuple that is the previous row's own object holds the same values (a plugin's
+            # values change once per model frame, not every tick): its text is reused
+            if type(extra) is not tuple or extra is not self._last_extra:
+                self._last_extra, self._extra_text = extra, self._format_extra(extra)
+            row += self._extra_text
+        elif extra:
+            raise ValueError("TrialWriter: extra values given but no extra_columns declared")
+        self._buf.append(row + "\n")
         self._last_t = t
         self._n += 1
         if len(self._buf) >= self._flush_rows:
             self._flush()
+
+    def _format_extra(self, extra) -> str:
+        if extra is None:
+            extra = (math.nan,) * self._n_extra
+        elif isinstance(extra, dict):
+            extra = [extra.get(c, math.nan) for c in self.extra_columns]
+        elif len(extra) != self._n_extra:
+            raise ValueError(f"TrialWriter: {len(extra)} extra values for columns {self.extra_columns}")
+        return self._extra_format % tuple(_floats(extra))
 
     def _flush(self) -> None:
         if self._buf:
