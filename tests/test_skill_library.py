@@ -94,21 +94,25 @@ def test_chunks_of_spread_work_are_as_even_as_they_can_be():
 
     from introspection.skills.introspector import _balanced_chunks
 
-    def largest(work, bounds):
-        return max(work[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:]))
+    def capacity(work, bounds, last_share):
+        """The capacity a cut needs: its largest run, the last run counted at 1 / last_share."""
+        runs = [work[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:])]
+        return max(max(runs[:-1]), runs[-1] / last_share)
 
     rng = np.random.default_rng(0)
-    for _ in range(20):   # against every contiguous cut of a few filters into 3 runs
-        states = rng.integers(1, 17, size=7)
-        work = states * (4 * 10 + states)
-        bounds = _balanced_chunks(states, 4, 10, 3)
-        best = min(largest(work, [0, *c, 7]) for c in combinations(range(8), 2) if c[0] <= c[1])
-        assert bounds[0] == 0 and bounds[-1] == 7 and np.all(np.diff(bounds) >= 0)
-        assert largest(work, bounds) == best
+    for last_share in (1.0, 0.5):
+        for _ in range(20):   # against every contiguous cut of a few filters into 3 runs
+            states = rng.integers(1, 17, size=7)
+            work = states * (4 * 10 + states)
+            bounds = _balanced_chunks(states, 4, 10, 3, last_share)
+            best = min(capacity(work, [0, *c, 7], last_share)
+                       for c in combinations(range(8), 2) if c[0] <= c[1])
+            assert bounds[0] == 0 and bounds[-1] == 7 and np.all(np.diff(bounds) >= 0)
+            assert capacity(work, bounds, last_share) <= best + 1e-9
     states = np.array([2] * 5 + [9] * 5 + [16] * 5 + [12] * 5)   # the demo's four skill models
     work = states * (18 * 54 + states)
-    by_count = largest(work, [0, 4, 8, 12, 16, 20])                 # four filters a tick
-    assert largest(work, _balanced_chunks(states, 18, 54, 5)) < 0.8 * by_count
+    by_count = capacity(work, [0, 4, 8, 12, 16, 20], 1.0)            # four filters a tick
+    assert capacity(work, _balanced_chunks(states, 18, 54, 5), 1.0) < 0.8 * by_count
     assert _balanced_chunks(states, 18, 54, 1) == [0, 20]
 
 

@@ -116,26 +116,33 @@ def _lse(x):
     return mx + math.log(acc)
 
 
-def _balanced_chunks(states: np.ndarray, d: int, p: int, parts: int) -> list[int]:
+# The tick that advances a frame's last filters also builds its verdict, which the plugin then
+# records: about half a chunk of filter work (measured), so that tick gets half the filters.
+_PUBLISH_SHARE = 0.5
+
+
+def _balanced_chunks(states: np.ndarray, d: int, p: int, parts: int, last_share: float = 1.0) -> list[int]:
     """Boundaries 0 = b_0 <= ... <= b_parts = n cutting the n filters (in order) into `parts`
-    runs whose largest work is as small as it can be (per filter: its states' whitening products
-    and transition sums); found by bisection on that largest work, filling runs greedily."""
+    runs, the last holding at most `last_share` of what each other may, with the largest capacity
+    as small as it can be (work per filter: its states' whitening products and transition sums);
+    found by bisection on the capacity, filling runs greedily from the front."""
     work = (np.asarray(states) * (d * p + np.asarray(states))).tolist()
 
     def cuts(capacity):
         bounds, load = [0], 0
         for i, w in enumerate(work):
-            if load + w > capacity and load > 0:
+            if len(bounds) < parts and load + w > capacity and load > 0:
                 bounds.append(i)
                 load = 0
             load += w
-        return bounds
+        # fewer runs than parts: the last part stays empty
+        return bounds, len(bounds) < parts or load <= last_share * capacity
 
-    lo, hi = max(work, default=0), sum(work)
+    lo, hi = max(work, default=0), int(np.ceil(sum(work) / last_share))
     while lo < hi:
         mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if len(cuts(mid)) <= parts else (mid + 1, hi)
-    bounds = cuts(lo)
+        lo, hi = (lo, mid) if cuts(mid)[1] else (mid + 1, hi)
+    bounds = cuts(lo)[0]
     return bounds + [len(work)] * (parts + 1 - len(bounds))
 
 
@@ -200,7 +207,7 @@ class Introspector:
         self.pairs = np.array([(m, s) for m, sc in enumerate(scorers) for s in range(len(sc))], dtype=np.int64)
         self.spread = self.q > 1 if spread is None else bool(spread)
         self.chunks = _balanced_chunks(self.n_states[self.pairs[:, 0], self.pairs[:, 1]], d, p,
-                                       self.q if self.spread else 1)
+                                       self.q if self.spread else 1, _PUBLISH_SHARE)
         self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer,
                                      library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
