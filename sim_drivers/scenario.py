@@ -9,8 +9,8 @@ capture; sd 0.1 mm in z), sensor noise x0.8..1.2 (bias and drift are drawn by th
 
 Anomaly kinds, what they do and when they manifest (the world records that time as the
 ground-truth onset, `World.onset_s`); `onset_s` is when the anomaly becomes armed (default 0;
-for a collision, when it fires, drawn in 2..24 s if not given; not accepted for misaligned and
-missing_part, which are there from the start):
+for a collision, when it fires, drawn in 1..9 s if not given, within the nominal task of about
+9.7 s; not accepted for misaligned and missing_part, which are there from the start):
 - misaligned (recoverable): the female part is 3.0 to 5.5 mm off in a random horizontal
   direction, so the front snaps land on the 45 deg lead-in instead of in their slots: contact
   2 to 5 mm higher than nominal, a lateral force about as large as the normal force and a torque.
@@ -97,7 +97,7 @@ class Scenario:
             ch["part_present"] = 0.0
         elif kind == "collision":
             if self.onset_s is None:
-                ch["active_from"] = 2.0 + 22.0 * a[3]
+                ch["active_from"] = 1.0 + 8.0 * a[3]
             phi, elev = 2 * math.pi * a[1], math.radians(-20 + 40 * a[2])
             ch.update(collision_force=25.0 + 25.0 * a[0], collision_duration=0.06 + 0.09 * a[2],
                       collision_dir=(math.cos(elev) * math.cos(phi), math.cos(elev) * math.sin(phi),

@@ -80,6 +80,15 @@ def test_collision_fires_at_the_requested_onset():
     assert trial["anomaly"]["onset_s"] == pytest.approx(3.0, abs=2e-3)
 
 
+def test_a_collision_by_default_strikes_while_the_nominal_task_runs():
+    from introspection.commands.sim_trials import run_sim_trial
+
+    task_s = min(run_sim_trial(None, seed, 200.0)[0].duration_s for seed in range(3))  # the FSM's task
+    strikes = [Scenario(anomaly="collision").world_params(np.random.default_rng(s)).active_from
+               for s in range(50)]
+    assert 1.0 <= min(strikes) and max(strikes) < task_s - 0.5 and len(set(strikes)) == 50
+
+
 def test_recoverable_kinds_are_declared():
     assert Scenario().recoverable and Scenario(anomaly="wedged").recoverable
     assert not Scenario(anomaly="slip").recoverable and not Scenario(anomaly="missing_part").recoverable

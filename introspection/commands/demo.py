@@ -111,7 +111,8 @@ def segment_identification(history) -> list:
     return out
 
 
-def run_tests(args, plan: Plan, library_path: Path, out: Path):
+def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float):
+    """The test trials; `task_s`: the shortest nominal task, within which collisions strike."""
     library = SkillLibrary.load(library_path)
     kinds = [None] * plan.nominal + [k for k in ANOMALY_KINDS for _ in range(plan.per_kind)]
     rows, ticks, segments = [], [], []
@@ -121,8 +122,8 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path):
                                      skills=SKILLS, keep_history=True, watch_retries=False)
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         seed = args.seed + 10_000 + i
-        # a collision strikes at a random time while the task runs (about 13 s when all goes well)
-        onset = float(np.random.default_rng(seed).uniform(1.0, 12.0)) if kind == "collision" else None
+        # a collision strikes at a random time while the task runs
+        onset = float(np.random.default_rng(seed).uniform(1.0, task_s - 0.5)) if kind == "collision" else None
         result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False,
                                       onset_s=onset)
         alarms = introspection_alarms(result)
@@ -235,7 +236,8 @@ def run(args) -> int:
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
-    library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs")
+    task_s = min(len(t.t) for t in trials) / RATE_HZ
+    library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s)
     summary = summarise(rows, ticks, segments)
     summary["seconds"] = round(time.perf_counter() - start, 1)
     summary["settings"] = {"config": args.config, "consecutive": args.consecutive, "k": library.settings.k,
