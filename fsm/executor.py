@@ -229,13 +229,17 @@ class Executor:
                     raise UserCodeError(f"plugin {p.name}.on_tick returned {ev!r}, not an Event or None")
                 events.append(ev)
         if writer is not None:
-            rec = self._recorded
-            # one recording plugin's values pass as they are (the writer reuses the text of a
-            # tuple it has just written)
-            extra = (rec[0].values() if len(rec) == 1 else [v for p in rec for v in p.values()]) if rec else None
-            writer.append(t, sample.wrench, state.pose, extra)
+            writer.append(t, sample.wrench, state.pose, self._recorded_values())
         self._index += 1
         return self._decide(obs, events, finished, result)
+
+    def _recorded_values(self):
+        """The plugins' recorded values of this tick; one plugin's pass as they are (the writer
+        reuses the text of a tuple it has just written)."""
+        rec = self._recorded
+        if not rec:
+            return None
+        return rec[0].values() if len(rec) == 1 else [v for p in rec for v in p.values()]
 
     def _decide(self, obs, events, finished, result):
         """Turn this tick's completion test, plugin events and recovery result into chart events."""

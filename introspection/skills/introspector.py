@@ -166,8 +166,8 @@ class Introspector:
     With `spread` (the default where a model frame spans several ticks) the forward steps of a
     completed block are shared out over the ticks of the next block, in chunks of about equal
     work (a model's samples may keep 2 states or 16), so no tick carries them all:
-    a frame's verdict then arrives one block later (20 ms at the default 50 Hz model rate), with
-    the same numbers. `flush()` finishes a pending frame at once.
+    a frame's verdict then arrives one block later (5 ms at 1 kHz with the default 200 Hz model
+    rate), with the same numbers. `flush()` finishes a pending frame at once.
     """
 
     def __init__(self, library: SkillLibrary, k: float | None = None, rate_hz: float | None = None,
@@ -211,6 +211,9 @@ class Introspector:
         self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer,
                                      library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
+        # mu(t), sigma(t) as Python floats, read once a frame
+        self._expected_lists = {n: (e.mu.tolist(), e.sigma.tolist(), float(e.slope))
+                                for n, e in self.expected.items()}
         factor = library.settings.overtime
         self.max_frames = {n: factor * len(e.mu) if factor > 0 else np.inf for n, e in self.expected.items()}
         self.skill: str | None = None
@@ -225,8 +228,7 @@ class Introspector:
         """A new skill segment starts: filters and features begin afresh (a frame still pending
         from the previous segment is dropped; `flush()` first to have its verdict)."""
         self.skill = self._check_skill(skill)
-        exp = self.expected[skill]   # as Python floats: read once a frame
-        self._mu, self._sigma, self._slope = exp.mu.tolist(), exp.sigma.tolist(), float(exp.slope)
+        self._mu, self._sigma, self._slope = self._expected_lists[skill]
         self.features.reset()
         self._la = np.zeros(self.log_pi0.shape)
         self._cum = np.zeros(self.n_states.shape)
