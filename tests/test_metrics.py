@@ -61,6 +61,22 @@ def test_expected_curve_equal_lengths():
     assert e.n_curves == 8 and len(e) == 50
 
 
+def test_robust_expected_curve_ignores_one_outlying_curve():
+    rng = np.random.default_rng(1)
+    curves = [np.cumsum(rng.normal(-1, 0.1, 400)) for _ in range(200)]
+    e = expected_curve(curves, sigma_floor=1e-6, robust=True)
+    plain = expected_curve(curves, sigma_floor=1e-6)
+    # normal curves: median and scaled MAD estimate the mean and standard deviation
+    np.testing.assert_allclose(e.mu[99:], plain.mu[99:], rtol=0.01)
+    np.testing.assert_allclose(e.sigma[99:], plain.sigma[99:], rtol=0.3)   # MAD's own spread, n = 200
+    assert np.mean(e.sigma[99:] / plain.sigma[99:]) == pytest.approx(1.0, abs=0.05)
+    few = curves[:6] + [curves[6] * 1000.0]                  # one curve a thousand times lower
+    r, m = expected_curve(few, sigma_floor=1e-6, robust=True), expected_curve(few, sigma_floor=1e-6)
+    assert abs(r.mu[-1] - plain.mu[-1]) < 10 < abs(m.mu[-1] - plain.mu[-1])
+    assert r.sigma[-1] < 50 < m.sigma[-1]
+    assert r.slope == pytest.approx(-1.0, abs=0.05)
+
+
 def test_expected_curve_extends_short_curves_at_their_slope():
     long = -1.0 * np.arange(1, 21)             # slope -1
     short = -3.0 * np.arange(1, 11)            # slope -3, ends at -30 after 10 frames

@@ -34,12 +34,16 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
                         help=f"states of the weak-limit sticky HDP (default {d.truncation})")
     parser.add_argument("--k", type=float, default=d.k,
                         help=f"anomaly threshold mu - k sigma stored in the library (default {d.k:g})")
+    parser.add_argument("--robust-expected", action="store_true",
+                        help="expected curves from the median and median absolute deviation of the "
+                             "held-out curves, not their mean and standard deviation")
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
 
 
 def settings_from(args) -> TrainingSettings:
     return TrainingSettings(sweeps=args.sweeps, seed=args.seed, folds=args.inner_folds,
-                            model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k)
+                            model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k,
+                            robust_expected=args.robust_expected)
 
 
 def skills_from(args) -> list[str] | None:

@@ -137,8 +137,11 @@ class ExpectedCurve:
         return cls(mu, sigma, slope, n)
 
 
-def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: float = 1.0) -> ExpectedCurve:
-    """mu(t), sigma(t) of cumulative log-likelihood curves of possibly different lengths."""
+def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: float = 1.0,
+                   robust: bool = False) -> ExpectedCurve:
+    """mu(t), sigma(t) of cumulative log-likelihood curves of possibly different lengths; with
+    `robust`, the median and 1.4826 times the median absolute deviation (the standard deviation
+    for normal curves), which one outlying curve among a handful cannot drag."""
     cs = [_curve(c, f"curve {i}") for i, c in enumerate(curves)]
     if not cs:
         raise ValueError("expected_curve: no curves")
@@ -152,9 +155,15 @@ def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: flo
         grid[i, :m] = c[:m]
         if m < length:
             grid[i, m:] = c[-1] + slopes[i] * np.arange(1, length - m + 1)
-    mu = grid.mean(axis=0)
-    sigma = np.maximum(grid.std(axis=0, ddof=1) if len(cs) > 1 else np.zeros(length), sigma_floor)
-    return ExpectedCurve(mu, sigma, float(slopes.mean()), len(cs))
+    if robust:
+        mu = np.median(grid, axis=0)
+        spread = 1.4826 * np.median(np.abs(grid - mu), axis=0)
+        slope = float(np.median(slopes))
+    else:
+        mu = grid.mean(axis=0)
+        spread = grid.std(axis=0, ddof=1) if len(cs) > 1 else np.zeros(length)
+        slope = float(slopes.mean())
+    return ExpectedCurve(mu, np.maximum(spread, sigma_floor), slope, len(cs))
 
 
 # -- anomaly scores ---------------------------------------------------------------------------

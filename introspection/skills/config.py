@@ -68,7 +68,10 @@ class TrainingSettings:
     many times its longest training segment is an anomaly too (0: never), as when a guarded move
     meets no contact because the part is missing; relative_pose: pose features relative to the
     pose at the skill's start instead of absolute (the paper's), so that a skill retried from a
-    re-localised pose (a recovery) is not an anomaly for its position alone.
+    re-localised pose (a recovery) is not an anomaly for its position alone; robust_expected:
+    mu(t), sigma(t) as the median and scaled median absolute deviation of the held-out curves
+    instead of their mean and standard deviation (the paper's), for few training segments among
+    which one outlier would widen sigma(t) for all.
     """
 
     sweeps: int = 500
@@ -82,6 +85,7 @@ class TrainingSettings:
     sigma_floor: float = 1.0
     overtime: float = 1.5
     relative_pose: bool = False
+    robust_expected: bool = False
     seed: int = 0
 
     def __post_init__(self):

@@ -74,7 +74,7 @@ def expected_from(curves, settings, dim: int, lag: int) -> ExpectedCurve:
     frames' own noise gives a cumulative log-likelihood even under a perfect model: each modelled
     frame adds -chi2_d / 2 plus a constant, of variance d / 2, so t frames spread by sqrt(t d / 2).
     Few training curves otherwise make sigma(t) too small early in a skill (false alarms)."""
-    exp = expected_curve(curves, sigma_floor=settings.sigma_floor)
+    exp = expected_curve(curves, sigma_floor=settings.sigma_floor, robust=settings.robust_expected)
     frames = np.maximum(np.arange(1, len(exp.mu) + 1) - lag, 0)
     exp.sigma = np.maximum(exp.sigma, np.sqrt(frames * dim / 2.0))
     return exp
