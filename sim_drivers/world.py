@@ -45,6 +45,7 @@ def _vector6(value, what: str) -> np.ndarray:
 _POSE = np.r_[ph.S_X:ph.S_X + 3, ph.S_REF + 3:ph.S_REF + 6]
 _TWIST = np.r_[ph.S_V:ph.S_V + 3, ph.S_REFV + 3:ph.S_REFV + 6]
 
+
 class World:
     def __init__(self, scenario: Scenario | None = None, seed: int = 0, rate_hz: float = 200.0,
                  start_pose=START_POSE):
