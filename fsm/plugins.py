@@ -55,15 +55,18 @@ class IntrospectionPlugin(Plugin):
     """Live introspection: feeds each skill tick's raw wrench and pose to an `Introspector`
     (`reset(skill)`, `update(row, skill=...) -> verdict`) and raises an "anomaly" event after
     `consecutive` anomalous verdicts in a row (fresh ones: the models advance once per block of
-    ticks). Recovery ticks are not fed (the model knows only
+    ticks; by default the introspector's own `consecutive`, the operating point its threshold was
+    calibrated for, else 1). Recovery ticks are not fed (the model knows only
     skills). Records the columns `anomaly`, `loglik` (of the running skill), `threshold` and, if
     `skills` are given, `loglik_<skill>` for each. `history` keeps (t, skill, verdict) per tick
     when `keep_history` is set. With `watch_retries=False` a skill run again after a recovery is
     still scored and recorded but raises no event (a retry starts where no training trial did,
     which models with pose features may score as anomalous whatever happens)."""
 
-    def __init__(self, introspector, consecutive: int = 1, skills=(), keep_history: bool = False,
+    def __init__(self, introspector, consecutive: int | None = None, skills=(), keep_history: bool = False,
                  watch_retries: bool = True):
+        if consecutive is None:
+            consecutive = getattr(introspector, "consecutive", 1)
         if int(consecutive) != consecutive or consecutive < 1:
             raise ValueError(f"IntrospectionPlugin: consecutive must be an integer >= 1, got {consecutive!r}")
         self.watch_retries = watch_retries

@@ -64,6 +64,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--consecutive", type=int, default=3,
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
+    parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
+                        help="share of nominal trials the calibrated threshold may flag (default 0.05)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -118,8 +120,8 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float):
     rows, ticks, segments = [], [], []
     for i, kind in enumerate(tqdm(kinds, desc="running trials with introspection",
                                   disable=not _progress(args), leave=False)):
-        plugin = IntrospectionPlugin(Introspector(library, rate_hz=RATE_HZ), consecutive=args.consecutive,
-                                     skills=SKILLS, keep_history=True, watch_retries=False)
+        plugin = IntrospectionPlugin(Introspector(library, rate_hz=RATE_HZ), skills=SKILLS,
+                                     keep_history=True, watch_retries=False)
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         seed = args.seed + 10_000 + i
         # a collision strikes at a random time while the task runs
@@ -230,7 +232,8 @@ def run(args) -> int:
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_training(out / "train", plan.train, args.seed, _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
-    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True)
+    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
+                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate)
     library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                  progress=_progress(args))
     library.save(out / "library")
@@ -240,8 +243,11 @@ def run(args) -> int:
     library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s)
     summary = summarise(rows, ticks, segments)
     summary["seconds"] = round(time.perf_counter() - start, 1)
-    summary["settings"] = {"config": args.config, "consecutive": args.consecutive, "k": library.settings.k,
-                           **plan.__dict__}
+    cal = library.calibration
+    summary["settings"] = {"config": args.config, "consecutive": cal.consecutive,
+                           "threshold": cal.scheme, "false_alarm_rate": cal.false_alarm_rate,
+                           "false_alarm_bound": cal.bound, "threshold_z": cal.threshold,
+                           "calibration_trials": cal.n_trials, **plan.__dict__}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")
     if not args.quiet:
         print_summary(summary)

@@ -24,7 +24,7 @@ import numpy as np
 from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import world_truth
+from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
 USER_ERRORS = (DriverError, FileExistsError)
@@ -44,8 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="simulated world: seed")
     parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
     parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
-    parser.add_argument("--consecutive", type=int, default=3,
-                        help="anomalous verdicts in a row before the introspector raises an anomaly")
+    parser.add_argument("--consecutive", type=int,
+                        help="anomalous verdicts in a row before the introspector raises an anomaly "
+                             "(default: the library's, which its false-alarm rate was calibrated for)")
     parser.add_argument("--no-guard", action="store_true", help="the task's physical guard raises no anomalies")
     parser.add_argument("--unwatched-retries", action="store_true",
                         help="the introspector raises no anomaly in a skill run again after a recovery")
@@ -57,37 +58,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-seconds", type=float, default=60.0, help="fail the trial after this long")
 
 
-def load_introspector(folder: Path, consecutive: int, rate_hz: float,
+def check_path(library, driver: str, rate_hz: float, folder: Path) -> None:
+    """Refuse, before the arm moves, a library trained through another signal path: the models
+    learn the path (rate, sensor driver, its quantisation and timing) as well as the task."""
+    trained = library.conditions
+    drivers = [d for d in trained.get("drivers", []) if d != "unknown"]
+    how = (f"record nominal trials through this path (`introspect simulate --driver {driver} "
+           f"--rate {rate_hz:g} ...` or `introspect run --driver {driver} ... --record DIR` on the "
+           "robot) and train on them")
+    if abs(float(trained.get("rate_hz", library.rate_hz)) - rate_hz) > 1e-9 * rate_hz:
+        raise ValueError(f"--library {folder} was trained at {library.rate_hz:g} Hz, this run ticks at "
+                         f"{rate_hz:g} Hz: {how}")
+    if drivers and driver not in drivers:
+        raise ValueError(f"--library {folder} was trained on recordings through {', '.join(drivers)}, "
+                         f"this run reads --driver {driver}: {how}")
+
+
+def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, driver: str,
                       watch_retries: bool = True) -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
-    return IntrospectionPlugin(Introspector(SkillLibrary.load(folder), rate_hz=rate_hz),
-                               consecutive=consecutive, watch_retries=watch_retries)
-
-
-def _emulated(driver: str, options: dict, world):
-    """Start the protocol emulator streaming `world` (advanced one millisecond per sample)."""
-    def source(t):
-        _, wrench, _ = world.step()
-        return wrench[:3], wrench[3:]
-
-    source(0.0)  # the first step compiles the physics: not in the emulator's thread, in time
-
-    if driver == "jr3-can":
-        from sim_drivers.jr3_can_node import Jr3CanNode
-        options.setdefault("interface", "virtual")
-        options.setdefault("channel", "introspect-run")
-        return Jr3CanNode(source, interface=options["interface"], channel=options["channel"],
-                          node_id=options.get("node_id", 1)).start()
-    if driver == "jr3-udp":
-        from sim_drivers.rdt_server import RdtServer
-        server = RdtServer(source, counts_per_force=options.get("counts_per_force", 1e6),
-                           counts_per_torque=options.get("counts_per_torque", 1e6)).start()
-        options.update(host="127.0.0.1", port=server.address[1])
-        return server
-    raise ValueError(f"--emulate works with the drivers jr3-can and jr3-udp, not {driver!r}")
+    library = SkillLibrary.load(folder)
+    check_path(library, driver, rate_hz, folder)
+    return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,
+                               watch_retries=watch_retries)
 
 
 def _open(args, rate_hz: float):
@@ -101,19 +97,11 @@ def _open(args, rate_hz: float):
         sensor = open_sensor("sim", scenario=scenario, seed=args.seed, rate_hz=rate_hz, **options)
         return sensor, open_arm("sim", world=sensor.world), sensor.world, None
     if args.emulate:
-        from sim_drivers.backends import SimArm
-        from sim_drivers.world import World
         if args.arm:
             raise ValueError("--emulate drives the simulated world's arm: drop --arm")
-        if rate_hz != 1000.0:
+        if rate_hz != EMULATED_RATE_HZ:
             raise ValueError(f"--emulate streams at 1 kHz: --rate must be 1000, got {rate_hz:g}")
-        world = World(scenario, seed=args.seed, rate_hz=1000.0)
-        emulator = _emulated(args.driver, options, world)
-        try:
-            return open_sensor(args.driver, **options), SimArm(world), world, emulator
-        except BaseException:
-            emulator.stop()
-            raise
+        return open_emulated(args.driver, options, scenario, args.seed)
     if not args.arm:
         raise ValueError(f"--driver {args.driver} needs an arm: --arm NAME ({', '.join(arm_names())}) "
                          "or --emulate")
@@ -147,7 +135,7 @@ def run(args) -> int:
         write_diagram(kit.task, args.diagram)
     plugins = [kit.guard]
     if args.library:
-        plugins.append(load_introspector(args.library, args.consecutive, rate_hz,
+        plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
                                          not args.unwatched_retries))
     sensor, arm, world, emulator = _open(args, rate_hz)
     # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began

@@ -4,6 +4,10 @@ Each trial runs the task (approach, align, insert, mate) with the hybrid control
 guard and the recoveries on a fresh world seeded `--seed + i`, and is recorded in the project's
 trial format under OUT/NNNN-KIND (KIND "nominal" or the anomaly kind, with the true onset in the
 recording's anomaly label). OUT/summary.json lists every trial's outcome.
+
+`--driver jr3-can` or `--driver jr3-udp` records through that sensor's protocol emulator (the
+world streamed at 1 kHz, read by the real driver), so that a library learns the signal path the
+robot will see: `introspect simulate --driver jr3-can --rate 1000 --trials 20 --out trials/`.
 """
 from __future__ import annotations
 
@@ -15,7 +19,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from introspection.commands.sim_trials import CHOICES, run_sim_trial, trial_kinds
+from introspection.commands.sensor import parse_option
+from introspection.commands.sim_trials import CHOICES, EMULATED_DRIVERS, run_sim_trial, trial_kinds
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (trial i uses seed + i)")
     parser.add_argument("--out", type=Path, required=True, help="folder to record the trials into")
     parser.add_argument("--rate", type=float, default=200.0, help="control and recording rate [Hz]")
+    parser.add_argument("--driver", default="sim", choices=("sim",) + EMULATED_DRIVERS,
+                        help="sensor path: the simulated sensor in lockstep (sim) or a driver reading "
+                             "its protocol emulator (1 kHz: --rate 1000)")
+    parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                        help="sensor driver option, repeatable (e.g. counts_per_force=1000000)")
     parser.add_argument("--no-guard", action="store_true",
                         help="do not let the physical guard raise anomalies (no detection, no recovery)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -37,7 +47,8 @@ def write_json(path: Path, obj) -> None:
 
 
 def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 200.0,
-             detect: bool = True, progress: bool = False) -> list[dict]:
+             detect: bool = True, progress: bool = False, driver: str = "sim",
+             driver_options: dict | None = None) -> list[dict]:
     """Record `trials` trials into `out`; returns one summary dict per trial (also in summary.json)."""
     if trials < 1:
         raise ValueError(f"--trials must be >= 1, got {trials}")
@@ -49,18 +60,20 @@ def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 2
     kinds = trial_kinds(anomaly, trials)
     for i, kind in enumerate(tqdm(kinds, desc="trials", unit="trial", disable=not progress)):
         folder = out / f"{i:04d}-{kind or 'nominal'}"
-        result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect)
+        result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect,
+                                      driver=driver, driver_options=driver_options)
         rows.append({"trial": folder.name, "seed": seed + i, "kind": kind,
                      "outcome": result.outcome, "reason": result.reason,
                      "assembled": truth["assembled"], "anomalies": result.anomalies,
                      "recoveries": result.recoveries, "duration_s": round(result.duration_s, 3)})
-        write_json(out / "summary.json", {"rate_hz": rate_hz, "trials": rows})
+        write_json(out / "summary.json", {"rate_hz": rate_hz, "driver": driver, "trials": rows})
     return rows
 
 
 def run(args) -> int:
     rows = simulate(args.trials, args.anomaly, args.seed, args.out, args.rate,
-                    detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty())
+                    detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
+                    driver=args.driver, driver_options=dict(parse_option(t) for t in args.option))
     done = sum(r["outcome"] == "success" for r in rows)
     print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
     return 0

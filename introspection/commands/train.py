@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import warnings
 from pathlib import Path
 
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
@@ -23,10 +25,24 @@ def run(args) -> int:
     get_config(args.config)
     settings = settings_from(args)
     trials = load_all(args.data, args)
-    lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,
-                             progress=show_progress(args))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,
+                                 progress=show_progress(args))
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
     lib.save(args.out)
     seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
     print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
           f"({seconds:.1f} s of final-model fitting); saved to {args.out}")
+    print(describe_operating_point(lib))
     return 0
+
+
+def describe_operating_point(lib) -> str:
+    cal = lib.calibration
+    if cal.scheme == "paper":
+        return f"threshold: the paper's mu - {cal.threshold:g} sigma, {cal.consecutive} frames in a row"
+    return (f"threshold: frame score above {cal.threshold:.3g} for {cal.consecutive} frames in a row, "
+            f"calibrated on {cal.n_trials} held-out trials: at most {cal.bound:.3g} of nominal trials "
+            f"flagged (asked {cal.false_alarm_rate:g})")

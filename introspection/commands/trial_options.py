@@ -32,8 +32,19 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
                              f"(default {d.model_rate_hz:g})")
     parser.add_argument("--truncation", type=int, default=d.truncation,
                         help=f"states of the weak-limit sticky HDP (default {d.truncation})")
+    parser.add_argument("--false-alarm-rate", type=float, default=d.false_alarm_rate, metavar="A",
+                        help="share of nominal trials the calibrated threshold may flag (split-conformal "
+                             f"on the held-out inner-fold trials; default {d.false_alarm_rate:g})")
+    parser.add_argument("--paper-threshold", action="store_true",
+                        help="the paper's threshold mu - k sigma instead of the calibrated one")
     parser.add_argument("--k", type=float, default=d.k,
-                        help=f"anomaly threshold mu - k sigma stored in the library (default {d.k:g})")
+                        help=f"k of the paper's threshold mu - k sigma (default {d.k:g})")
+    parser.add_argument("--consecutive", type=int, default=d.consecutive,
+                        help="anomalous model frames in a row that raise an anomaly, the operating "
+                             f"point the threshold is calibrated for (default {d.consecutive})")
+    parser.add_argument("--noise-floor", type=float, default=d.noise_floor, metavar="F",
+                        help="widen every state's covariance by F x the recordings' own noise "
+                             f"(0: off; default {d.noise_floor:g})")
     parser.add_argument("--robust-expected", action="store_true",
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
@@ -43,7 +54,10 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
 def settings_from(args) -> TrainingSettings:
     return TrainingSettings(sweeps=args.sweeps, seed=args.seed, folds=args.inner_folds,
                             model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k,
-                            robust_expected=args.robust_expected)
+                            robust_expected=args.robust_expected,
+                            threshold="paper" if args.paper_threshold else "conformal",
+                            false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
+                            noise_floor=args.noise_floor)
 
 
 def skills_from(args) -> list[str] | None:

@@ -4,6 +4,10 @@
   every skill model of the library and identified (accuracy and decision time per skill, overall
   accuracy); every trial, nominal or anomalous, gets the anomaly score of its segments against the
   expected curves of their own skills, and the nominal and anomalous scores give the ROC and AUC.
+  A trial's score is the statistic the library's operating point flags (`skills.calibration`: the
+  largest frame score held for `consecutive` frames in a row); `alarms` says whether the trial is
+  flagged at that operating point (score above the library's threshold, or a skill running over
+  `overtime` times its longest training segment).
   A segment too short to score (fewer feature frames than the model order plus two, the same rule
   as in training) or of a skill the library lacks is skipped and counted, and so is a segment of an
   anomalous trial without the pose a pose configuration needs (a nominal one raises); a trial
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 import zlib
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Sequence
@@ -32,6 +37,7 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
+from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
 from introspection.skills.library import SkillLibrary
 
@@ -43,11 +49,14 @@ class Scored:
     identifications: list[Identification] = field(default_factory=list)
     nominal_scores: dict[str, float] = field(default_factory=dict)      # trial name -> score
     anomalous_scores: dict[str, float] = field(default_factory=dict)
+    nominal_alarms: dict[str, bool] = field(default_factory=dict)       # flagged at the library's
+    anomalous_alarms: dict[str, bool] = field(default_factory=dict)     # operating point
     curves: dict[str, list[np.ndarray]] = field(default_factory=dict)   # own-model curves, nominal
     anomalous_curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
     skipped_segments: int = 0   # too short to score, or of a skill the library lacks
     no_pose_segments: int = 0   # of anomalous trials (a nominal one without pose is an error)
     unscored_trials: list[str] = field(default_factory=list)
+    calibration: dict | None = None   # the operating point of the library that scored (crossval)
 
 
 class NoPose(ValueError):
@@ -72,9 +81,11 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                  out: Scored | None = None) -> Scored:
     """Identify the nominal trials' segments and score every trial; adds to ``out`` if given."""
     out = out or Scored()
+    lag, consecutive, threshold = library.config.lag, library.consecutive, library.threshold
+    overtime = library.settings.overtime
     for trials, is_nominal in ((nominal, True), (anomalous, False)):
         for trial in trials:
-            scores = []
+            scores, alarm = [], False
             for seg in trial.skills:
                 try:
                     curves = _segment_curves(library, trial, seg)
@@ -90,11 +101,16 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                 if is_nominal:
                     out.identifications.append(identify(curves, seg.name))
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
-                scores.append(float(anomaly_score_curve(own, library.skills[seg.name].expected).max()))
+                expected = library.skills[seg.name].expected
+                scores.append(segment_statistic(anomaly_score_curve(own, expected), lag, consecutive))
+                # the introspector's overtime rule: a skill far longer than any training one
+                alarm |= overtime > 0 and len(own) > overtime * len(expected)
             if not scores:
                 out.unscored_trials.append(trial.name)
                 continue
             (out.nominal_scores if is_nominal else out.anomalous_scores)[trial.name] = max(scores)
+            (out.nominal_alarms if is_nominal else out.anomalous_alarms)[trial.name] = bool(
+                alarm or max(scores) > threshold)
     return out
 
 
@@ -107,9 +123,15 @@ def result_json(scored: Scored, skills: Sequence[str]) -> dict:
     out["skipped"] = {"segments_skipped": scored.skipped_segments,
                       "anomalous_segments_without_pose": scored.no_pose_segments,
                       "unscored_trials": sorted(scored.unscored_trials)}
-    out["scores"] = {"nominal": dict(sorted(scored.nominal_scores.items())),
-                     "anomalous": dict(sorted(scored.anomalous_scores.items()))}
+    out["scores"] = {"nominal": _finite(scored.nominal_scores), "anomalous": _finite(scored.anomalous_scores)}
+    out["alarms"] = {"nominal": dict(sorted(scored.nominal_alarms.items())),
+                     "anomalous": dict(sorted(scored.anomalous_alarms.items()))}
     return out
+
+
+def _finite(scores: dict) -> dict:
+    """Scores by trial name for JSON: a trial too short for a run of anomalous frames (-inf) is null."""
+    return {k: (v if np.isfinite(v) else None) for k, v in sorted(scores.items())}
 
 
 def evaluate(library: SkillLibrary, nominal_trials, anomalous_trials=()) -> dict:
@@ -147,10 +169,15 @@ def _fold_job(config: str, fold: int, train, held, anomalous, settings, skills):
     # EM (hmmlearn, k-means start) sums in another order and differs from a parallel run's in the
     # last bits. threadpoolctl limits only loaded libraries, hence the import first.
     import hmmlearn.hmm  # noqa: F401
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=1), warnings.catch_warnings():
+        # a fold's calibration bound is reported in the JSON, not warned about fold by fold
+        warnings.simplefilter("ignore")
         lib = SkillLibrary.train(train, config, fold_settings(settings, fold), skills=skills, progress=False)
         scored = score_trials(lib, held, anomalous)
     expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
+    cal = lib.calibration
+    scored.calibration = {"scheme": cal.scheme, "threshold": cal.threshold, "bound": cal.bound,
+                          "n_trials": cal.n_trials}
     return scored, expected, list(lib.skills), lib.rate_hz / lib.q, time.perf_counter() - start
 
 
@@ -204,7 +231,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
            "settings": settings.to_dict(), "seconds": {}}
     scored_all, first_expected, first_scored, rate = {}, {}, {}, None
     for c in configs:
-        total, secs = Scored(), 0.0
+        total, secs, calibrations = Scored(), 0.0, []
         for (jc, f, *_), (scored, expected, lib_skills, rate, sec) in zip(jobs, results):
             if jc != c:
                 continue
@@ -213,6 +240,9 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
             total.identifications += scored.identifications
             total.nominal_scores.update(scored.nominal_scores)
             total.anomalous_scores.update(scored.anomalous_scores)
+            total.nominal_alarms.update(scored.nominal_alarms)
+            total.anomalous_alarms.update(scored.anomalous_alarms)
+            calibrations.append(dict(scored.calibration, fold=f))
             for src, dst in ((scored.curves, total.curves), (scored.anomalous_curves, total.anomalous_curves)):
                 for n, cs in src.items():
                     dst.setdefault(n, []).extend(cs)
@@ -222,5 +252,6 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
             secs += sec
         scored_all[c] = total
         out["configs"][c] = result_json(total, lib_skills)
+        out["configs"][c]["calibration"] = calibrations
         out["seconds"][c] = round(secs, 1)
     return CrossvalRun(out, scored_all, first_expected, first_scored, rate)

@@ -45,8 +45,8 @@ class TrainingSettings:
     """How skill models are trained and scored.
 
     sweeps, truncation: of the Gibbs sampler (the paper: 500 and 20); scoring_samples: about how
-    many kept posterior samples score new data, pooled evenly from the final chain and the chains
-    of the inner folds (each sample costs one forward step per tick online);
+    many kept posterior samples of the final chain score new data, evenly spaced (each sample
+    costs one forward step per frame online);
     stray_frames_per_segment: a sample's states holding fewer than max(2, this x the number of
     training segments) frames in its sweep are left out of scoring; the default, 0, keeps every
     state that held two frames or more: a skill's brief ending event (the snap's release, the last
@@ -62,7 +62,8 @@ class TrainingSettings:
     ticks) falls in the last full block of some segments and in the dropped tail of others, by
     the blocks' phase alone, so the model met it too rarely to keep a state for it and scored it
     as an outlier; hmm_states:
-    states of the parametric baseline; k: the default anomaly threshold mu(t) - k sigma(t);
+    states of the parametric baseline; k: the paper's anomaly threshold mu(t) - k sigma(t) (with
+    threshold "paper");
     sigma_floor: the smallest sigma(t), in log-likelihood units (sigma(t) is also kept above the
     noise spread sqrt(t d / 2) of t frames); overtime: online, a skill still running after this
     many times its longest training segment is an anomaly too (0: never), as when a guarded move
@@ -71,7 +72,14 @@ class TrainingSettings:
     re-localised pose (a recovery) is not an anomaly for its position alone; robust_expected:
     mu(t), sigma(t) as the median and scaled median absolute deviation of the held-out curves
     instead of their mean and standard deviation (the paper's), for few training segments among
-    which one outlier would widen sigma(t) for all.
+    which one outlier would widen sigma(t) for all; threshold: "conformal" (the threshold on the
+    frame score z(t) = (mu(t) - c(t)) / sigma(t) calibrated on the held-out inner-fold trials so
+    that at most `false_alarm_rate` of nominal trials are flagged, see `skills.calibration`) or
+    "paper" (z(t) > k, the paper's mu(t) - k sigma(t)); consecutive: anomalous model frames in a
+    row that raise an anomaly (the operating point the calibration is made for); noise_floor:
+    every state's residual covariance is widened by (noise_floor x the recordings' own noise sd
+    per feature)^2, so that differences below the sensor's noise and resolution are no outliers
+    (0: the sampler's covariances as they are).
     """
 
     sweeps: int = 500
@@ -86,6 +94,10 @@ class TrainingSettings:
     overtime: float = 1.5
     relative_pose: bool = False
     robust_expected: bool = False
+    threshold: str = "conformal"
+    false_alarm_rate: float = 0.05
+    consecutive: int = 3
+    noise_floor: float = 1.0
     seed: int = 0
 
     def __post_init__(self):
@@ -102,6 +114,14 @@ class TrainingSettings:
             raise ValueError(f"overtime must be >= 0, not {self.overtime!r}")
         if not (self.k > 0 and self.sigma_floor > 0):
             raise ValueError("k and sigma_floor must be positive")
+        if self.threshold not in ("conformal", "paper"):
+            raise ValueError(f"threshold must be 'conformal' or 'paper', not {self.threshold!r}")
+        if not 0 < self.false_alarm_rate < 1:
+            raise ValueError(f"false_alarm_rate must lie in (0, 1), not {self.false_alarm_rate!r}")
+        if int(self.consecutive) != self.consecutive or self.consecutive < 1:
+            raise ValueError(f"consecutive must be a whole number >= 1, not {self.consecutive!r}")
+        if not self.noise_floor >= 0:
+            raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)

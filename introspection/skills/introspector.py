@@ -160,8 +160,12 @@ class Introspector:
     """Per-tick skill identification and anomaly detection with a `SkillLibrary`.
 
     `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
-    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. `k` overrides the library's default
-    threshold width; `rate_hz` is the tick rate (the library's recording rate by default).
+    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. A frame is anomalous when its score
+    (mu(t) - c(t)) / sigma(t) exceeds the library's calibrated threshold (`k` overrides it, which
+    voids the calibration's false-alarm bound); `consecutive` is the number of anomalous frames in
+    a row the calibration was made for (the plugin raises an anomaly then). `rate_hz` is the tick
+    rate: it must be the rate the library was trained at (another rate changes the closed loop
+    and the signals, and the models would read that as an anomaly: record at the robot's rate).
 
     With `spread` (the default where a model frame spans several ticks) the forward steps of a
     completed block are shared out over the ticks of the next block, in chunks of about equal
@@ -175,12 +179,14 @@ class Introspector:
         if not library.skills:
             raise ValueError("the skill library holds no skill")
         self.library = library
-        self.k = float(library.settings.k if k is None else k)
+        self.k = float(library.threshold if k is None else k)
+        self.consecutive = library.consecutive
         self.rate_hz = float(library.rate_hz if rate_hz is None else rate_hz)
         self.q = decimation(self.rate_hz, library.settings.model_rate_hz)
-        if abs(self.rate_hz / self.q - library.rate_hz / library.q) > 1e-6 * self.rate_hz:
-            raise ValueError(f"tick rate {self.rate_hz} Hz gives model frames at {self.rate_hz / self.q} Hz; "
-                             f"the library was trained at {library.rate_hz / library.q} Hz")
+        if abs(self.rate_hz - library.rate_hz) > 1e-9 * library.rate_hz:
+            raise ValueError(f"tick rate {self.rate_hz:g} Hz: the library was trained on trials recorded "
+                             f"at {library.rate_hz:g} Hz; record nominal trials at {self.rate_hz:g} Hz "
+                             "through this robot's signal path and train on them")
         self.names = list(library.skills)
         self.order = library.config.lag
         scorers = [library.skills[n].scorer for n in self.names]

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import warnings
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,10 +15,12 @@ from tqdm import tqdm
 
 from introspection.evaluation.metrics import ExpectedCurve
 from introspection.features import Standardizer
+from introspection.skills.calibration import Calibration
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
 from introspection.skills.scorer import SkillScorer
 from introspection.skills.signals import decimation, raw_features
-from introspection.skills.training import expected_from, fold_plan, run_fold
+from introspection.skills.training import (calibration_scores, expected_from, feature_noise, fold_plan,
+                                           run_fold)
 
 FORMAT = "introspection-skill-library/1"
 
@@ -45,25 +48,55 @@ def _rate(trials) -> float:
     return rates[0]
 
 
+def recording_conditions(trials) -> dict:
+    """What the training trials were recorded through: rate and sensor driver(s) (a trial's
+    meta "driver"; "unknown" where a recording does not say, as HIRO's)."""
+    drivers = sorted({str((t.meta or {}).get("driver", "unknown")) for t in trials})
+    return {"rate_hz": _rate(trials), "drivers": drivers}
+
+
+def _trial_names(trials) -> list[str]:
+    """Trial names, made unique by their position where two trials share one."""
+    names = [t.name for t in trials]
+    return [n if names.count(n) == 1 else f"{n}#{i}" for i, n in enumerate(names)]
+
+
 class SkillLibrary:
     """Skill models of one configuration over shared, standardised features.
 
     One standardisation (fitted on all training segments) serves every skill, so that the
-    models' log-likelihoods of the same frames are comparable densities.
+    models' log-likelihoods of the same frames are comparable densities. `calibration` holds the
+    operating point (threshold on the frame score, frames in a row, the false-alarm bound);
+    `conditions` what the training trials were recorded through (rate, sensor drivers).
     """
 
     def __init__(self, config: ModelConfig, settings: TrainingSettings, standardizer: Standardizer,
-                 rate_hz: float, skills: dict[str, SkillModel] | None = None):
+                 rate_hz: float, skills: dict[str, SkillModel] | None = None,
+                 calibration: Calibration | None = None, conditions: dict | None = None,
+                 noise_floor: np.ndarray | None = None):
         self.config, self.settings, self.standardizer = config, settings, standardizer
         self.rate_hz = float(rate_hz)
         self.q = decimation(self.rate_hz, settings.model_rate_hz)
         self.skills: dict[str, SkillModel] = dict(skills or {})
+        self.calibration = calibration or Calibration("paper", settings.k, settings.consecutive)
+        self.conditions = dict(conditions or {"rate_hz": self.rate_hz, "drivers": ["unknown"]})
+        self.noise_floor = noise_floor
+
+    @property
+    def threshold(self) -> float:
+        """The frame score z(t) above which a frame is anomalous, at the library's operating point."""
+        return self.calibration.threshold
+
+    @property
+    def consecutive(self) -> int:
+        return self.calibration.consecutive
 
     # ------------------------------------------------------------------ features
-    def raw_segments(self, trials, skill: str) -> list[np.ndarray]:
-        """Unstandardised feature rows of every segment of `skill` in `trials` (missing rows removed)."""
+    def raw_segments(self, trials, skill: str, owners: list | None = None) -> list[np.ndarray]:
+        """Unstandardised feature rows of every segment of `skill` in `trials` (missing rows
+        removed); `owners`, if given, gets the index of each segment's trial."""
         out = []
-        for trial in trials:
+        for index, trial in enumerate(trials):
             if float(trial.rate_hz) != self.rate_hz:
                 raise ValueError(f"trial {trial.name!r}: rate {trial.rate_hz} Hz, the library's is {self.rate_hz} Hz")
             for seg in trial.skills:
@@ -77,6 +110,8 @@ class SkillLibrary:
                 x = raw_features(trial.wrench[sl], pose, self.rate_hz, self.q, self.config.with_pose,
                                  self.settings.relative_pose)
                 out.append(x[np.isfinite(x).all(axis=1)])
+                if owners is not None:
+                    owners.append(index)
         return out
 
     def segment_features(self, wrench, pose=None) -> np.ndarray:
@@ -102,54 +137,82 @@ class SkillLibrary:
         cfg = get_config(config)
         settings = settings or TrainingSettings()
         names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills))
-        lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials))
-        raw = {name: lib.raw_segments(trials, name) for name in names}
+        lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials),
+                  conditions=recording_conditions(trials))
+        owners = {name: [] for name in names}
+        raw = {name: lib.raw_segments(trials, name, owners[name]) for name in names}
         empty = [name for name, segs in raw.items() if not segs]
         if empty:
             raise ValueError(f"no usable segment of skill(s) {', '.join(empty)} in the training trials")
-        lib.standardizer = Standardizer.fit([y for segs in raw.values() for y in segs])
-        lib._train({name: [lib.standardizer.transform(y) for y in segs] for name, segs in raw.items()},
-                   n_jobs, progress)
+        every = [y for segs in raw.values() for y in segs]
+        lib.standardizer = Standardizer.fit(every)
+        lib.noise_floor = settings.noise_floor * feature_noise(every) / lib.standardizer.std
+        lib._train(raw, owners, _trial_names(trials), n_jobs, progress)
         return lib
 
     def add_skill(self, name: str, trials, n_jobs: int = 1, progress: bool | None = None,
                   replace: bool = False) -> None:
-        """Train a model for a new skill with the library's features, leaving the others as they are."""
+        """Train a model for a new skill with the library's features, leaving the others as they
+        are; its held-out trials join the calibration of the threshold."""
         if name in self.skills and not replace:
             raise ValueError(f"skill {name!r} is already in the library (pass replace=True to retrain it)")
-        segs = self.raw_segments(list(trials), name)
+        trials = list(trials)
+        owners: list[int] = []
+        segs = self.raw_segments(trials, name, owners)
         if not segs:
             raise ValueError(f"no usable segment of skill {name!r} in the trials given")
-        self._train({name: [self.standardizer.transform(y) for y in segs]}, n_jobs, progress)
+        self._train({name: segs}, {name: owners}, _trial_names(trials), n_jobs, progress)
 
-    def _train(self, segments: dict[str, list[np.ndarray]], n_jobs: int, progress) -> None:
-        base = self.settings.seed
+    def _train(self, raw: dict[str, list[np.ndarray]], owners: dict[str, list[int]],
+               trial_names: list[str], n_jobs: int, progress) -> None:
+        """Per skill, the final chain on every segment and one chain per inner fold of the
+        trials (the same folds for every skill, so each held-out trial has a held-out curve of
+        each of its skills); then expected curves and the calibration."""
+        settings, base = self.settings, self.settings.seed
+        floor = None if self.noise_floor is None or settings.noise_floor == 0 else self.noise_floor
+        segments = {name: [self.standardizer.transform(y) for y in segs] for name, segs in raw.items()}
+        trial_folds = fold_plan(len(trial_names), settings.folds, _seed(base, "", -1))
         jobs = []
         for name, segs in segments.items():
             jobs.append((name, (), _seed(base, name, 0)))
-            for f, held in enumerate(fold_plan(len(segs), self.settings.folds, _seed(base, name, -1))):
-                jobs.append((name, held, _seed(base, name, f + 1)))
+            for f, held_trials in enumerate(trial_folds):
+                held = [i for i, owner in enumerate(owners[name]) if owner in set(held_trials.tolist())]
+                if held and len(held) < len(segs):
+                    jobs.append((name, held, _seed(base, name, f + 1)))
         show = (os.isatty(2) if progress is None else progress)
-        tasks = (delayed(run_fold)(self.config, self.settings, segments[name], held, seed)
+        tasks = (delayed(run_fold)(self.config, settings, segments[name], held, seed, floor)
                  for name, held, seed in jobs)
         results = Parallel(n_jobs=n_jobs, return_as="generator")(tasks)
         results = list(tqdm(results, total=len(jobs), desc=f"training {self.config.name}",
                             disable=not show, leave=False))
+        scores = dict(self.calibration.scores)
         for name, segs in segments.items():
             mine = [r for (n, _, _), r in zip(jobs, results) if n == name]
+            # the final chain alone scores online: the very scorer the held-out curves of the
+            # inner-fold chains (one chain each, the same settings) stand in for
             scorer, info, _ = mine[0]
-            if self.config.kind != "hmm" and len(mine) > 1:
-                # score with samples of every chain: the final one and the inner folds' (one
-                # chain can settle in a local mode that misses a brief state, e.g. the contact)
-                scorer = SkillScorer.pooled([r[0] for r in mine], self.settings.scoring_samples)
             curves = {i: c for _, _, held in mine[1:] for i, c in held.items()}
             in_sample = not curves
             if in_sample:
                 curves = {i: scorer.cumulative(y) for i, y in enumerate(segs)}
             info = dict(info, in_sample=in_sample)
-            expected = expected_from([curves[i] for i in sorted(curves)], self.settings,
-                                     scorer.dim, self.config.lag)
+            expected = expected_from([curves[i] for i in sorted(curves)], settings, scorer.dim,
+                                     self.config.lag)
             self.skills[name] = SkillModel(scorer, expected, info)
+            scores[name] = {} if in_sample else calibration_scores(
+                curves, [trial_names[o] for o in owners[name]], settings, scorer.dim, self.config.lag)
+        scheme = settings.threshold
+        if scheme == "conformal" and not any(scores.values()):
+            warnings.warn("fewer than two training trials: no held-out trial to calibrate the "
+                          f"threshold on, using the paper's mu(t) - {settings.k:g} sigma(t)")
+            scheme = "paper"
+        self.calibration = Calibration.fit(scheme, scores, settings.consecutive,
+                                           settings.false_alarm_rate, settings.k)
+        if scheme == "conformal" and self.calibration.bound > settings.false_alarm_rate:
+            warnings.warn(f"{self.calibration.n_trials} held-out trials cannot bound the false-alarm "
+                          f"rate at {settings.false_alarm_rate:g}: the threshold is their largest "
+                          f"statistic, which bounds it at {self.calibration.bound:.3g} "
+                          f"(record at least {int(np.ceil(1 / settings.false_alarm_rate)) - 1} trials)")
 
     # ------------------------------------------------------------------ persistence
     def save(self, folder) -> None:
@@ -162,7 +225,10 @@ class SkillLibrary:
             _atomic(folder / file, lambda fh, m=model: np.savez(fh, **m.scorer.to_arrays()))
             entries[name] = {"file": file, "expected": model.expected.to_dict(), "info": model.info}
         doc = {"format": FORMAT, "config": self.config.name, "settings": self.settings.to_dict(),
-               "rate_hz": self.rate_hz, "standardizer": self.standardizer.to_dict(), "skills": entries}
+               "rate_hz": self.rate_hz, "conditions": self.conditions,
+               "calibration": self.calibration.to_dict(),
+               "noise_floor": None if self.noise_floor is None else self.noise_floor.tolist(),
+               "standardizer": self.standardizer.to_dict(), "skills": entries}
         _atomic(folder / "library.json", lambda fh: fh.write(json.dumps(doc, indent=1).encode()))
 
     @classmethod
@@ -179,8 +245,13 @@ class SkillLibrary:
             raise ValueError(f"{path}: format {doc.get('format')!r}, this version reads {FORMAT!r}")
         try:
             config = get_config(doc["config"])
-            lib = cls(config, TrainingSettings.from_dict(doc["settings"]),
-                      Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"])
+            settings = TrainingSettings.from_dict(doc["settings"])
+            calibration = doc.get("calibration")
+            floor = doc.get("noise_floor")
+            lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],
+                      calibration=None if calibration is None else Calibration.from_dict(calibration),
+                      conditions=doc.get("conditions"),
+                      noise_floor=None if floor is None else np.asarray(floor, float))
             for name, entry in doc["skills"].items():
                 where = folder / entry["file"]
                 with np.load(where, allow_pickle=False) as npz:

@@ -12,7 +12,7 @@ _FIELDS = ("W", "lognorm", "log_pi0", "log_Pi")
 
 
 def _evenly(n: int, k: int) -> np.ndarray:
-    """Up to k of the indices 0..n-1, evenly spaced, the last included."""
+    """Up to k of the indices 0..n-1, evenly spaced, the first and the last included."""
     return np.unique(np.linspace(0, n - 1, min(k, n)).round().astype(int))
 
 
@@ -61,14 +61,27 @@ class SkillScorer:
                             sub - logsumexp(sub, axis=1, keepdims=True)))
         return cls._stack(model.lag, samples)
 
-    @classmethod
-    def pooled(cls, scorers: list["SkillScorer"], n_samples: int) -> "SkillScorer":
-        """Samples of several chains in one scorer: ceil(n_samples / chains) from each, evenly
-        spaced."""
-        per = -(-n_samples // len(scorers))
-        samples = [(sc.W[i], sc.lognorm[i], sc.log_pi0[i], sc.log_Pi[i])
-                   for sc in scorers for i in _evenly(len(sc), per)]
-        return cls._stack(scorers[0].order, samples)
+    def with_noise_floor(self, floor: np.ndarray) -> "SkillScorer":
+        """The same samples with every state's residual covariance S widened to S + diag(floor^2),
+        so that a difference smaller than the sensor's own noise and resolution (quantisation, a
+        filter, driver timing) cannot be an outlier of a state that learned a near-exact relation.
+        Residuals are whitened as W [psi; y] = Wy (y - A psi), with S^-1 = Wy' Wy."""
+        floor = np.asarray(floor, dtype=float)
+        d = self.dim
+        if floor.shape != (d,) or not np.isfinite(floor).all() or (floor < 0).any():
+            raise ValueError(f"noise floor must be {d} finite values >= 0, got shape {floor.shape}")
+        W, lognorm = self.W.copy(), self.lognorm.copy()
+        F = np.diag(floor ** 2)
+        for s in range(W.shape[0]):
+            for k in range(W.shape[1]):
+                Wy, Wpsi = W[s, k, :, -d:], W[s, k, :, :-d]
+                S = np.linalg.inv(Wy.T @ Wy) + F
+                L = np.linalg.cholesky((S + S.T) / 2)
+                Wy_new = np.linalg.inv(L)
+                W[s, k, :, :-d] = Wy_new @ np.linalg.solve(Wy, Wpsi)
+                W[s, k, :, -d:] = Wy_new
+                lognorm[s, k] = -np.log(np.diag(L)).sum() - 0.5 * d * np.log(2 * np.pi)
+        return SkillScorer(self.order, W, lognorm, self.log_pi0.copy(), self.log_Pi.copy())
 
     @classmethod
     def _stack(cls, order: int, samples) -> "SkillScorer":

@@ -6,15 +6,18 @@ import warnings
 
 import numpy as np
 
-from introspection.evaluation.metrics import ExpectedCurve, expected_curve
+from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve, expected_curve
 from introspection.hmm import StickyHDPHMM
+from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import ModelConfig, TrainingSettings
 from introspection.skills.scorer import SkillScorer
 
 
 def fit_scorer(config: ModelConfig, settings: TrainingSettings, segments: list[np.ndarray],
-               seed: int) -> tuple[SkillScorer, dict]:
-    """Fit the configuration's model on standardised feature segments; returns scorer and facts."""
+               seed: int, noise_floor: np.ndarray | None = None) -> tuple[SkillScorer, dict]:
+    """Fit the configuration's model on standardised feature segments; returns scorer and facts.
+    noise_floor: per feature, the sd added to every state's residual covariance (see
+    `SkillScorer.with_noise_floor`)."""
     usable = [y for y in segments if len(y) > config.lag]
     if not usable:
         raise ValueError(f"no segment longer than the model order {config.lag} to train on")
@@ -30,6 +33,8 @@ def fit_scorer(config: ModelConfig, settings: TrainingSettings, segments: list[n
         info = {"states_used": float(np.median(model.trace_["n_states"][len(model.trace_["n_states"]) // 2:])),
                 "concentrations": dict(zip(("gamma", "alpha_plus_kappa", "rho"),
                                            model.samples_.concentrations[-1].tolist()))}
+    if noise_floor is not None:
+        scorer = scorer.with_noise_floor(noise_floor)
     info.update(frames=int(sum(len(y) for y in usable)), segments=len(usable),
                 seconds=round(time.perf_counter() - start, 3))
     return scorer, info
@@ -54,19 +59,50 @@ def _fit_parametric(segments, settings, seed):
 
 
 def fold_plan(n: int, folds: int, seed: int) -> list[np.ndarray]:
-    """Held-out index sets of an inner k-fold over n segments (none when n < 2: nothing to hold
+    """Held-out index sets of an inner k-fold over n trials (none when n < 2: nothing to hold
     out, and the expected curve is then in-sample)."""
     if n < 2:
         return []
     return np.array_split(np.random.default_rng(seed).permutation(n), min(folds, n))
 
 
-def run_fold(config, settings, segments, held, seed):
+def run_fold(config, settings, segments, held, seed, noise_floor=None):
     """Train on the segments not in `held`; return the scorer, its facts and the held-out curves."""
     held = set(int(i) for i in held)
     train = [y for i, y in enumerate(segments) if i not in held]
-    scorer, info = fit_scorer(config, settings, train, seed)
+    scorer, info = fit_scorer(config, settings, train, seed, noise_floor)
     return scorer, info, {i: scorer.cumulative(segments[i]) for i in sorted(held)}
+
+
+def feature_noise(raw_segments: list[np.ndarray]) -> np.ndarray:
+    """Per feature, the sensor's noise and resolution as the recordings show them, in raw units:
+    the larger of a robust noise sd (1.4826 x the median absolute first difference over all
+    frames, / sqrt 2: white noise doubles its variance in a difference, and the task's steps and
+    ramps are a minority of the frames) and the quantisation noise step / sqrt 12 (the step: the
+    smallest non-zero difference, where a channel's noise stays below one count)."""
+    diffs = np.abs(np.vstack([np.diff(y, axis=0) for y in raw_segments if len(y) > 1]))
+    noise = 1.4826 * np.median(diffs, axis=0) / np.sqrt(2.0)
+    step = np.array([d[d > 0].min() if (d > 0).any() else 0.0 for d in diffs.T])
+    return np.maximum(noise, step / np.sqrt(12.0))
+
+
+def calibration_scores(curves: dict[int, np.ndarray], owners: list[str], settings, dim: int,
+                       lag: int) -> dict[str, float]:
+    """Each held-out trial's statistic for one skill: the largest segment statistic of its
+    segments, their scores taken against the expected curve of the other trials' curves (the
+    trial was held out of the model and is kept out of its own normaliser, as a new trial is)."""
+    out: dict[str, float] = {}
+    by_trial: dict[str, list[int]] = {}
+    for i in curves:
+        by_trial.setdefault(owners[i], []).append(i)
+    if len(by_trial) < 2:
+        return out
+    for name, mine in by_trial.items():
+        others = [curves[i] for i in sorted(curves) if owners[i] != name]
+        expected = expected_from(others, settings, dim, lag)
+        out[name] = max(segment_statistic(anomaly_score_curve(curves[i], expected), lag,
+                                          settings.consecutive) for i in mine)
+    return out
 
 
 def expected_from(curves, settings, dim: int, lag: int) -> ExpectedCurve:

@@ -1,0 +1,164 @@
+"""The calibrated anomaly threshold: the statistic, split-conformal quantiles and their
+false-alarm rate on exchangeable data, the library's operating point online and offline."""
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import binom
+
+from introspection import Introspector, SkillLibrary, TrainingSettings
+from introspection.evaluation.metrics import anomaly_score_curve
+from introspection.evaluation.protocol import score_trials
+from introspection.skills.calibration import (Calibration, conformal_threshold, segment_statistic,
+                                              streak_minimum)
+from introspection.skills.training import calibration_scores, expected_from
+
+from skill_trials import make_trial
+
+
+def band(rate, trials, p=1e-4):
+    """The two-sided binomial band that holds the count of `trials` events of probability `rate`
+    with probability 1 - p."""
+    return binom.ppf(p / 2, trials, rate), binom.isf(p / 2, trials, rate)
+
+
+def test_streak_minimum_and_segment_statistic_by_hand():
+    z = np.array([9.0, 9.0, 1.0, 5.0, 6.0, 4.0, 0.0])
+    assert streak_minimum(z, 1).tolist() == z.tolist()
+    assert streak_minimum(z, 3).tolist() == [1.0, 1.0, 1.0, 4.0, 0.0]
+    # the first `order` frames are conditioned on and never count
+    assert segment_statistic(z, order=0, consecutive=3) == 4.0
+    assert segment_statistic(z, order=2, consecutive=2) == 5.0
+    assert segment_statistic(z, order=5, consecutive=3) == -math.inf
+
+
+def test_conformal_threshold_is_the_right_order_statistic():
+    stats = np.arange(1.0, 40.0)              # 39 held-out statistics
+    # ceil(40 x 0.95) = 38th smallest
+    assert conformal_threshold(stats, 0.05) == (38.0, 0.05)
+    # too few for the rate asked: the largest, which bounds the rate at 1 / (n + 1)
+    assert conformal_threshold(stats[:8], 0.05) == (8.0, pytest.approx(1 / 9))
+    with pytest.raises(ValueError, match="no held-out"):
+        conformal_threshold([], 0.05)
+    with pytest.raises(ValueError, match="false_alarm_rate"):
+        conformal_threshold(stats, 1.5)
+
+
+@pytest.mark.parametrize("n, rate", [(39, 0.05), (99, 0.1), (8, 0.05)])
+def test_conformal_false_alarm_rate_on_exchangeable_statistics(n, rate):
+    """Statistics of new trials from the same distribution exceed the threshold at the promised
+    rate: exactly (n + 1 - rank) / (n + 1) for continuous statistics, within its binomial band."""
+    rng = np.random.default_rng(0)
+    repeats = 4000
+    flagged = 0
+    for _ in range(repeats):
+        sample = rng.gumbel(size=n + 1)
+        threshold, bound = conformal_threshold(sample[:n], rate)
+        flagged += sample[n] > threshold
+    rank = math.ceil((n + 1) * (1 - rate))
+    exact = (n + 1 - min(rank, n)) / (n + 1)
+    assert exact <= bound + 1e-12
+    lo, hi = band(exact, repeats)
+    assert lo <= flagged <= hi, (flagged, exact * repeats)
+
+
+def test_calibration_of_exchangeable_curves_keeps_its_rate():
+    """The library's calibration on synthetic cumulative log-likelihood curves: each held-out trial
+    is scored against the expected curve of the others, a new trial against that of all; new
+    trials from the same process are flagged at about the rate asked, not more."""
+    rng = np.random.default_rng(1)
+    settings = TrainingSettings(false_alarm_rate=0.1, consecutive=3, sigma_floor=0.1)
+    n, repeats, flagged = 29, 600, 0
+    for _ in range(repeats):
+        lengths = rng.integers(80, 120, size=n + 1)
+        curves = [np.cumsum(rng.normal(2.0 + rng.normal(0, 0.2), 1.0, size=T)) for T in lengths]
+        owners = [f"t{i}" for i in range(n)]
+        scores = calibration_scores(dict(enumerate(curves[:n])), owners, settings, dim=1, lag=0)
+        cal = Calibration.fit("conformal", {"skill": scores}, 3, settings.false_alarm_rate, 3.0)
+        expected = expected_from(curves[:n], settings, dim=1, lag=0)
+        stat = segment_statistic(anomaly_score_curve(curves[n], expected), 0, 3)
+        flagged += stat > cal.threshold
+    lo, hi = band(0.1, repeats)
+    assert flagged <= hi, flagged
+    assert flagged >= lo, flagged          # and not far below: the threshold is not loose
+
+
+def test_trial_statistic_is_the_largest_over_its_skills():
+    cal = Calibration.fit("conformal", {"a": {"t1": 1.0, "t2": 5.0}, "b": {"t1": 3.0, "t3": 2.0}},
+                          1, 0.3, 3.0)
+    assert cal.trial_statistics() == {"t1": 3.0, "t2": 5.0, "t3": 2.0}
+    assert cal.n_trials == 3
+    paper = Calibration.fit("paper", {}, 2, 0.05, 2.5)
+    assert (paper.threshold, paper.bound, paper.consecutive) == (2.5, None, 2)
+    with pytest.raises(ValueError, match="threshold scheme"):
+        Calibration.fit("magic", {}, 1, 0.05, 3.0)
+
+
+SETTINGS = TrainingSettings(sweeps=30, folds=3, truncation=6, scoring_samples=2, model_rate_hz=50.0,
+                            false_alarm_rate=0.2, consecutive=2)
+
+
+@pytest.fixture(scope="module")
+def trials():
+    return [make_trial(seed, length=240) for seed in range(8)]
+
+
+@pytest.fixture(scope="module")
+def library(trials):
+    return SkillLibrary.train(trials[:6], "shdp-var1-wrench", SETTINGS, progress=False)
+
+
+def test_library_stores_its_operating_point(library, tmp_path):
+    cal = library.calibration
+    assert cal.scheme == "conformal" and cal.consecutive == 2 and cal.n_trials == 6
+    # 6 held-out trials and 20%: the ceil(7 x 0.8) = 6th smallest statistic
+    assert cal.threshold == pytest.approx(max(cal.trial_statistics().values()))
+    assert cal.bound == pytest.approx(0.2)
+    assert library.conditions == {"rate_hz": 100.0, "drivers": ["unknown"]}
+    library.save(tmp_path / "lib")
+    back = SkillLibrary.load(tmp_path / "lib")
+    assert back.calibration == cal and back.conditions == library.conditions
+    np.testing.assert_array_equal(back.noise_floor, library.noise_floor)
+    intro = Introspector(back)
+    assert intro.k == cal.threshold and intro.consecutive == 2
+
+
+def test_offline_alarm_equals_the_online_plugin(library):
+    """evaluate's alarm at the operating point is exactly what the plugin raises online (each
+    frame decided on the tick that completes it; with spread work a segment's last frame is
+    decided after the segment, too late for its streak)."""
+    from types import SimpleNamespace
+
+    from fsm import IntrospectionPlugin
+
+    outcomes = {}
+    for gain in (1.0, 1.3, 1.6, 3.0):
+        trial = make_trial(50, length=240, gain=gain, name=f"gain-{gain}")
+        offline = score_trials(library, [trial]).nominal_alarms[trial.name]
+        plugin = IntrospectionPlugin(Introspector(library, spread=False))
+        assert plugin.consecutive == library.consecutive
+        raised = False
+        for seg in trial.skills:
+            plugin.on_skill_start(seg.name, None)
+            for i in range(seg.start, seg.end):
+                obs = SimpleNamespace(phase="skill", skill=seg.name, t=i / trial.rate_hz,
+                                      row=np.r_[trial.wrench[i], trial.pose[i]])
+                raised |= plugin.on_tick(obs) is not None
+        assert raised == offline, trial.name
+        outcomes[gain] = offline
+    assert outcomes[3.0] and not outcomes[1.0]    # both verdicts occur
+
+
+def test_too_few_trials_for_the_rate_asked_warn_and_bound_it_honestly(trials):
+    settings = TrainingSettings(**{**SETTINGS.to_dict(), "false_alarm_rate": 0.05})
+    with pytest.warns(UserWarning, match="cannot bound the false-alarm rate at 0.05"):
+        lib = SkillLibrary.train(trials[:4], "shdp-var1-wrench", settings, progress=False)
+    assert lib.calibration.bound == pytest.approx(1 / 5)
+
+
+def test_paper_threshold_is_still_available(trials):
+    settings = TrainingSettings(**{**SETTINGS.to_dict(), "threshold": "paper", "k": 2.5})
+    lib = SkillLibrary.train(trials[:4], "shdp-var1-wrench", settings, progress=False)
+    assert lib.calibration.scheme == "paper" and lib.threshold == 2.5 and lib.calibration.bound is None
+    # its held-out statistics are still kept, to see what a conformal threshold would be
+    assert lib.calibration.n_trials == 4
