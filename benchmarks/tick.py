@@ -1,18 +1,23 @@
 """Time the executor's full tick at 1 kHz: sensor read, controller, plugins (physical guard and a
 four-skill introspector), chart check and recording, on the simulated snap assembly.
 
-    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB]
+    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB | --train N]
 
 Prints p50 / p99 in microseconds of the full tick (from the sensor read on; with the simulated
 sensor the read is the world's physics step, timed apart too) and of the work after the read.
-Without --library the introspector is a stand-in of the same shape and cost as the online forward
-step of the skill models (numba; every tick; 4 skills x L = 20 states, VAR(2) on 18 features, one
-kept sample each), and the output says so.
+With --library the real introspector runs on that library (trained at --rate: another rate is
+refused); --train N first records N nominal trials at --rate and trains a library on them (a few
+minutes). Timings are printed only when every timed trial succeeded with no anomaly raised: a
+trial cut short by a false alarm and its recoveries times another loop. Without either the
+introspector is a stand-in of the same shape and cost as the online forward step of the skill
+models (numba; every tick; 4 skills x L = 20 states, VAR(2) on 18 features, one kept sample each),
+and the output says so.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -115,19 +120,24 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--library", type=Path, help="a skill library: time the real introspector")
+    ap.add_argument("--train", type=int, metavar="N",
+                    help="record N nominal trials at --rate and time a library trained on them")
+    ap.add_argument("--sweeps", type=int, default=200, help="with --train: Gibbs sweeps (default 200)")
     args = ap.parse_args()
-    if args.library:
+    if args.library or args.train:
         from introspection import Introspector, SkillLibrary
-        library = SkillLibrary.load(args.library)
+        library = SkillLibrary.load(args.library) if args.library else train_library(args)
         make = lambda: Introspector(library, rate_hz=args.rate)
-        label = f"introspector: the real one, library {args.library}"
+        cal = library.calibration
+        label = (f"introspector: the real one, library {args.library or 'trained here'} "
+                 f"({cal.scheme} threshold {cal.threshold:.3g}, {cal.consecutive} frames in a row)")
     else:
         make = StandInIntrospector
         label = ("introspector: STAND-IN of realistic cost (numba forward step, 4 skills x L = 20, "
                  "VAR(2), 18 features, 1 kept sample, every tick) - the real one is not used")
     warm = IntrospectionPlugin(make())
     run_sim_trial(None, 999, args.rate, plugins=[warm], max_duration_s=0.5)  # compile and load
-    ticks, work, reads = [], [], []
+    ticks, work, reads, failed = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.trials):
             plugin = IntrospectionPlugin(make())
@@ -137,17 +147,41 @@ def main() -> None:
             ticks.append(res.tick_us)
             work.append(res.work_us)
             reads.append(res.tick_us - res.work_us)
-            print(f"trial {i}: {res.outcome}, {res.ticks} ticks, {wall:.2f} s wall "
-                  f"({res.duration_s:.2f} s simulated)")
+            print(f"trial {i}: {res.outcome}, {res.anomalies} anomalies, {res.ticks} ticks, "
+                  f"{wall:.2f} s wall ({res.duration_s:.2f} s simulated)")
+            if res.outcome != "success" or res.anomalies:
+                failed.append(i)
+    print(label)
+    print(f"{args.trials - len(failed)} of {args.trials} nominal trials succeeded with no anomaly raised")
+    if failed:
+        print(f"NO TIMINGS: trial(s) {failed} failed or raised an anomaly, so the loop timed is not "
+              "the nominal one; train a library at this rate (--train N)")
+        sys.exit(1)
     tick, work, read = (np.concatenate(a) for a in (ticks, work, reads))
     p = lambda a, q: np.percentile(a, q)
-    print(label)
     print(f"load average at the end (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cpus")
     print(f"rate {args.rate:g} Hz, {len(tick)} ticks over {args.trials} nominal trials, recording on")
     print(f"full tick      p50 {p(tick, 50):7.1f} us   p95 {p(tick, 95):7.1f} us   p99 {p(tick, 99):7.1f} us   max {tick.max():8.1f} us")
     print(f"  sensor read  p50 {p(read, 50):7.1f} us   p99 {p(read, 99):7.1f} us   (simulated world physics step)")
     print(f"  after read   p50 {p(work, 50):7.1f} us   p99 {p(work, 99):7.1f} us   (controller, plugins, chart, recording)")
     print(f"ticks over the {1e6 / args.rate:.0f} us period: {int(np.sum(tick > 1e6 / args.rate))}")
+
+
+def train_library(args):
+    """A library of the demo's configuration on N nominal trials recorded at the benchmark's rate
+    (seeds apart from the timed trials')."""
+    from introspection import SkillLibrary, TrainingSettings
+    from introspection.datasets import load_trials
+
+    folder = Path(tempfile.mkdtemp(prefix="tick-train-"))
+    print(f"recording {args.train} nominal trials at {args.rate:g} Hz and training ...", flush=True)
+    for i in range(args.train):
+        res, _ = run_sim_trial(None, 5000 + i, args.rate, out=folder / f"{i:04d}", detect=False)
+        if res.outcome != "success":
+            raise SystemExit(f"training trial {i} failed: {res.reason}")
+    settings = TrainingSettings(sweeps=args.sweeps, folds=4, relative_pose=True)
+    return SkillLibrary.train(load_trials(folder), "shdp-var2-wrench-pose", settings,
+                              skills=list(SKILLS), n_jobs=2, progress=False)
 
 
 if __name__ == "__main__":

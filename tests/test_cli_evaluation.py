@@ -47,6 +47,15 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
     assert res["config"] == "shdp-var1-wrench"
     assert all(res["skills"][s]["n"] == 2 for s in SKILLS)
     assert res["anomaly"]["n_nominal"] == 2 and res["anomaly"]["n_anomalous"] == 2
+    # each trial's verdict at the library's own operating point, beside its score
+    cal = doc["calibration"]
+    assert cal["scheme"] == "conformal" and cal["n_trials"] == 2 and res["calibration"]["threshold"] == cal["threshold"]
+    for side in ("nominal", "anomalous"):
+        assert set(res["alarms"][side]) == set(res["scores"][side])
+        for trial, flagged in res["alarms"][side].items():
+            score = res["scores"][side][trial]
+            assert flagged == (score is not None and score > cal["threshold"]), (trial, score)
+    assert all(res["alarms"]["anomalous"].values())      # gain 3 is far off nominal
     assert {p.name for p in (tmp_path / "plots").iterdir()} == {"loglik-shdp-var1-wrench.png", "roc.png",
                                                                 "table.md"}
     table = (tmp_path / "plots" / "table.md").read_text()

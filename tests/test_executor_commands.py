@@ -50,3 +50,37 @@ def test_run_user_errors_are_one_line(capsys):
     assert "--rate" in capsys.readouterr().err
     assert main(["run", "--driver", "jr3-can", "--emulate", "--realtime"]) == 2
     assert "streams at its own rate" in capsys.readouterr().err
+
+
+def _library_through(tmp_path, rate_hz, drivers):
+    """A small library whose recordings came at `rate_hz` through `drivers`."""
+    from introspection import SkillLibrary, TrainingSettings
+
+    from skill_trials import make_trial
+
+    trials = [make_trial(seed, length=120) for seed in range(3)]
+    for t in trials:
+        t.rate_hz = rate_hz
+    settings = TrainingSettings(sweeps=5, folds=2, truncation=4, scoring_samples=1, model_rate_hz=0,
+                                threshold="paper")
+    lib = SkillLibrary.train(trials, "shdp-hmm-wrench", settings, progress=False)
+    lib.conditions = {"rate_hz": rate_hz, "drivers": drivers}
+    lib.save(tmp_path / "lib")
+    return tmp_path / "lib"
+
+
+def test_run_refuses_a_library_of_another_signal_path_before_the_arm_moves(tmp_path, capsys):
+    lib = _library_through(tmp_path, 200.0, ["sim"])
+    record = tmp_path / "rec"
+    assert main(["run", "--driver", "sim", "--rate", "1000", "--library", str(lib),
+                 "--record", str(record)]) == 2
+    err = capsys.readouterr().err
+    assert "trained at 200 Hz, this run ticks at 1000 Hz" in err and "introspect simulate" in err
+    assert not record.exists()        # refused before anything ran
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib)]) == 2
+    err = capsys.readouterr().err
+    assert "trained at 200 Hz" in err
+    lib2 = _library_through(tmp_path / "b", 1000.0, ["sim"])
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib2)]) == 2
+    err = capsys.readouterr().err
+    assert "through sim, this run reads --driver jr3-can" in err and "--driver jr3-can" in err

@@ -32,6 +32,7 @@ def run(args) -> int:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")
     result = result_json(scored, list(lib.skills))
     result["config"] = lib.config.name
+    result["calibration"] = {k: v for k, v in lib.calibration.to_dict().items() if k != "scores"}
     write_json(args.json, result)
     if args.plots:
         expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
@@ -42,4 +43,8 @@ def run(args) -> int:
           f"{len(scored.identifications)} segments"
           + (f", AUC {an['auc']:.3f} ({an['n_nominal']} nominal, {an['n_anomalous']} anomalous)" if an else "")
           + f"; written to {args.json}")
+    flagged = {side: sum(v.values()) for side, v in result["alarms"].items()}
+    print(f"flagged at the library's operating point: {flagged['nominal']} of "
+          f"{len(result['alarms']['nominal'])} nominal, {flagged['anomalous']} of "
+          f"{len(result['alarms']['anomalous'])} anomalous trials")
     return 0

@@ -1,0 +1,63 @@
+"""The emission noise floor: exact widened densities, and the noise it is estimated as."""
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+
+from introspection.skills.scorer import SkillScorer
+from introspection.skills.training import feature_noise
+
+
+def var_scorer(A, S, order):
+    """A one-state, one-sample VAR scorer with mean A psi and residual covariance S."""
+    d = S.shape[0]
+    Cinv = np.linalg.inv(np.linalg.cholesky(S))
+    W = np.hstack([-Cinv @ A, Cinv])[None, None]
+    lognorm = np.array([[-np.log(np.diag(np.linalg.cholesky(S))).sum() - 0.5 * d * np.log(2 * np.pi)]])
+    return SkillScorer(order, W, lognorm, np.zeros((1, 1)), np.zeros((1, 1, 1)))
+
+
+@pytest.mark.parametrize("order", [0, 1])
+def test_floor_widens_each_state_to_S_plus_diag_floor_squared(order):
+    rng = np.random.default_rng(3)
+    d = 3
+    M = rng.normal(size=(d, d))
+    S = M @ M.T / 10 + 0.01 * np.eye(d)
+    A = rng.normal(size=(d, d * order if order else 1))
+    floor = np.array([0.5, 0.0, 2.0])
+    wide = var_scorer(A, S, order).with_noise_floor(floor)
+    y = rng.normal(size=(6, d))
+    got = wide.cumulative(y)
+    want, total = [], 0.0
+    for t in range(len(y)):
+        if t < order:
+            want.append(0.0)
+            continue
+        psi = y[t - 1] if order else np.ones(1)
+        total += multivariate_normal(A @ psi, S + np.diag(floor ** 2)).logpdf(y[t])
+        want.append(total)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
+
+
+def test_zero_floor_changes_nothing_and_bad_floors_are_refused():
+    rng = np.random.default_rng(4)
+    S = np.diag([0.2, 0.3])
+    sc = var_scorer(rng.normal(size=(2, 2)), S, 1)
+    y = rng.normal(size=(5, 2))
+    np.testing.assert_allclose(sc.with_noise_floor(np.zeros(2)).cumulative(y), sc.cumulative(y), rtol=1e-12)
+    with pytest.raises(ValueError, match="noise floor"):
+        sc.with_noise_floor(np.array([1.0]))
+    with pytest.raises(ValueError, match="noise floor"):
+        sc.with_noise_floor(np.array([np.nan, 1.0]))
+
+
+def test_feature_noise_reads_the_noise_and_the_resolution():
+    rng = np.random.default_rng(5)
+    t = np.linspace(0, 1, 4000)
+    signal = np.c_[np.sin(2 * np.pi * t) * 5, np.full_like(t, 3.0)]
+    noisy = signal + rng.normal(0, [0.2, 0.004], size=signal.shape)
+    step = 0.05                                            # the second channel's noise < one count
+    noisy[:, 1] = np.round(noisy[:, 1] / step) * step
+    noisy[::97, 1] += step                                 # a count now and then
+    got = feature_noise([noisy[:2000], noisy[2000:]])
+    assert got[0] == pytest.approx(0.2, rel=0.08)
+    assert got[1] == pytest.approx(step / np.sqrt(12), rel=1e-9)
