@@ -162,3 +162,28 @@ def test_paper_threshold_is_still_available(trials):
     assert lib.calibration.scheme == "paper" and lib.threshold == 2.5 and lib.calibration.bound is None
     # its held-out statistics are still kept, to see what a conformal threshold would be
     assert lib.calibration.n_trials == 4
+
+
+def _stretched(trial, skill, factor, name):
+    """The trial with one skill's segment repeated `factor` times (the same dynamics, longer)."""
+    from introspection.datasets import Segment, Trial
+
+    wrench, pose, segs, at = [], [], [], 0
+    for seg in trial.skills:
+        reps = factor if seg.name == skill else 1
+        for _ in range(reps):
+            wrench.append(trial.wrench[seg.slice])
+            pose.append(trial.pose[seg.slice])
+        n = reps * len(seg)
+        segs.append(Segment(seg.name, at, at + n))
+        at += n
+    return Trial(name, trial.rate_hz, np.arange(at) / trial.rate_hz, np.vstack(wrench), np.vstack(pose), segs)
+
+
+def test_overtime_flags_a_skill_that_ran_long_but_not_the_open_ended_last_one(library):
+    base = make_trial(70, length=240)
+    middle = _stretched(base, "align", 3, "long-align")
+    last = _stretched(base, "mate", 3, "long-mate")
+    scored = score_trials(library, [middle, last])
+    assert scored.nominal_alarms["long-align"]
+    assert scored.nominal_alarms["long-mate"] == (scored.nominal_scores["long-mate"] > library.threshold)

@@ -6,8 +6,9 @@
   expected curves of their own skills, and the nominal and anomalous scores give the ROC and AUC.
   A trial's score is the statistic the library's operating point flags (`skills.calibration`: the
   largest frame score held for `consecutive` frames in a row); `alarms` says whether the trial is
-  flagged at that operating point (score above the library's threshold, or a skill running over
-  `overtime` times its longest training segment).
+  flagged at that operating point (score above the library's threshold, or a skill that another
+  followed running over `overtime` times its longest training segment: a trial's last segment
+  ends with the recording, as HIRO's mates do, so its length is not judged).
   A segment too short to score (fewer feature frames than the model order plus two, the same rule
   as in training) or of a skill the library lacks is skipped and counted, and so is a segment of an
   anomalous trial without the pose a pose configuration needs (a nominal one raises); a trial
@@ -103,8 +104,11 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
                 expected = library.skills[seg.name].expected
                 scores.append(segment_statistic(anomaly_score_curve(own, expected), lag, consecutive))
-                # the introspector's overtime rule: a skill far longer than any training one
-                alarm |= overtime > 0 and len(own) > overtime * len(expected)
+                # the introspector's overtime rule: a skill far longer than any training one; a
+                # trial's last segment ends with the recording, not with a skill's own end, so its
+                # length says nothing about the skill
+                last = seg is trial.skills[-1]
+                alarm |= overtime > 0 and not last and len(own) > overtime * len(expected)
             if not scores:
                 out.unscored_trials.append(trial.name)
                 continue
