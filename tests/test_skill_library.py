@@ -280,3 +280,20 @@ def test_states_of_a_brief_ending_event_are_kept_for_scoring():
     assert TrainingSettings().stray_frames_per_segment == 0.0
     assert np.all(ends[0.0].mean(axis=1) >= ends[0.5].mean(axis=1) - 1.0)   # chain by chain, never worse
     assert ends[0.0].mean() > 1.5 * ends[0.5].mean()                         # and far better overall
+
+
+def test_the_executors_recovery_phase_is_no_skill(trials):
+    """Training trials with recoveries hold "recovering" segments: no model is made of them."""
+    from dataclasses import replace
+
+    from introspection.datasets import Segment
+
+    with_recovery = []
+    for t in trials[:3]:
+        segs = list(t.skills)
+        a = segs[1]
+        segs[1:2] = [Segment(a.name, a.start, a.start + 60), Segment("recovering", a.start + 60, a.start + 120),
+                     Segment(a.name, a.start + 120, a.end)]
+        with_recovery.append(replace(t, skills=segs))
+    lib = SkillLibrary.train(with_recovery, "shdp-hmm-wrench", SETTINGS, progress=False)
+    assert list(lib.skills) == list(SKILLS)

@@ -40,7 +40,7 @@ from tqdm import tqdm
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
-from introspection.skills.library import SkillLibrary
+from introspection.skills.library import NOT_SKILLS, SkillLibrary
 
 
 @dataclass
@@ -58,6 +58,7 @@ class Scored:
     no_pose_segments: int = 0   # of anomalous trials (a nominal one without pose is an error)
     unscored_trials: list[str] = field(default_factory=list)
     calibration: dict | None = None   # the operating point of the library that scored (crossval)
+    identified: dict[str, dict[str, str]] = field(default_factory=dict)  # trial -> skill -> model
 
 
 class NoPose(ValueError):
@@ -100,7 +101,9 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                     continue
                 own = curves[seg.name]
                 if is_nominal:
-                    out.identifications.append(identify(curves, seg.name))
+                    result = identify(curves, seg.name)
+                    out.identifications.append(result)
+                    out.identified.setdefault(trial.name, {})[seg.name] = result.identified
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
                 expected = library.skills[seg.name].expected
                 scores.append(segment_statistic(anomaly_score_curve(own, expected), lag, consecutive))
@@ -128,6 +131,7 @@ def result_json(scored: Scored, skills: Sequence[str]) -> dict:
                       "anomalous_segments_without_pose": scored.no_pose_segments,
                       "unscored_trials": sorted(scored.unscored_trials)}
     out["scores"] = {"nominal": _finite(scored.nominal_scores), "anomalous": _finite(scored.anomalous_scores)}
+    out["identified"] = dict(sorted(scored.identified.items()))
     out["alarms"] = {"nominal": dict(sorted(scored.nominal_alarms.items())),
                      "anomalous": dict(sorted(scored.anomalous_alarms.items()))}
     return out
@@ -218,7 +222,8 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
         get_config(c)
     plan = outer_folds(len(trials), folds, settings.seed)
     k = len(plan)
-    names = list(skills) if skills else list(dict.fromkeys(s.name for t in trials for s in t.skills))
+    names = list(skills) if skills else list(dict.fromkeys(
+        s.name for t in trials for s in t.skills if s.name not in NOT_SKILLS))
     jobs = []
     for c in configs:
         for f, held in enumerate(plan):
@@ -245,6 +250,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
             total.nominal_scores.update(scored.nominal_scores)
             total.anomalous_scores.update(scored.anomalous_scores)
             total.nominal_alarms.update(scored.nominal_alarms)
+            total.identified.update(scored.identified)
             total.anomalous_alarms.update(scored.anomalous_alarms)
             calibrations.append(dict(scored.calibration, fold=f))
             for src, dst in ((scored.curves, total.curves), (scored.anomalous_curves, total.anomalous_curves)):

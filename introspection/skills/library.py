@@ -23,6 +23,8 @@ from introspection.skills.training import (calibration_scores, expected_from, fe
                                            run_fold)
 
 FORMAT = "introspection-skill-library/1"
+# segments a recording names that are no skill: the executor's recovery phase
+NOT_SKILLS = ("recovering",)
 
 
 @dataclass
@@ -136,7 +138,8 @@ class SkillLibrary:
             raise ValueError("no trials to train on")
         cfg = get_config(config)
         settings = settings or TrainingSettings()
-        names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills))
+        names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills
+                                             if s.name not in NOT_SKILLS))
         lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials),
                   conditions=recording_conditions(trials))
         owners = {name: [] for name in names}
