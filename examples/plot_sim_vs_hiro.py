@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from atomic_io import atomic_write  # noqa: E402
 from sim_drivers.scenario import Scenario  # noqa: E402
 from sim_drivers.scripted import run_scripted_trial  # noqa: E402
 
@@ -73,9 +74,8 @@ def main(argv=None) -> int:
             a.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     out = Path(args.out)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=80)
-    os.replace(tmp, out)
+    with atomic_write(out, "wb") as fh:
+        fig.savefig(fh, format=out.suffix[1:], dpi=80)
     print(f"wrote {out}; simulated skills: "
           + ", ".join(f"{s['name']} {sim['t'][s['start']]:.2f} s" for s in sim["skills"])
           + f"; peak Fz {sim['wrench'][:, 2].max():.1f} N (HIRO {wr[:, 3].max():.1f} N)")

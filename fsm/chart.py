@@ -7,13 +7,13 @@ recovering), `recovered` (recovering back to the skill named by `chart.resume`),
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 from pathlib import Path
 
 from statemachine import State, StateMachine
 
+from atomic_io import atomic_write, write_text
 from fsm.task import Task
 
 
@@ -59,22 +59,17 @@ def build_chart(task: Task):
     return chart_class(task)()
 
 
-def _edges(task: Task):
-    names = task.skill_names
-    for a, b in zip(names, names[1:] + ["success"]):
-        yield a, b, "done"
-    for n in names:
-        yield n, "recovering", "anomaly"
-    for n in names:
-        yield "recovering", n, "recovered"
-    for n in names + ["recovering"]:
-        yield n, "failure", "failed"
+def edges(task: Task) -> list[tuple[str, str, str]]:
+    """(source, target, event) of every transition of the task's chart, read from the chart
+    class itself, so that the diagrams show what runs."""
+    return [(t.source.id, t.target.id, str(event)) for state in chart_class(task).states
+            for t in state.transitions for event in t.events]
 
 
 def to_mermaid(task: Task) -> str:
     """The chart as Mermaid `stateDiagram-v2` text."""
     lines = ["stateDiagram-v2", f"    [*] --> {task.skill_names[0]}"]
-    lines += [f"    {a} --> {b} : {e}" for a, b, e in _edges(task)]
+    lines += [f"    {a} --> {b} : {e}" for a, b, e in edges(task)]
     lines += ["    success --> [*]", "    failure --> [*]"]
     return "\n".join(lines) + "\n"
 
@@ -84,7 +79,7 @@ def to_dot(task: Task) -> str:
     lines = [f'digraph "{task.name}" {{', "    rankdir=LR;", '    node [shape=box, style=rounded];',
              '    start [shape=point];', f"    start -> {task.skill_names[0]};",
              "    success [shape=doublecircle];", "    failure [shape=doublecircle];"]
-    lines += [f'    {a} -> {b} [label="{e}"];' for a, b, e in _edges(task)]
+    lines += [f'    {a} -> {b} [label="{e}"];' for a, b, e in edges(task)]
     return "\n".join(lines + ["}"]) + "\n"
 
 
@@ -93,21 +88,21 @@ def write_diagram(task: Task, path) -> Path:
     rendered by Graphviz's `dot` (raises RuntimeError naming the path where it is not installed)."""
     path = Path(path)
     suffix = path.suffix.lower()
-    tmp = path.with_name(path.name + ".tmp")
     if suffix in (".mmd", ".md", ".mermaid"):
         text = to_mermaid(task)
-        tmp.write_text(f"```mermaid\n{text}```\n" if suffix == ".md" else text, encoding="utf-8")
+        write_text(path, f"```mermaid\n{text}```\n" if suffix == ".md" else text)
     elif suffix == ".dot":
-        tmp.write_text(to_dot(task), encoding="utf-8")
+        write_text(path, to_dot(task))
     elif suffix in (".png", ".svg", ".pdf"):
         dot = shutil.which("dot")
         if dot is None:
             raise RuntimeError(f"cannot render {path}: Graphviz 'dot' is not installed "
                                "(write a .mmd or .dot file instead)")
-        subprocess.run([dot, f"-T{suffix[1:]}", "-o", str(tmp)], input=to_dot(task).encode(),
-                       check=True, capture_output=True)
+        image = subprocess.run([dot, f"-T{suffix[1:]}"], input=to_dot(task).encode(), check=True,
+                               capture_output=True).stdout
+        with atomic_write(path, "wb") as fh:
+            fh.write(image)
     else:
         raise ValueError(f"write_diagram: unknown diagram type {suffix!r} for {path} "
                          "(use .mmd, .md, .dot, .png, .svg or .pdf)")
-    os.replace(tmp, path)
     return path

@@ -9,7 +9,6 @@
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -19,6 +18,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from atomic_io import atomic_write  # noqa: E402
+
 SKILL_COLOURS = {"approach": "tab:blue", "align": "tab:orange", "insert": "tab:green",
                  "mate": "tab:purple"}
 
@@ -26,10 +27,9 @@ SKILL_COLOURS = {"approach": "tab:blue", "align": "tab:orange", "insert": "tab:g
 def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=path.suffix[1:], dpi=110, bbox_inches="tight")
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 

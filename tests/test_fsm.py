@@ -30,18 +30,55 @@ def test_chart_walks_skills_recovers_to_the_named_skill_and_fails():
     assert other.state_id == "failure"
 
 
-def test_mermaid_and_dot_list_every_transition(tmp_path):
+def _walked_transitions(task):
+    """(source, target, event) of every transition the running chart takes: from each state it
+    reaches, send each event (`recovered` with each resume target) and see where it lands."""
+    from statemachine.exceptions import TransitionNotAllowed
+
+    moves = [("done", None), ("anomaly", None), ("failed", None)]
+    moves += [("recovered", n) for n in task.skill_names]
+
+    def replay(path):
+        chart = build_chart(task)
+        for event, resume in path:
+            chart.resume = resume
+            chart.send(event)
+        return chart
+
+    found, paths, queue = set(), {task.skill_names[0]: []}, [[]]
+    while queue:
+        path = queue.pop(0)
+        source = replay(path).state_id
+        for event, resume in moves:
+            chart = replay(path)
+            chart.resume = resume
+            try:
+                chart.send(event)
+            except TransitionNotAllowed:
+                continue
+            found.add((source, chart.state_id, event))
+            if chart.state_id not in paths:
+                paths[chart.state_id] = path + [(event, resume)]
+                queue.append(paths[chart.state_id])
+    return found
+
+
+def test_mermaid_and_dot_show_exactly_the_transitions_the_chart_takes(tmp_path):
     task = floor_task()
+    walked = _walked_transitions(task)
+    assert ("recovering", "approach", "recovered") in walked and len(walked) == 9
     text = to_mermaid(task)
-    assert text.startswith("stateDiagram-v2\n    [*] --> approach\n")
-    for edge in ("approach --> press : done", "press --> success : done",
-                 "press --> recovering : anomaly", "recovering --> approach : recovered",
-                 "recovering --> failure : failed"):
-        assert edge in text
-    assert 'press -> success [label="done"]' in to_dot(task)
+    lines = text.splitlines()
+    assert lines[:2] == ["stateDiagram-v2", "    [*] --> approach"]
+    assert lines[-2:] == ["    success --> [*]", "    failure --> [*]"]
+    drawn = {tuple(line.strip().replace(" --> ", " ").replace(" : ", " ").split()) for line in lines[2:-2]}
+    assert drawn == walked
+    assert len(lines) - 4 == len(walked)  # no transition drawn twice
+    dot = {line.strip() for line in to_dot(task).splitlines() if "label=" in line}
+    assert dot == {f'{a} -> {b} [label="{e}"];' for a, b, e in walked}
     out = write_diagram(task, tmp_path / "chart.mmd")
     assert out.read_text() == text
-    assert not list(tmp_path.glob("*.tmp"))
+    assert not list(tmp_path.glob(".*tmp"))
     with pytest.raises(ValueError, match="chart.gif"):
         write_diagram(task, tmp_path / "chart.gif")
 

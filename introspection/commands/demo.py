@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from atomic_io import write_text
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
@@ -247,7 +247,5 @@ def run(args) -> int:
         print_summary(summary)
         print(f"recordings, library and plots in {out} ({len(plots)} plots); {summary['seconds']:.0f} s")
     if args.json:
-        tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(summary, indent=1, default=float) + "\n")
-        os.replace(tmp, args.json)
+        write_text(args.json, json.dumps(summary, indent=1, default=float) + "\n")
     return 0

@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from atomic_io import write_text
 from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.sensor import parse_option
@@ -121,9 +121,7 @@ def _open(args, rate_hz: float):
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=_plain) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_text(path, json.dumps(obj, indent=1, default=_plain) + "\n")
 
 
 def _plain(value):

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from atomic_io import write_text
+
 from .trial import OUTCOMES, Segment, Trial, TrialError
 
 FORMAT = "introspection-trial/1"
@@ -33,19 +35,11 @@ BASE_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz", "x", "y", "z", "roll", 
 FLUSH_PERIOD_S = 0.01  # small writes: a flush costs a tick a few us, not tens, and a crash loses 10 ms
 
 
-def _atomic_write_json(path: Path, obj: dict, final: bool = True) -> None:
-    """Write `obj` under a temporary name, then rename it over `path`. Mid-trial writes (not
-    `final`) come from the control loop: compact (json's C encoder; indenting takes its Python
-    one) and not fsynced, like the signal rows, which a crashed process does not lose either; the
-    final write is indented and fsynced."""
-    tmp = path.with_name(path.name + ".tmp")
-    text = json.dumps(obj, indent=1 if final else None, allow_nan=False)
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text + "\n")
-        if final:
-            f.flush()
-            os.fsync(f.fileno())
-    os.replace(tmp, path)
+def _write_json(path: Path, obj: dict, final: bool = True) -> None:
+    """Write `obj` atomically. Mid-trial writes (not `final`) come from the control loop: compact
+    (json's C encoder; indenting takes its Python one) and not fsynced, like the signal rows,
+    which a crashed process does not lose either; the final write is indented and fsynced."""
+    write_text(path, json.dumps(obj, indent=1 if final else None, allow_nan=False) + "\n", fsync=final)
 
 
 def _json_safe(value):
@@ -214,7 +208,7 @@ class TrialWriter:
             "anomaly": self.anomaly,
             "meta": _json_safe(self.meta),
         }
-        _atomic_write_json(self.path / TRIAL_JSON, doc, final=self._closed)
+        _write_json(self.path / TRIAL_JSON, doc, final=self._closed)
 
     def __enter__(self) -> "TrialWriter":
         return self

@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from atomic_io import atomic_write
 
 FORMAT = "sticky-hdp-hmm/1"
 _SAMPLE_FIELDS = ("W", "lognorm", "log_pi0", "log_Pi", "beta", "concentrations", "occupancy")
@@ -37,15 +37,8 @@ def save_model(model, path) -> None:
         **{f"trace_{k}": v for k, v in model.trace_.items()},
         header=np.array(json.dumps(header)),
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_write(path, "wb", mkdir=True) as fh:
+        np.savez(fh, **arrays)
 
 
 def load_model(cls, path):

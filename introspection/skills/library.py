@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +10,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
+from atomic_io import atomic_write, write_text
 from introspection.evaluation.metrics import ExpectedCurve
 from introspection.features import Standardizer
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
@@ -159,11 +158,12 @@ class SkillLibrary:
         entries = {}
         for i, (name, model) in enumerate(self.skills.items()):
             file = f"skill-{i}.npz"
-            _atomic(folder / file, lambda fh, m=model: np.savez(fh, **m.scorer.to_arrays()))
+            with atomic_write(folder / file, "wb") as fh:
+                np.savez(fh, **model.scorer.to_arrays())
             entries[name] = {"file": file, "expected": model.expected.to_dict(), "info": model.info}
         doc = {"format": FORMAT, "config": self.config.name, "settings": self.settings.to_dict(),
                "rate_hz": self.rate_hz, "standardizer": self.standardizer.to_dict(), "skills": entries}
-        _atomic(folder / "library.json", lambda fh: fh.write(json.dumps(doc, indent=1).encode()))
+        write_text(folder / "library.json", json.dumps(doc, indent=1))
 
     @classmethod
     def load(cls, folder) -> "SkillLibrary":
@@ -194,13 +194,3 @@ class SkillLibrary:
                              f"standardisation's {len(lib.standardizer.mean)} features")
         return lib
 
-
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
