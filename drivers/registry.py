@@ -7,7 +7,9 @@ Drivers are found through the entry-point groups `introspection.sensors` and `in
     my-sensor = "my_package.module:MySensor"
 
 An entry point names a class or factory called with the user's options as keywords. It is loaded
-only when opened, so a broken or missing plug-in does not affect the others.
+only when opened, so a broken or missing plug-in does not affect the others. The registry names no
+driver itself: the built-in ones (jr3-can, jr3-udp and the simulated `sim`) are entry points of
+this project's own pyproject.toml, so drivers never import sim_drivers.
 """
 from __future__ import annotations
 
@@ -20,24 +22,11 @@ from drivers.interfaces import Arm, DriverError, ForceTorqueSensor
 SENSOR_GROUP = "introspection.sensors"
 ARM_GROUP = "introspection.arms"
 
-# Built-ins, used where the package metadata is not installed (running from a source tree);
-# the same names are declared as entry points in pyproject.toml.
-_BUILTIN = {
-    SENSOR_GROUP: {
-        "jr3-can": "drivers.jr3_can:Jr3CanSensor",
-        "jr3-udp": "drivers.jr3_udp:Jr3UdpSensor",
-        "sim": "sim_drivers.backends:open_sim_sensor",
-    },
-    ARM_GROUP: {
-        "sim": "sim_drivers.backends:open_sim_arm",
-    },
-}
-
 
 def _targets(group: str) -> dict[str, str]:
-    targets = dict(_BUILTIN[group])
-    targets.update({ep.name: ep.value for ep in entry_points(group=group)})
-    return targets
+    """Name -> "module:attribute" of every driver declared in `group`; the project's own (jr3-can,
+    jr3-udp, sim) are declared in its pyproject.toml like any plug-in's."""
+    return {ep.name: ep.value for ep in entry_points(group=group)}
 
 
 def sensor_names() -> list[str]:
@@ -51,7 +40,8 @@ def arm_names() -> list[str]:
 def _load(group: str, kind: str, name: str):
     targets = _targets(group)
     if name not in targets:
-        raise DriverError(f"unknown {kind} driver {name!r}; known: {', '.join(sorted(targets))}")
+        known = ", ".join(sorted(targets)) or "none (is the package installed? pip install -e .)"
+        raise DriverError(f"unknown {kind} driver {name!r}; known: {known}")
     target = targets[name]
     module_name, _, attr = target.partition(":")
     try:

@@ -4,7 +4,7 @@
     kit = SnapAssembly()
     result = run_trial(sensor, arm, kit.task, plugins=[kit.guard, IntrospectionPlugin(intro)],
                        recoveries=kit.recoveries, controller=kit.controller(200.0), rate_hz=200.0,
-                       recorder_path="trials/0001")
+                       recorder=trial_recorder("trials/0001"))  # from introspection.datasets
 """
 from fsm.chart import build_chart, chart_class, to_dot, to_mermaid, write_diagram
 from fsm.executor import Executor, TrialLog, TrialResult, UserCodeError, run_trial

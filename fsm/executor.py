@@ -76,6 +76,11 @@ class TrialResult:
                 "path": None if self.path is None else str(self.path)}
 
 
+def _path(writer):
+    path = getattr(writer, "path", None)
+    return None if path is None else Path(path)
+
+
 def _percentile(values, q: float) -> float:
     return float(np.percentile(values, q)) if len(values) else float("nan")
 
@@ -97,7 +102,7 @@ def _call(where, fn, *args):
 class Executor:
     """Runs one trial; see `run_trial` for the arguments."""
 
-    def __init__(self, sensor, arm, task, plugins=(), recorder_path=None, controller=None,
+    def __init__(self, sensor, arm, task, plugins=(), recorder=None, controller=None,
                  recoveries=None, scheduler=None, rate_hz=1000.0, max_duration_s=None,
                  read_timeout=0.1, meta=None, anomaly=None, zero_sensor=True, ground_truth=None):
         self.sensor, self.arm, self.task = sensor, arm, task
@@ -108,7 +113,7 @@ class Executor:
         self.scheduler = scheduler or Lockstep(self.rate_hz)
         self.max_duration_s = max_duration_s
         self.read_timeout = read_timeout
-        self.path = None if recorder_path is None else Path(recorder_path)
+        self.recorder = recorder
         self.meta = dict(meta or {})
         self.anomaly = anomaly        # ground truth label (kind, onset_s) for the recording
         self.zero_sensor = zero_sensor
@@ -116,14 +121,13 @@ class Executor:
 
     # --- set-up ----------------------------------------------------------------------------------
     def _open_writer(self):
-        if self.path is None:
+        if self.recorder is None:
             return None
-        from introspection.datasets import TrialWriter
         columns = [c for p in self.plugins for c in p.columns]
         if len(set(columns)) != len(columns):
             raise ValueError(f"plugins declare repeated recording columns: {columns}")
         meta = {"task": self.task.name, **self.task.meta, **self.meta}
-        w = TrialWriter(self.path, self.rate_hz, extra_columns=columns, meta=meta)
+        w = self.recorder(self.rate_hz, extra_columns=columns, meta=meta)
         if self.anomaly is not None:
             w.set_anomaly(*self.anomaly)
         return w
@@ -361,7 +365,8 @@ class Executor:
         res = TrialResult(outcome, reason, self.chart.state_id, [tuple(s) for s in self._segments],
                           self.log.events, self._anomalies, self._recoveries, self._index, self._t,
                           np.asarray(self._tick_us), work, self.scheduler.overruns,
-                          int(np.sum(work > 1e6 / self.rate_hz)), self.path,
+                          int(np.sum(work > 1e6 / self.rate_hz)),
+                          _path(self.log.writer),
                           0.0 if self._t0 is None else float(self._t0))
         for p in self.plugins:
             try:
@@ -379,13 +384,15 @@ def _safe_stats(sensor) -> dict:
         return {}
 
 
-def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None, recoveries=None,
+def run_trial(sensor, arm, task, plugins=(), recorder=None, controller=None, recoveries=None,
               scheduler=None, rate_hz=1000.0, max_duration_s=None, read_timeout=0.1, meta=None,
               anomaly=None, zero_sensor=True, ground_truth=None) -> TrialResult:
     """Run `task` once on `sensor` and `arm` and return what happened.
 
-    plugins: per-tick Plugin objects (e.g. IntrospectionPlugin); recorder_path: a new folder to
-    record the trial into (project trial format), None for no recording; controller: a
+    plugins: per-tick Plugin objects (e.g. IntrospectionPlugin); recorder: None for no recording,
+    or a callable `recorder(rate_hz, extra_columns=[...], meta={...})` that opens the trial's
+    writer (append, start_skill, set_anomaly, update_meta, finish and a `path`), e.g.
+    `functools.partial(introspection.datasets.TrialWriter, folder)`; controller: a
     HybridController (default gains at `rate_hz`); recoveries: a RecoveryRegistry (default: back off
     and retry); scheduler: Lockstep (default, simulation) or FixedRate (real time);
     max_duration_s: fail the trial if not done by then; read_timeout: seconds the sensor may stay
@@ -397,6 +404,6 @@ def run_trial(sensor, arm, task, plugins=(), recorder_path=None, controller=None
     setting the recording's anomaly label.
     The arm is stopped on every failure; the sensor is started but not closed.
     """
-    return Executor(sensor, arm, task, plugins, recorder_path, controller, recoveries, scheduler,
+    return Executor(sensor, arm, task, plugins, recorder, controller, recoveries, scheduler,
                     rate_hz, max_duration_s, read_timeout, meta, anomaly, zero_sensor,
                     ground_truth).run()

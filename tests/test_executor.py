@@ -10,7 +10,7 @@ from controllers import ForceWatchdog, HybridController
 from fsm import IntrospectionPlugin, RecoveryRegistry, run_trial
 from fsm_helpers import FakeIntrospector, RaisingPlugin, floor_task
 from fake_world import fake_rig
-from introspection.datasets import read_trial
+from introspection.datasets import read_trial, trial_recorder
 
 START = (0, 0, 0.004, 0, 0, 0)
 
@@ -19,7 +19,8 @@ def test_nominal_trial_succeeds_and_recording_matches_result(tmp_path):
     world, sensor, arm = fake_rig(start_pose=START, noise=0.05)
     intro = FakeIntrospector()
     plugin = IntrospectionPlugin(intro)
-    res = run_trial(sensor, arm, floor_task(), plugins=[plugin], recorder_path=tmp_path / "t",
+    res = run_trial(sensor, arm, floor_task(), plugins=[plugin],
+                    recorder=trial_recorder(tmp_path / "t"),
                     meta={"seed": 0})
     assert res.outcome == "success" and res.reason is None and res.final_state == "success"
     assert [s[0] for s in res.skills] == ["approach", "press"]
@@ -37,7 +38,7 @@ def test_anomaly_runs_default_recovery_and_retries_the_skill(tmp_path):
     world, sensor, arm = fake_rig(start_pose=START)
     intro = FakeIntrospector(skill="press", anomalous_calls=(20,))
     res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
-                    recorder_path=tmp_path / "t")
+                    recorder=trial_recorder(tmp_path / "t"))
     assert res.outcome == "success"
     assert [s[0] for s in res.skills] == ["approach", "press", "recovering", "press"]
     assert res.anomalies == 1 and res.recoveries == 1
@@ -98,7 +99,7 @@ def test_exception_in_recovery_hook_fails_safe_and_is_recorded(tmp_path):
 
     intro = FakeIntrospector(skill="press", anomalous_calls=(3,))
     res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
-                    recoveries=registry, recorder_path=tmp_path / "t")
+                    recoveries=registry, recorder=trial_recorder(tmp_path / "t"))
     assert res.outcome == "failure"
     assert res.reason == "exception in recovery of press: KeyError: 'gripper'"
     assert world.stopped
@@ -118,7 +119,7 @@ def test_exception_in_a_plugin_names_it():
 
 def test_sensor_falling_silent_mid_trial_fails_safe(tmp_path):
     world, sensor, arm = fake_rig(start_pose=START, silent_after=140)
-    res = run_trial(sensor, arm, floor_task(), recorder_path=tmp_path / "t")
+    res = run_trial(sensor, arm, floor_task(), recorder=trial_recorder(tmp_path / "t"))
     assert res.outcome == "failure" and res.reason.startswith("sensor timeout: ")
     assert world.stopped and res.ticks == 120  # 20 reads went to settling after the tare
     trial = read_trial(tmp_path / "t")
@@ -153,6 +154,7 @@ CRASH = textwrap.dedent("""
     sys.path[:0] = [{tests!r}, {root!r}]
     from fake_world import fake_rig
     from fsm import Plugin, run_trial
+    from introspection.datasets import trial_recorder
     from fsm_helpers import floor_task
 
     class Crash(Plugin):
@@ -161,7 +163,7 @@ CRASH = textwrap.dedent("""
                 os._exit(3)  # dies like a killed process: no cleanup, no finally
 
     world, sensor, arm = fake_rig(start_pose=(0, 0, 0.004, 0, 0, 0))
-    run_trial(sensor, arm, floor_task(hold_s=5.0), plugins=[Crash()], recorder_path={out!r})
+    run_trial(sensor, arm, floor_task(hold_s=5.0), plugins=[Crash()], recorder=trial_recorder({out!r}))
 """)
 
 

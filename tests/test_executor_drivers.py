@@ -13,7 +13,7 @@ from drivers import open_sensor
 from fsm import Plugin, run_trial
 from fake_world import FakeArm, FakeWorld
 from fsm_helpers import floor_task
-from introspection.datasets import read_trial
+from introspection.datasets import read_trial, trial_recorder
 from sim_drivers.jr3_can_node import Jr3CanNode
 from sim_drivers.rdt_server import RdtServer
 
@@ -60,7 +60,7 @@ def test_executor_over_jr3_can_emulator(tmp_path):
         sensor = open_sensor("jr3-can", interface="virtual", channel=channel, node_id=2, period_us=1000)
         try:
             res = run_trial(sensor, arm, floor_task(),
-                            recorder_path=tmp_path / "t", read_timeout=0.2)
+                            recorder=trial_recorder(tmp_path / "t"), read_timeout=0.2)
             stats = sensor.stats
         finally:
             sensor.close()
@@ -83,7 +83,7 @@ def test_executor_over_udp_emulator_and_a_sensor_that_falls_silent(tmp_path):
             world.target[:] = START
             world.stopped = False
             silent = run_trial(sensor, arm, floor_task(), plugins=[SilenceAt(server, 150)],
-                               recorder_path=tmp_path / "t",
+                               recorder=trial_recorder(tmp_path / "t"),
                                read_timeout=0.05)
         finally:
             sensor.close()

@@ -5,7 +5,7 @@ import pytest
 from fsm import IntrospectionPlugin, run_trial
 from fsm.snap import SnapAssembly
 from fsm_helpers import FakeIntrospector
-from introspection.datasets import read_trial
+from introspection.datasets import read_trial, trial_recorder
 from sim_drivers.backends import open_sim
 from sim_drivers.scenario import Scenario
 
@@ -16,7 +16,7 @@ def snap_trial(scenario, seed, plugins=(), path=None, detect=True):
     kit = SnapAssembly(detect=detect)
     sensor, arm, world = open_sim(scenario, seed=seed, rate_hz=RATE)
     res = run_trial(sensor, arm, kit.task, plugins=[kit.guard, *plugins], recoveries=kit.recoveries,
-                    controller=kit.controller(RATE), rate_hz=RATE, recorder_path=path,
+                    controller=kit.controller(RATE), rate_hz=RATE, recorder=trial_recorder(path),
                     meta={"seed": seed}, max_duration_s=40.0)
     return res, world
 

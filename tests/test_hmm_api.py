@@ -74,6 +74,24 @@ def test_save_then_load_gives_identical_scores(small_fit, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["model.npz"]  # no temporary left behind
 
 
+@pytest.mark.parametrize("emission, prior", [
+    ("ar", dict(K=np.diag([2.0, 3.0, 4.0, 5.0]), M=np.full((2, 4), 0.1), nu0=7.5, S0=np.diag([0.3, 0.2]))),
+    ("ar", dict(K=0.5)),
+    ("gaussian", dict(mu0=np.array([1.0, -1.0]), S0=np.eye(2) * 0.4, kappa0=0.2)),
+])
+def test_a_loaded_model_refits_with_the_prior_it_was_given(emission, prior, tmp_path):
+    data = switching_var(seed=2, d=2, order=2, n_modes=2, n_sequences=2, length=60)
+    model = StickyHDPHMM(emission, order=2, truncation=3, seed=1, progress=False, **prior)
+    model.fit(data.sequences, sweeps=4).save(tmp_path / "m.npz")
+    loaded = StickyHDPHMM.load(tmp_path / "m.npz")
+    other = [2.0 * y + 1.0 for y in data.sequences]  # a refit on other data rebuilds the prior
+    a, b = model.fit(other, sweeps=4).prior_, loaded.fit(other, sweeps=4).prior_
+    for name in ("M", "K", "S0"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.nu0 == b.nu0
+    np.testing.assert_array_equal(model.samples_.W, loaded.samples_.W)
+
+
 def test_load_rejects_other_formats_and_wrong_shapes(small_fit, tmp_path):
     model, _ = small_fit
     path = tmp_path / "model.npz"

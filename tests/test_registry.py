@@ -1,7 +1,7 @@
 """The driver registry: entry points, lazy loading, clear errors; and the sequence tracker."""
 from __future__ import annotations
 
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 
 import numpy as np
 import pytest
@@ -16,13 +16,19 @@ from drivers.sequence import SequenceTracker
 from sim_drivers.rdt_server import RdtServer
 
 
-def test_builtin_drivers_are_declared_as_entry_points():
+def test_the_builtin_drivers_come_from_the_projects_entry_points():
     sensors = {ep.name: ep.value for ep in entry_points(group=registry.SENSOR_GROUP)}
     arms = {ep.name: ep.value for ep in entry_points(group=registry.ARM_GROUP)}
-    if not sensors:
-        pytest.skip("package metadata not installed (pip install -e .)")
-    assert sensors == registry._BUILTIN[registry.SENSOR_GROUP]
-    assert arms == registry._BUILTIN[registry.ARM_GROUP]
+    assert {"jr3-can", "jr3-udp", "sim"} <= set(sensors) and "sim" in arms
+    assert sensors["sim"] == "sim_drivers.backends:open_sim_sensor"
+    assert registry.sensor_names() == sorted(sensors) and registry.arm_names() == sorted(arms)
+
+
+def _declare(monkeypatch, name, target, group=registry.SENSOR_GROUP):
+    """Add an entry point as an installed plug-in would."""
+    real = registry.entry_points
+    monkeypatch.setattr(registry, "entry_points", lambda group: [
+        *real(group=group), *([EntryPoint(name, target, group)] if group == registry.SENSOR_GROUP else [])])
 
 
 def test_open_sensor_builds_the_named_drivers_with_the_design_calls():
@@ -53,11 +59,17 @@ def test_unknown_names_list_the_known_ones():
     assert {"jr3-can", "jr3-udp", "sim"} <= set(sensor_names())
 
 
+def test_without_entry_points_no_driver_is_known_and_the_error_says_why(monkeypatch):
+    monkeypatch.setattr(registry, "entry_points", lambda group: [])
+    with pytest.raises(DriverError, match=r"unknown sensor driver 'jr3-can'; known: none \(is the package installed"):
+        open_sensor("jr3-can")
+
+
 def test_a_driver_that_fails_to_load_is_named(monkeypatch):
-    monkeypatch.setitem(registry._BUILTIN[registry.SENSOR_GROUP], "broken", "no_such_package.module:Driver")
+    _declare(monkeypatch, "broken", "no_such_package.module:Driver")
     with pytest.raises(DriverError, match=r"sensor driver 'broken' \(no_such_package.module:Driver\) failed to load"):
         open_sensor("broken")
-    monkeypatch.setitem(registry._BUILTIN[registry.SENSOR_GROUP], "missing-attr", "drivers.jr3_can:NoSuchClass")
+    _declare(monkeypatch, "missing-attr", "drivers.jr3_can:NoSuchClass")
     with pytest.raises(DriverError, match="missing-attr.*NoSuchClass"):
         open_sensor("missing-attr")
 
@@ -65,7 +77,7 @@ def test_a_driver_that_fails_to_load_is_named(monkeypatch):
 def test_bad_options_and_wrong_types_are_driver_errors(monkeypatch):
     with pytest.raises(DriverError, match=r"'jr3-udp': bad options \['hots'\]"):
         open_sensor("jr3-udp", hots="127.0.0.1")
-    monkeypatch.setitem(registry._BUILTIN[registry.SENSOR_GROUP], "not-a-sensor", "builtins:dict")
+    _declare(monkeypatch, "not-a-sensor", "builtins:dict")
     with pytest.raises(DriverError, match="returned dict, not a ForceTorqueSensor"):
         open_sensor("not-a-sensor")
     assert issubclass(Jr3CanSensor, ForceTorqueSensor)

@@ -25,6 +25,7 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import world_truth
+from introspection.datasets import trial_recorder
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
 USER_ERRORS = (DriverError, FileExistsError)
@@ -154,7 +155,7 @@ def run(args) -> int:
         result = run_trial(sensor, arm, kit.task, plugins=plugins, recoveries=kit.recoveries,
                            controller=kit.controller(rate_hz), rate_hz=rate_hz,
                            scheduler=FixedRate(rate_hz) if args.realtime else None,
-                           recorder_path=args.record, max_duration_s=args.max_seconds,
+                           recorder=trial_recorder(args.record), max_duration_s=args.max_seconds,
                            read_timeout=0.5, ground_truth=truth,
                            meta={"source": "introspect run", "driver": args.driver,
                                  "seed": args.seed, "library": str(args.library or "")})

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fsm import FixedRate, SnapAssembly, run_trial
+from introspection.datasets import trial_recorder
 from sim_drivers.backends import open_sim
 from sim_drivers.scenario import ANOMALY_KINDS, RECOVERABLE, Scenario
 
@@ -45,7 +46,7 @@ def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = No
         result = run_trial(sensor, arm, kit.task, plugins=[kit.guard, *plugins],
                            recoveries=kit.recoveries, controller=kit.controller(rate_hz),
                            scheduler=FixedRate(rate_hz) if realtime else None, rate_hz=rate_hz,
-                           recorder_path=out, max_duration_s=max_duration_s,
+                           recorder=trial_recorder(out), max_duration_s=max_duration_s,
                            meta={"seed": seed, "source": "introspect simulate", **(meta or {})},
                            anomaly=None if kind is None else (kind, None), ground_truth=truth)
     finally:

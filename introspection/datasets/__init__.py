@@ -2,7 +2,7 @@
 from .hiro import read_hiro_trial
 from .loader import find_trial_folders, load_trials, read_any_trial
 from .trial import Segment, Trial, TrialError
-from .trial_format import TrialWriter, read_trial
+from .trial_format import TrialWriter, read_trial, trial_recorder
 
 __all__ = ["Segment", "Trial", "TrialError", "TrialWriter", "find_trial_folders", "load_trials",
-           "read_any_trial", "read_hiro_trial", "read_trial"]
+           "read_any_trial", "read_hiro_trial", "read_trial", "trial_recorder"]

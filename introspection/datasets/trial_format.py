@@ -16,6 +16,7 @@ warning. ``meta`` and the anomaly label read back as of the last ``trial.json`` 
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -224,6 +225,12 @@ class TrialWriter:
 
 
 # -- reading ----------------------------------------------------------------------------------
+def trial_recorder(folder):
+    """The `recorder` argument of `fsm.run_trial` that records into `folder` in this format
+    (None: no recording). The executor gets it handed in, so that fsm needs no introspection."""
+    return None if folder is None else functools.partial(TrialWriter, folder)
+
+
 def _field(doc: dict, key: str, where, types, required=True):
     if key not in doc:
         if required:

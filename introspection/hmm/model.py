@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
-
 import numpy as np
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
@@ -11,32 +9,13 @@ from tqdm import tqdm
 from introspection.hmm import concentrations as conc
 from introspection.hmm.emissions import RegressionPrior, design, empirical_scale
 from introspection.hmm.kernels import ffbs, mniw_draws, scatter_by_state, state_loglik
+from introspection.hmm.persistence import load_model, save_model
+from introspection.hmm.samples import PosteriorSamples
 from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
 
 EMISSIONS = ("ar", "gaussian")
 _TINY = 1e-300
 _CONCENTRATION_ITERS = 3  # inner auxiliary-variable iterations per sweep
-
-
-@dataclass
-class PosteriorSamples:
-    """Posterior samples kept after burn-in; labels may differ between samples.
-
-    W: (S, L, d, p) whitening matrices, lognorm: (S, L), log_pi0: (S, L), log_Pi: (S, L, L),
-    beta: (S, L), concentrations: (S, 3) columns gamma, alpha + kappa, rho, occupancy: (S, L)
-    frames assigned to each state in the sweep the sample was kept from.
-    """
-
-    W: np.ndarray
-    lognorm: np.ndarray
-    log_pi0: np.ndarray
-    log_Pi: np.ndarray
-    beta: np.ndarray
-    concentrations: np.ndarray
-    occupancy: np.ndarray
-
-    def __len__(self) -> int:
-        return self.W.shape[0]
 
 
 class StickyHDPHMM:
@@ -210,12 +189,10 @@ class StickyHDPHMM:
 
     # ------------------------------------------------------------------ persistence
     def save(self, path) -> None:
-        from introspection.hmm.persistence import save_model
         save_model(self, path)
 
     @classmethod
     def load(cls, path) -> "StickyHDPHMM":
-        from introspection.hmm.persistence import load_model
         return load_model(cls, path)
 
 

@@ -7,9 +7,12 @@ from pathlib import Path
 import numpy as np
 
 from atomic_io import atomic_write
+from introspection.hmm.emissions import RegressionPrior
+from introspection.hmm.samples import PosteriorSamples
 
 FORMAT = "sticky-hdp-hmm/1"
 _SAMPLE_FIELDS = ("W", "lognorm", "log_pi0", "log_Pi", "beta", "concentrations", "occupancy")
+_PRIOR_ARGUMENTS = ("K", "M", "S0", "mu0")  # constructor arguments that may be arrays
 
 
 def _settings(model) -> dict:
@@ -20,7 +23,17 @@ def _settings(model) -> dict:
         "alpha_kappa_prior": model.alpha_kappa_prior, "rho_prior": model.rho_prior,
         "S0_scale": model.S0_scale, "S0_source": model.S0_source, "kappa0": model.kappa0,
         "burn_in": model.burn_in, "thin": model.thin,
+        "nu0": None if model.nu0 is None else float(model.nu0),
+        # the prior as the user gave it (None: the default, "array": stored as arguments_NAME),
+        # so that a loaded model refits with the same prior
+        "arguments": {name: _argument(getattr(model, name)) for name in _PRIOR_ARGUMENTS},
     }
+
+
+def _argument(value):
+    if value is None or np.isscalar(value):
+        return None if value is None else float(value)
+    return "array"
 
 
 def save_model(model, path) -> None:
@@ -36,6 +49,8 @@ def save_model(model, path) -> None:
         states=np.concatenate(model.state_sequences_).astype(np.int64),
         **{f"trace_{k}": v for k, v in model.trace_.items()},
         header=np.array(json.dumps(header)),
+        **{f"arguments_{name}": np.asarray(getattr(model, name), dtype=np.float64)
+           for name in _PRIOR_ARGUMENTS if _argument(getattr(model, name)) == "array"},
     )
     with atomic_write(path, "wb", mkdir=True) as fh:
         np.savez(fh, **arrays)
@@ -43,9 +58,6 @@ def save_model(model, path) -> None:
 
 def load_model(cls, path):
     """Read a model written by `save_model`; a foreign or inconsistent file raises ValueError."""
-    from introspection.hmm.emissions import RegressionPrior
-    from introspection.hmm.model import PosteriorSamples
-
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as npz:
@@ -60,12 +72,19 @@ def load_model(cls, path):
     if header.get("format") != FORMAT:
         raise ValueError(f"{path}: model format {header.get('format')!r}, this version reads {FORMAT!r}")
     st = header["settings"]
+    arguments = {}
+    for name, value in st.get("arguments", {}).items():
+        if value == "array":
+            if f"arguments_{name}" not in data:
+                raise ValueError(f"{path}: missing array arguments_{name}")
+            value = data[f"arguments_{name}"]
+        arguments[name] = value
     model = cls(st["emission"], order=st["order"] or 1, truncation=st["truncation"], seed=st["seed"],
                 gamma=st["fixed"]["gamma"], alpha_plus_kappa=st["fixed"]["alpha_plus_kappa"],
                 rho=st["fixed"]["rho"], gamma_prior=st["gamma_prior"],
                 alpha_kappa_prior=st["alpha_kappa_prior"], rho_prior=st["rho_prior"],
                 S0_scale=st["S0_scale"], S0_source=st["S0_source"], kappa0=st["kappa0"],
-                burn_in=st["burn_in"], thin=st["thin"])
+                burn_in=st["burn_in"], thin=st["thin"], nu0=st.get("nu0"), **arguments)
     try:
         samples = PosteriorSamples(*(data[f"sample_{name}"] for name in _SAMPLE_FIELDS))
     except KeyError as exc:
