@@ -1,5 +1,6 @@
-"""Per-tick cost of recording (TrialWriter.append) and of FeatureStream.update, and the time to
-read trials back. Prints medians and 99th percentiles in microseconds."""
+"""Per-tick cost of recording (TrialWriter.append) and of the live features (TickFeatures.push,
+pose relative to the skill start, one model frame per tick), and the time to read trials back.
+Prints medians and 99th percentiles in microseconds."""
 from __future__ import annotations
 
 import tempfile
@@ -9,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from introspection.datasets import TrialWriter, read_trial
-from introspection.features import FeatureStream
+from introspection.features import Standardizer
+from introspection.skills.signals import TickFeatures
 
 
 def _percentiles(samples_s):
@@ -38,14 +40,16 @@ def main(n: int = 60_000) -> None:
         tr = read_trial(folder)
         print(f"read_trial of {len(tr)} rows: {clock() - t0:.2f} s")
 
-    stream = FeatureStream(200.0, with_pose=True)
+    live = TickFeatures(200.0, 1, True, Standardizer(np.zeros(18), np.ones(18)), relative_pose=True)
+    rows = np.hstack([w, p])
+    live.push(rows[0])  # compile (cached) before timing
     times = np.empty(n)
     for i in range(n):
         t0 = clock()
-        stream.update(w[i], p[i])
+        live.push(rows[i])
         times[i] = clock() - t0
     med, p99 = _percentiles(times)
-    print(f"FeatureStream.update (18 features): median {med:.1f} us, p99 {p99:.1f} us")
+    print(f"TickFeatures.push (18 features): median {med:.1f} us, p99 {p99:.1f} us")
 
 
 if __name__ == "__main__":

@@ -84,14 +84,14 @@ class SnapGuard(Plugin):
 
     def _resting_high(self, skill: str, push: float, z: float, t: float) -> bool:
         """In contact above the rim for `high_hold_s` (a collision's push is shorter)."""
-        if skill not in ("approach", "align") or push <= 2.0 or not self._high(z):
+        if skill not in ("approach", "align") or push <= 2.0 or not self.on_lead_in(z):
             self._high_since = None
             return False
         if self._high_since is None:
             self._high_since = t
         return t - self._high_since >= self.high_hold_s
 
-    def _high(self, z: float) -> bool:
+    def on_lead_in(self, z: float) -> bool:
         """In the band where the snaps rest on the lead-in (higher up, a contact is no landing)."""
         return self.high_contact < z - self.rim_z < self.lead_in_band
 
@@ -133,7 +133,7 @@ def diagnose(ctx, guard: SnapGuard) -> str:
     z, push = float(obs.state.pose[2]), float(obs.wrench[2])
     if rim is None:
         return "collision"
-    if skill in ("approach", "align") and push > 2.0 and guard._high(z):
+    if skill in ("approach", "align") and push > 2.0 and guard.on_lead_in(z):
         return "misaligned"
     if skill == "approach" and z < rim - guard.overtravel:
         return "missing_part"

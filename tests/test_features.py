@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from introspection.features import (FeatureStream, Standardizer, feature_names, features, skill_features,
-                                   trial_features)
+from introspection.features import Standardizer, feature_names, features
+from introspection.skills.signals import TickFeatures, raw_features
 
 
 def test_shapes_and_causal_derivative():
@@ -27,18 +27,38 @@ def test_derivative_does_not_look_ahead():
     np.testing.assert_array_equal(features(w, 100)[:30], features(w2, 100)[:30])
 
 
-@settings(max_examples=30, deadline=None)
-@given(n=st.integers(1, 40), seed=st.integers(0, 10_000), with_pose=st.booleans(),
-       nan_frac=st.floats(0, 0.3))
-def test_stream_equals_offline_exactly(n, seed, with_pose, nan_frac):
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 40), seed=st.integers(0, 10_000), q=st.integers(1, 4), with_pose=st.booleans(),
+       relative=st.booleans(), nan_frac=st.floats(0, 0.5))
+def test_per_tick_features_equal_the_offline_ones(n, seed, q, with_pose, relative, nan_frac):
+    """TickFeatures (live) gives raw_features' rows (offline), standardised, NaN blocks included."""
     rng = np.random.default_rng(seed)
-    w = rng.normal(scale=30, size=(n, 6))
-    w[rng.random(n) < nan_frac, rng.integers(0, 6)] = np.nan
-    p = rng.normal(size=(n, 6)) if with_pose else None
-    off = features(w, 200.0, p)
-    s = FeatureStream(200.0, with_pose=with_pose)
-    on = np.array([s.update(w[i], None if p is None else p[i]) for i in range(n)])
-    np.testing.assert_array_equal(on, off)     # bitwise, NaN rows included
+    wrench = rng.normal(scale=30, size=(n, 6))
+    wrench[rng.random(n) < nan_frac, rng.integers(0, 6)] = np.nan
+    pose = rng.normal(size=(n, 6)) + [0, 0, 0, 3.0, 0, -3.0]  # angles near +-pi: the wrap counts
+    off = raw_features(wrench, pose if with_pose else None, 200.0, q, with_pose, relative)
+    scale = Standardizer(rng.normal(size=off.shape[1]), rng.uniform(0.5, 2, size=off.shape[1]))
+    live = TickFeatures(200.0, q, with_pose, scale, relative_pose=relative)
+    rows, missing = [], []
+    for i in range(n):
+        row = live.push(np.hstack([wrench[i], pose[i]]))
+        if row is not None:  # a buffer the next block reuses
+            rows.append(row.copy())
+            missing.append(row is live.missing)
+    np.testing.assert_allclose(np.reshape(rows, (-1, off.shape[1])), scale.transform(off),
+                               rtol=1e-12, atol=1e-12)
+    assert missing == list(np.isnan(off).all(axis=1))
+
+
+def test_a_missing_wrench_value_skips_its_frame_and_is_not_called_a_pose_fault():
+    """One NaN in fz at the model rate (q = 1): that frame is missing, the pose is fine."""
+    wrench, pose = np.ones((6, 6)), np.zeros((6, 6))
+    wrench[3, 2] = np.nan
+    f = raw_features(wrench, pose, 100.0, 1, True)
+    assert np.isnan(f[3]).all() and np.isfinite(np.delete(f, 3, axis=0)).all()
+    pose[2, 4] = np.nan  # a pose value missing beside a finite wrench is
+    with pytest.raises(ValueError, match="pose holds non-finite values where the wrench is finite"):
+        features(wrench, 100.0, pose)
 
 
 def test_nan_frame_skipped_and_gap_divided():
@@ -50,11 +70,11 @@ def test_nan_frame_skipped_and_gap_divided():
     np.testing.assert_array_equal(f[3, 6:], 10.0 * 100 / 2)
 
 
-def test_stream_reset_restarts_derivative():
-    s = FeatureStream(100)
-    s.update(np.ones(6))
-    s.reset()
-    np.testing.assert_array_equal(s.update(np.full(6, 4.0))[6:], 0.0)
+def test_tick_features_reset_restarts_the_derivative():
+    live = TickFeatures(100.0, 1, False, Standardizer(np.zeros(12), np.ones(12)))
+    live.push(np.ones(12))
+    live.reset()
+    np.testing.assert_array_equal(live.push(np.full(12, 4.0))[6:], 0.0)
 
 
 def test_bad_input():
@@ -64,8 +84,6 @@ def test_bad_input():
         features(np.zeros((4, 6)), 0)
     with pytest.raises(ValueError, match="pose holds non-finite"):
         features(np.zeros((4, 6)), 100, pose=np.full((4, 6), np.nan))
-    with pytest.raises(ValueError, match="pass pose"):
-        FeatureStream(100, with_pose=True).update(np.zeros(6))
 
 
 def test_standardizer_constant_column_and_round_trip():
@@ -87,20 +105,3 @@ def test_standardizer_constant_column_and_round_trip():
         Standardizer.from_dict({"mean": [0.0], "std": [0.0]})
     with pytest.raises(ValueError, match="infinite"):
         Standardizer.fit(np.array([[1.0], [np.inf]]))
-
-
-def test_skill_features_from_trials():
-    from introspection.datasets import Segment, Trial
-    rng = np.random.default_rng(2)
-    n = 50
-    w = rng.normal(size=(n, 6))
-    tr = Trial("t", 100.0, np.arange(n) / 100, w, np.zeros((n, 6)),
-               [Segment("a", 0, 20), Segment("b", 20, 21), Segment("a", 21, n)])
-    fs = skill_features([tr], "a", with_pose=True)
-    assert [f.shape for f in fs] == [(20, 18), (29, 18)]
-    np.testing.assert_array_equal(fs[1], features(w[21:], 100.0, np.zeros((29, 6))))
-    assert skill_features([tr], "b", min_samples=2) == []
-    np.testing.assert_array_equal(trial_features(tr, "b"), features(w[20:21], 100.0))
-    tr.pose[:] = np.nan
-    with pytest.raises(ValueError, match="pose is missing"):
-        skill_features([tr], "a", with_pose=True)

@@ -254,7 +254,7 @@ class Introspector:
         published = None
         if f is not None and self._pending is not None:
             published = self._advance(everything=True)   # the previous frame finishes first
-        if f is self.features._missing:
+        if f is self.features.missing:
             skipped = self._verdict(fresh=False, skipped=True)
             self._idle = skipped
             if published is None:

@@ -28,7 +28,7 @@ def decimation(rate_hz: float, model_rate_hz: float) -> int:
 def block_average(x: np.ndarray, q: int) -> np.ndarray:
     """Means of consecutive blocks of q rows over their finite rows; an incomplete tail is dropped."""
     n = len(x) // q
-    blocks = x[: n * q].reshape(n, q, -1)
+    blocks = x[: n * q].reshape(n, q, x.shape[1])  # n may be 0: a segment shorter than a block
     finite = np.isfinite(blocks).all(axis=2)
     counts = finite.sum(axis=1)
     sums = np.where(finite[:, :, None], blocks, 0.0).sum(axis=1)
@@ -125,7 +125,7 @@ class TickFeatures:
         self.mean = np.ascontiguousarray(standardizer.mean, dtype=float)
         self.std = np.ascontiguousarray(standardizer.std, dtype=float)
         self._out = np.empty(self.width + 6)
-        self._missing = np.full(self.width + 6, np.nan)
+        self.missing = np.full(self.width + 6, np.nan)  # the row returned for a block with no finite tick
         self.reset()
 
     def reset(self) -> None:
@@ -142,4 +142,4 @@ class TickFeatures:
                           self._acc, self._origin, self._prev, self._counters, self._out)
         if code == 0:
             return None
-        return self._out if code == 1 else self._missing
+        return self._out if code == 1 else self.missing
