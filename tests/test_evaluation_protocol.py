@@ -32,11 +32,12 @@ def library(trials):
 def test_evaluate_json_schema_and_counts(library, trials, anomalous):
     res = evaluate(library, trials[3:], anomalous)
     assert list(res["skills"]) == list(SKILLS)
+    # the skills share level and spread and differ in dynamics only: a VAR(1) library trained on
+    # three trials identifies every held-out segment, soon after it starts
     for skill, r in res["skills"].items():
-        assert r["n"] == 2 and 0 <= r["accuracy"] <= 1
-        assert r["decision_time_pct"] is None or 0 <= r["decision_time_pct"] < 100
-    total = sum(r["accuracy"] * r["n"] for r in res["skills"].values())
-    assert res["overall_accuracy"] == pytest.approx(total / 8)
+        assert r["n"] == 2 and r["accuracy"] == 1.0, skill
+        assert 0 <= r["decision_time_pct"] < 50, skill
+    assert res["overall_accuracy"] == 1.0
     an = res["anomaly"]
     assert an["n_nominal"] == 2 and an["n_anomalous"] == 3
     assert an["roc"][0] == [0.0, 0.0] and an["roc"][-1] == [1.0, 1.0]
@@ -107,6 +108,8 @@ def test_crossval_parallel_equals_serial_and_holds_every_trial_out(trials, anoma
         assert sorted(res["scores"]["nominal"]) == sorted(t.name for t in trials)
         assert sorted(res["scores"]["anomalous"]) == [a.name for a in anomalous]
         assert all(r["n"] == len(trials) for r in res["skills"].values())
+    # identification with libraries of two trials each: all but one of the 16 held-out segments
+    assert serial["configs"]["shdp-var1-wrench"]["overall_accuracy"] >= 15 / 16
 
 
 def test_crossval_scores_each_trial_with_a_library_that_did_not_see_it(trials):

@@ -12,7 +12,8 @@ _FIELDS = ("W", "lognorm", "log_pi0", "log_Pi")
 
 
 def _evenly(n: int, k: int) -> np.ndarray:
-    """Up to k of the indices 0..n-1, evenly spaced, the last included."""
+    """Up to k of the indices 0..n-1, evenly spaced from the first (the last is among them only
+    when k >= 2)."""
     return np.unique(np.linspace(0, n - 1, min(k, n)).round().astype(int))
 
 
