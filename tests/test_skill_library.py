@@ -186,6 +186,22 @@ def test_a_new_skill_is_added_without_retraining_the_others(trials):
         lib.add_skill("mate", trials[:4])
 
 
+def test_a_recorded_recovery_is_not_trained_as_a_skill(trials):
+    """Training trials with recoveries hold segments named `recovering` (the executor's state)."""
+    from dataclasses import replace as copy
+    from introspection.datasets import RECOVERY_SEGMENT, Segment
+
+    first = trials[0]
+    mate = first.skills[-1]
+    half = (mate.start + mate.end) // 2
+    retried = copy(first, skills=first.skills[:-1] + [Segment(RECOVERY_SEGMENT, mate.start, half),
+                                                      Segment("mate", half, mate.end)])
+    lib = SkillLibrary.train([retried, *trials[1:3]], "shdp-var1-wrench",
+                             TrainingSettings(sweeps=4, folds=2, truncation=4, scoring_samples=1,
+                                              model_rate_hz=50.0), progress=False)
+    assert list(lib.skills) == list(SKILLS)
+
+
 def test_parallel_training_equals_serial(trials):
     serial = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, n_jobs=1, progress=False)
     parallel = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, n_jobs=2, progress=False)

@@ -1,8 +1,8 @@
 """Trials: the project's own format (reader and writer), the HIRO loader, and loading a whole tree."""
 from .hiro import read_hiro_trial
 from .loader import find_trial_folders, load_trials, read_any_trial
-from .trial import Segment, Trial, TrialError
+from .trial import RECOVERY_SEGMENT, Segment, Trial, TrialError
 from .trial_format import TrialWriter, read_trial, trial_recorder
 
-__all__ = ["Segment", "Trial", "TrialError", "TrialWriter", "find_trial_folders", "load_trials",
+__all__ = ["RECOVERY_SEGMENT", "Segment", "Trial", "TrialError", "TrialWriter", "find_trial_folders", "load_trials",
            "read_any_trial", "read_hiro_trial", "read_trial", "trial_recorder"]

@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 
 OUTCOMES = ("success", "failure", "aborted")
+# the segment name under which the executor records a recovery behaviour; it is no skill
+RECOVERY_SEGMENT = "recovering"
 
 
 class TrialError(ValueError):

@@ -11,6 +11,7 @@ from joblib import Parallel, delayed
 from tqdm import tqdm
 
 from atomic_io import atomic_write, write_text
+from introspection.datasets.trial import RECOVERY_SEGMENT
 from introspection.evaluation.metrics import ExpectedCurve
 from introspection.features import Standardizer
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
@@ -100,7 +101,9 @@ class SkillLibrary:
             raise ValueError("no trials to train on")
         cfg = get_config(config)
         settings = settings or TrainingSettings()
-        names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills))
+        # a recovery recorded in a training trial is the executor's state, not a skill to model
+        names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills
+                                             if s.name != RECOVERY_SEGMENT))
         lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials))
         raw = {name: lib.raw_segments(trials, name) for name in names}
         empty = [name for name, segs in raw.items() if not segs]
