@@ -142,9 +142,17 @@ def test_rho_update_with_override_variables_matches_exact_posterior():
 def test_log_dirichlet_is_accurate_for_tiny_concentrations():
     conc.seed(5)
     alpha = np.array([1e-3, 1e-3, 2.0, 5.0])
-    draws = np.exp(np.array([conc.log_dirichlet(alpha) for _ in range(20000)]))
-    assert np.all(np.isfinite(draws)) and np.allclose(draws.sum(axis=1), 1.0)
-    np.testing.assert_allclose(draws.mean(axis=0), alpha / alpha.sum(), atol=0.01)
+    logs = np.array([conc.log_dirichlet(alpha) for _ in range(20000)])
+    draws = np.exp(logs)
+    assert np.all(np.isfinite(logs)) and np.allclose(draws.sum(axis=1), 1.0)
+    # the means of the probabilities span 1.4e-4 to 0.71: compare each on its own scale, in logs,
+    # where E[log X_i] = psi(a_i) - psi(sum a) and Var[log X_i] = psi'(a_i) - psi'(sum a); the
+    # tolerance is 4 standard errors of each component's mean
+    from scipy.special import digamma, polygamma
+    expected = digamma(alpha) - digamma(alpha.sum())
+    stderr = np.sqrt((polygamma(1, alpha) - polygamma(1, alpha.sum())) / len(draws))
+    assert np.all(np.abs(logs.mean(axis=0) - expected) < 4 * stderr), (logs.mean(axis=0), expected)
+    np.testing.assert_allclose(draws.mean(axis=0)[2:], alpha[2:] / alpha.sum(), rtol=0.01)
     logs = np.array([conc.log_dirichlet(np.full(20, 1e-4)) for _ in range(100)])
     assert np.all(np.isfinite(logs))
 
