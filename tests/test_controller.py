@@ -114,6 +114,32 @@ def test_gravity_compensation_keeps_contact_zero_across_orientations():
     assert raw_change > 1.0  # the orientation did change what the sensor reads
 
 
+def test_gravity_torque_of_an_offset_centre_of_mass_matches_a_hand_computation():
+    """A 1.5 kg tool with its centre of mass at c = (0.02, -0.01, 0.05) m in the sensor frame,
+    the tool rolled by +90 deg about x. By hand: R = Rx(90) maps sensor y to base z, so the weight
+    (0, 0, -m g) in the base is (0, -m g, 0) in the sensor frame, and its torque about the sensor is
+    c x F = (-c_z F_y, 0, c_x F_y) = (0.05 m g, 0, -0.02 m g) = (0.735750, 0, -0.294300) N m."""
+    from drivers import WrenchSample
+    from drivers.interfaces import ArmState
+
+    mg = 1.5 * 9.81
+    tool = ToolLoad(mass=1.5, com=(0.02, -0.01, 0.05))
+    rolled = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+    np.testing.assert_allclose(rpy_to_matrix(np.array([np.pi / 2, 0, 0])), rolled, atol=1e-15)
+    np.testing.assert_allclose(tool.wrench(rolled), [0, -mg, 0, 0.735750, 0, -0.294300], atol=1e-12)
+    # the controller: tared level (weight along sensor -z, torque c x (0, 0, -m g)), then rolled
+    # with a known contact added in the sensor frame; it must return that contact, in the base
+    offset = np.array([0.5, -0.3, 2.0, 0.01, 0.02, -0.01])
+    level = np.array([0, 0, -mg, -0.01 * -mg, -0.02 * -mg, 0])  # (c_y F_z, -c_x F_z, 0)
+    ctrl = HybridController(tool=tool)
+    ctrl.begin(WrenchSample.from_wrench(0.0, offset + level, seq=0), ArmState(0.0, np.zeros(6)), tare=True)
+    contact = np.array([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+    raw = offset + np.array([0, -mg, 0, 0.735750, 0, -0.294300]) + contact
+    measured = ctrl.contact_wrench(WrenchSample.from_wrench(0.1, raw, seq=1),
+                                   ArmState(0.1, np.array([0, 0, 0, np.pi / 2, 0, 0])))
+    np.testing.assert_allclose(measured, [1.0, -3.0, 2.0, 0.1, -0.3, 0.2], atol=1e-9)
+
+
 @pytest.mark.parametrize("kwargs, field", [({"max_speed": -1.0}, "Limits.max_speed"),
                                            ({"max_force_rate": float("nan")}, "Limits.max_force_rate")])
 def test_bad_limits_name_the_field(kwargs, field):
