@@ -16,6 +16,7 @@ warning. ``meta`` and the anomaly label read back as of the last ``trial.json`` 
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -23,6 +24,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+
+from atomic_io import write_text
 
 from .trial import OUTCOMES, Segment, Trial, TrialError
 
@@ -33,19 +36,11 @@ BASE_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz", "x", "y", "z", "roll", 
 FLUSH_PERIOD_S = 0.01  # small writes: a flush costs a tick a few us, not tens, and a crash loses 10 ms
 
 
-def _atomic_write_json(path: Path, obj: dict, final: bool = True) -> None:
-    """Write `obj` under a temporary name, then rename it over `path`. Mid-trial writes (not
-    `final`) come from the control loop: compact (json's C encoder; indenting takes its Python
-    one) and not fsynced, like the signal rows, which a crashed process does not lose either; the
-    final write is indented and fsynced."""
-    tmp = path.with_name(path.name + ".tmp")
-    text = json.dumps(obj, indent=1 if final else None, allow_nan=False)
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text + "\n")
-        if final:
-            f.flush()
-            os.fsync(f.fileno())
-    os.replace(tmp, path)
+def _write_json(path: Path, obj: dict, final: bool = True) -> None:
+    """Write `obj` atomically. Mid-trial writes (not `final`) come from the control loop: compact
+    (json's C encoder; indenting takes its Python one) and not fsynced, like the signal rows,
+    which a crashed process does not lose either; the final write is indented and fsynced."""
+    write_text(path, json.dumps(obj, indent=1 if final else None, allow_nan=False) + "\n", fsync=final)
 
 
 def _json_safe(value):
@@ -214,7 +209,7 @@ class TrialWriter:
             "anomaly": self.anomaly,
             "meta": _json_safe(self.meta),
         }
-        _atomic_write_json(self.path / TRIAL_JSON, doc, final=self._closed)
+        _write_json(self.path / TRIAL_JSON, doc, final=self._closed)
 
     def __enter__(self) -> "TrialWriter":
         return self
@@ -230,6 +225,12 @@ class TrialWriter:
 
 
 # -- reading ----------------------------------------------------------------------------------
+def trial_recorder(folder):
+    """The `recorder` argument of `fsm.run_trial` that records into `folder` in this format
+    (None: no recording). The executor gets it handed in, so that fsm needs no introspection."""
+    return None if folder is None else functools.partial(TrialWriter, folder)
+
+
 def _field(doc: dict, key: str, where, types, required=True):
     if key not in doc:
         if required:

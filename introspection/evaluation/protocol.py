@@ -40,7 +40,8 @@ from tqdm import tqdm
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
-from introspection.skills.library import NOT_SKILLS, SkillLibrary
+from introspection.datasets.trial import RECOVERY_SEGMENT
+from introspection.skills.library import SkillLibrary
 
 
 @dataclass
@@ -223,7 +224,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
     plan = outer_folds(len(trials), folds, settings.seed)
     k = len(plan)
     names = list(skills) if skills else list(dict.fromkeys(
-        s.name for t in trials for s in t.skills if s.name not in NOT_SKILLS))
+        s.name for t in trials for s in t.skills if s.name != RECOVERY_SEGMENT))
     jobs = []
     for c in configs:
         for f, held in enumerate(plan):
