@@ -110,6 +110,35 @@ def ffbs(ll, offsets, pi0, Pi, u):
 
 
 @njit(cache=True)
+def forward_step(la, log_pi0, log_Pi, ll, n, first, nxt):
+    """One step of the forward recursion over the first n states, in log space and in place: la
+    (the filtered log-probabilities of the previous frame) becomes this frame's, from the frame's
+    state log-likelihoods ll; returns the step's log normaliser, log p(y_t | y_1..t-1). With
+    `first`, the initial distribution log_pi0 starts the recursion. nxt: scratch of >= n."""
+    if first:
+        for k in range(n):
+            nxt[k] = log_pi0[k] + ll[k]
+    else:
+        for k in range(n):
+            m = -np.inf
+            for j in range(n):
+                v = la[j] + log_Pi[j, k]
+                if v > m:
+                    m = v
+            if m > -np.inf:
+                acc = 0.0
+                for j in range(n):
+                    acc += math.exp(la[j] + log_Pi[j, k] - m)
+                nxt[k] = m + math.log(acc) + ll[k]
+            else:
+                nxt[k] = -np.inf
+    c = lse(nxt[:n])
+    for k in range(n):
+        la[k] = nxt[k] - c
+    return c
+
+
+@njit(cache=True)
 def forward_cumulative(ll, log_pi0, log_Pi):
     """Prefix log-likelihoods log p(y_1..t) of one sequence, in log space: (T,).
 
@@ -119,44 +148,25 @@ def forward_cumulative(ll, log_pi0, log_Pi):
     out = np.empty(T)
     la = np.empty(L)
     nxt = np.empty(L)
-    for k in range(L):
-        la[k] = log_pi0[k] + ll[0, k]
-    c = _lse(la)
-    for k in range(L):
-        la[k] -= c
-    out[0] = c
-    for t in range(1, T):
-        for k in range(L):
-            m = -np.inf
-            for j in range(L):
-                v = la[j] + log_Pi[j, k]
-                if v > m:
-                    m = v
-            acc = 0.0
-            if m > -np.inf:
-                for j in range(L):
-                    acc += math.exp(la[j] + log_Pi[j, k] - m)
-                nxt[k] = m + math.log(acc) + ll[t, k]
-            else:
-                nxt[k] = -np.inf
-        c = _lse(nxt)
-        for k in range(L):
-            la[k] = nxt[k] - c
-        out[t] = out[t - 1] + c
+    total = 0.0
+    for t in range(T):
+        total += forward_step(la, log_pi0, log_Pi, ll[t], L, t == 0, nxt)
+        out[t] = total
     return out
 
 
 @njit(cache=True)
-def _lse(x):
-    m = x[0]
-    for i in range(1, x.shape[0]):
-        if x[i] > m:
-            m = x[i]
+def lse(x):
+    """log sum exp of a 1-D array (-inf for all -inf)."""
+    m = -np.inf
+    for v in x:
+        if v > m:
+            m = v
     if m == -np.inf:
         return m
     acc = 0.0
-    for i in range(x.shape[0]):
-        acc += math.exp(x[i] - m)
+    for v in x:
+        acc += math.exp(v - m)
     return m + math.log(acc)
 
 

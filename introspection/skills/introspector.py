@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from introspection.hmm.kernels import forward_step, lse
 from introspection.skills.library import SkillLibrary
 from introspection.skills.signals import TickFeatures, decimation
 
@@ -69,27 +70,7 @@ def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, 
             for i in range(base + k * d, base + (k + 1) * d):
                 acc += r[i] * r[i]
             ll[k] = lognorm[m, s, k] - 0.5 * acc
-        if first:
-            for k in range(n):
-                nxt[k] = log_pi0[m, s, k] + ll[k]
-        else:
-            for k in range(n):
-                mx = -np.inf
-                for j in range(n):
-                    v = la[m, s, j] + log_Pi[m, s, j, k]
-                    if v > mx:
-                        mx = v
-                if mx > -np.inf:
-                    acc = 0.0
-                    for j in range(n):
-                        acc += math.exp(la[m, s, j] + log_Pi[m, s, j, k] - mx)
-                    nxt[k] = mx + math.log(acc) + ll[k]
-                else:
-                    nxt[k] = -np.inf
-        c = _lse(nxt[:n])
-        for k in range(n):
-            la[m, s, k] = nxt[k] - c
-        cum[m, s] += c
+        cum[m, s] += forward_step(la[m, s], log_pi0[m, s], log_Pi[m, s], ll, n, first, nxt)
 
 
 @njit(cache=True)
@@ -98,22 +79,8 @@ def _mixtures(cum, n_samples):
     M = cum.shape[0]
     out = np.empty(M)
     for m in range(M):
-        out[m] = _lse(cum[m, :n_samples[m]]) - math.log(n_samples[m])
+        out[m] = lse(cum[m, :n_samples[m]]) - math.log(n_samples[m])
     return out
-
-
-@njit(cache=True)
-def _lse(x):
-    mx = -np.inf
-    for v in x:
-        if v > mx:
-            mx = v
-    if mx == -np.inf:
-        return mx
-    acc = 0.0
-    for v in x:
-        acc += math.exp(v - mx)
-    return mx + math.log(acc)
 
 
 # The tick that advances a frame's last filters also builds its verdict, which the plugin then
