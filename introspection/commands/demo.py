@@ -21,7 +21,6 @@ import argparse
 import json
 import sys
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from atomic_io import write_text
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.trial_options import warnings_on_stderr
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -235,12 +235,9 @@ def run(args) -> int:
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
     settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
                                 consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args))
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")

@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import warnings
 from pathlib import Path
 
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
-                                                  settings_from, show_progress, skills_from)
+                                                  settings_from, show_progress, skills_from,
+                                                  warnings_on_stderr)
 from introspection.skills import CONFIGS, SkillLibrary, get_config
 
 
@@ -25,12 +24,9 @@ def run(args) -> int:
     get_config(args.config)
     settings = settings_from(args)
     trials = load_all(args.data, args)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings_on_stderr():
         lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,
                                  progress=show_progress(args))
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
     lib.save(args.out)
     seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
     print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from contextlib import contextmanager
 
 from introspection.datasets import load_trials
 from introspection.skills import TrainingSettings
@@ -73,16 +74,24 @@ def show_progress(args) -> bool:
     return not args.quiet and sys.stderr.isatty()
 
 
+@contextmanager
+def warnings_on_stderr():
+    """Warnings raised inside (unreadable trials, a calibration that cannot reach its rate) as
+    one `warning: ...` line each on stderr, after the block."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+
+
 def load_all(paths, args, what: str = "DATA") -> list:
     """The trials under every path, in the order given; unreadable trials stop the command or, with
     --skip-bad, are reported on stderr and left out."""
     trials = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings_on_stderr():
         for path in paths:
             trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples)
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
     names = [t.name for t in trials]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
