@@ -37,7 +37,7 @@ def trial_30s(rate_hz: float) -> float:
 
 def kernel_30s() -> float:
     world = World(seed=0)
-    noise = np.random.default_rng(0).standard_normal((int(30 * world.params.sensor_hz), 6))
+    noise = np.random.default_rng(0).standard_normal((int(30 * world.params.sensor_hz), 7))
     t0 = time.perf_counter()
     physics.advance(world._st, world._hooks, world._p, noise)
     return time.perf_counter() - t0

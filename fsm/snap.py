@@ -46,16 +46,18 @@ class SnapGuard(Plugin):
     than `jump_force` N from its running level, time constant `level_tau` s), missing_part (the
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
     below `lead_in_band` m above the rim), slip (insert travels more than
-    `slip_travel` m without a snap; the collision check is off during the insertion, whose snap
-    releases jolt the part sideways; `seated_depth` m below the rim the part is through). Keeps the
+    `slip_travel` m without a snap; the collision check is off during the insertion and the first
+    `release_quiet_s` s of the mate: the snaps' release jolts the part sideways and sets the arm
+    ringing; `seated_depth` m below the rim the part is through). Keeps the
     trial's first start pose, `rim_z` and the lateral force at the last contact,
     which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
     another plugin, e.g. the introspector, is to be the only detector)."""
 
     def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=55.0, jump_force=12.0,
                  level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008,
-                 seated_depth=0.0022, high_hold_s=0.1, detect=True):
+                 seated_depth=0.0022, high_hold_s=0.1, release_quiet_s=0.3, detect=True):
         self.detect, self.seated_depth, self.high_hold_s = detect, seated_depth, high_hold_s
+        self.release_quiet_s = release_quiet_s
         self.contact_distance, self.high_contact = contact_distance, high_contact
         self.lead_in_band = lead_in_band
         self.wedge_force, self.jump_force, self.level_tau = wedge_force, jump_force, level_tau
@@ -69,6 +71,7 @@ class SnapGuard(Plugin):
         self.lateral = np.zeros(2)
         self._level = None
         self._skill_start = None
+        self._skill_t0 = None
         self._prev_t = None
         self._high_since = None
 
@@ -80,6 +83,7 @@ class SnapGuard(Plugin):
             self.start_pose = np.array(obs.state.pose, float)
             self.rim_z = float(obs.state.pose[2]) - self.contact_distance
         self._skill_start = np.array(obs.state.pose, float)
+        self._skill_t0 = obs.t
         self._level = None
 
     def _resting_high(self, skill: str, push: float, z: float, t: float) -> bool:
@@ -111,8 +115,10 @@ class SnapGuard(Plugin):
         gain = min(1.0, dt / self.level_tau)
         self._level = [lx + (fx - lx) * gain, ly + (fy - ly) * gain]
         kind, why = None, ""
-        # the snaps' release rattles the part sideways: no collision check during the insertion
-        if jump > self.jump_force and obs.skill != "insert":
+        # the snaps' release rattles the part sideways: no collision check around it
+        releasing = obs.skill == "insert" or (
+            obs.skill == "mate" and obs.t - self._skill_t0 < self.release_quiet_s)
+        if jump > self.jump_force and not releasing:
             kind, why = "collision", f"horizontal force jumped by {jump:.1f} N"
         elif self._resting_high(obs.skill, push, z, obs.t):
             kind, why = "misaligned", f"contact {1e3 * (z - self.rim_z):.1f} mm above the rim"

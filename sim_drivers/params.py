@@ -43,6 +43,7 @@ class WorldParams:
     female_x: float = 0.0            # m, female pose error (part located off), base axes
     female_y: float = 0.0
     female_z: float = 0.0
+    seat_friction: float = 0.30      # Coulomb coefficient of the seated part sideways on its seat
     # arm: Cartesian position servo, compliant tool mount
     servo_lag: float = 0.03          # s, first-order lag of the servo reference
     max_lin_vel: float = 0.20        # m/s
@@ -54,6 +55,13 @@ class WorldParams:
     arm_lateral_stiffness: float = 1e5   # N/m, along base x and y
     arm_lateral_damping: float = 60.0    # N s/m
     arm_mass: float = 2.5            # kg, effective moving mass at the TCP
+    # the arm's structure (mount and links): one lightly damped mode that carries the servo
+    # reference along `mode_dir`, loaded by the tool's spring and shaken by a white force
+    mode_freq: float = 1.4           # Hz, the mode with the tool free (in contact it rises)
+    mode_damping: float = 0.025      # damping ratio
+    mode_mass: float = 200.0         # kg, modal mass
+    mode_dir: tuple = (math.sin(math.radians(7.5)), 0.0, math.cos(math.radians(7.5)))  # unit, base
+    mode_excitation: float = 1.0     # N / sqrt(Hz), white force density on the mode
     tool_mass: float = 0.60          # kg, gripper below the sensor (the part adds part_mass)
     workspace_lo: tuple = (0.15, -0.45, 0.05, -math.pi, -math.pi / 2, -math.pi)
     workspace_hi: tuple = (0.65, 0.15, 0.55, math.pi, math.pi / 2, math.pi)
@@ -87,13 +95,13 @@ class WorldParams:
                     "youngs_modulus", "undercut", "beam_mass", "part_mass", "capture",
                     "top_radius", "engage_tilt", "seat_gap", "contact_stiffness", "seat_stiffness", "servo_lag",
                     "max_lin_vel", "max_ang_vel", "max_lin_acc", "max_ang_acc", "arm_stiffness", "arm_lateral_stiffness",
-                    "arm_mass", "tool_mass", "grip_force", "slip_damping", "max_slip",
+                    "arm_mass", "mode_freq", "mode_mass", "tool_mass", "grip_force", "slip_damping", "max_slip",
                     "jam_stiffness", "collision_duration", "sensor_hz", "filter_hz", "physics_hz"]
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"WorldParams.{name} must be > 0, got {getattr(self, name)!r}")
         nonneg = ["friction", "beam_damping", "chamfer", "contact_damping", "seat_damping",
-                  "arm_damping", "arm_lateral_damping", "noise_force", "noise_torque", "collision_force", "active_from"]
+                  "arm_damping", "arm_lateral_damping", "seat_friction", "mode_damping", "mode_excitation", "noise_force", "noise_torque", "collision_force", "active_from"]
         for name in nonneg:
             if getattr(self, name) < 0:
                 raise ValueError(f"WorldParams.{name} must be >= 0, got {getattr(self, name)!r}")
@@ -110,14 +118,17 @@ class WorldParams:
         if self.part_present not in (0.0, 1.0):
             raise ValueError(f"WorldParams.part_present must be 0 or 1, got {self.part_present!r}")
         for name, n in (("workspace_lo", 6), ("workspace_hi", 6), ("collision_dir", 3),
-                        ("undercut_scale", 4)):
+                        ("mode_dir", 3), ("undercut_scale", 4)):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"WorldParams.{name} needs {n} values, got {getattr(self, name)!r}")
         if any(lo >= hi for lo, hi in zip(self.workspace_lo, self.workspace_hi)):
             raise ValueError(f"WorldParams.workspace_lo {self.workspace_lo} must be below "
                              f"workspace_hi {self.workspace_hi}")
-        if abs(np.linalg.norm(self.collision_dir) - 1.0) > 1e-6:
-            raise ValueError(f"WorldParams.collision_dir must be a unit vector, got {self.collision_dir!r}")
+        for name in ("collision_dir", "mode_dir"):
+            if abs(np.linalg.norm(getattr(self, name)) - 1.0) > 1e-6:
+                raise ValueError(f"WorldParams.{name} must be a unit vector, got {getattr(self, name)!r}")
+        if self.mode_damping >= 1:
+            raise ValueError(f"WorldParams.mode_damping must be below 1 (a ringing mode), got {self.mode_damping!r}")
         ratio = self.sensor_hz / self.physics_hz
         if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(f"WorldParams.physics_hz {self.physics_hz} must divide sensor_hz "

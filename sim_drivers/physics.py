@@ -10,7 +10,10 @@ Model, per physics step:
   its speed limited by the velocity limit and by braking distance, its change by the acceleration
   limit (twist mode: the reference speed follows the commanded twist within the same limits).
 - the TCP translation hangs on the servo reference through a spring-damper (the compliance of the
-  arm and its mount); the orientation follows the reference rigidly.
+  arm and its mount); the orientation follows the reference rigidly. The reference itself rides
+  on the arm's structure: one lightly damped mode (1 to 3 Hz) that moves it along `mode_dir`,
+  loaded by the reaction of the tool's spring (so the controller's accelerations and the snap's
+  release make it ring) and shaken by a white force (the rest of the robot and its floor).
 - each snap hook is a point of the male part. Outside its slot it touches the female top: a flat
   plateau `chamfer` above the rim, a 45 deg lead-in funnel from radius capture + chamfer down to
   the rim at radius `capture`; penalty contact with damping and regularised Coulomb friction.
@@ -20,7 +23,8 @@ Model, per physics step:
   W = P (mu + tan a) / (1 - mu tan a) when pushing ((tan a - mu) / (1 + mu tan a) when backing
   out). Past the undercut the hook releases: the axial force drops, the beam rings (a damped
   oscillation of its lateral force), the back face (retention angle) resists withdrawal, and the
-  seat stops the part `seat_gap` further down.
+  seat stops the part `seat_gap` further down, with Coulomb friction sideways on the seat (so
+  the structure's ringing shows in the lateral forces and the moments of the mated part).
 - the gripper holds the part axially up to `grip_force`; beyond, the part slides (slip); beyond
   `max_slip` it drops out.
 - the sensor reads the wrench the environment exerts on the tool (contact, impact, weight, minus
@@ -45,7 +49,8 @@ S_FILT = 20                   # filtered wrench, sensor frame (6)
 S_RAW = 26                    # unfiltered noiseless wrench, sensor frame (6)
 S_SLIP, S_PRESENT, S_JAM, S_ONSET, S_CONTACT, S_MODE, S_KIND = 32, 33, 34, 35, 36, 37, 38
 S_CMD = 39                    # last command (6): pose target (mode 0) or twist (mode 1)
-S_N = 45
+S_Q, S_QV = 45, 46            # the structural mode's displacement and velocity
+S_N = 47
 # hook layout
 H_ENG, H_REL, H_TREL, H_DJAM, H_N = 0, 1, 2, 3, 4
 # anomaly codes
@@ -66,7 +71,9 @@ P_WIDTH, P_SNAPY, P_BL, P_BW, P_BH, P_E = (_I["width"], _I["snap_y"], _I["beam_l
 P_UNDER, P_LEAD, P_RET, P_MU, P_BMASS, P_BZETA, P_PMASS = (
     _I["undercut"], _I["lead_angle"], _I["retention_angle"], _I["friction"], _I["beam_mass"],
     _I["beam_damping"], _I["part_mass"])
-P_TILT = _I["engage_tilt"]
+P_TILT, P_MUSEAT = _I["engage_tilt"], _I["seat_friction"]
+P_MF, P_MZETA, P_MM, P_MDIR, P_MEXC = (_I["mode_freq"], _I["mode_damping"], _I["mode_mass"],
+                                       _I["mode_dir"], _I["mode_excitation"])
 P_CAP, P_CHAM, P_TOPR, P_GAP, P_KC, P_CC, P_KSEAT, P_CSEAT = (
     _I["capture"], _I["chamfer"], _I["top_radius"], _I["seat_gap"], _I["contact_stiffness"],
     _I["contact_damping"], _I["seat_stiffness"], _I["seat_damping"])
@@ -125,10 +132,11 @@ def _servo(st, p, dt):
 
 
 @njit(cache=True)
-def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
+def _engaged_force(st, hk, h, p, ex, ey, r, d, vh, t, f):
     """Force on the male part from an engaged hook (base axes, into f); may change hook state."""
     kb = p[P_BW] * p[P_BH] ** 3 * p[P_E] / (4.0 * p[P_BL] ** 3)
     mu, ta, tr = p[P_MU], math.tan(p[P_LEAD]), math.tan(p[P_RET])
+    vz = vh[2]
     ymax = p[P_UNDER] * p[P_HSCALE + h]
     drel = ymax / ta
     inward = -1.0 if h < 2 else 1.0
@@ -177,7 +185,12 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vz, t, f):
         f[0] += inward * kb * y
     pen = d - drel - p[P_GAP]
     if pen > 0.0:
-        f[2] += max(p[P_KSEAT] * min(pen, _MAX_PEN) - p[P_CSEAT] * vz, 0.0)
+        fn = max(p[P_KSEAT] * min(pen, _MAX_PEN) - p[P_CSEAT] * vz, 0.0)
+        f[2] += fn
+        eps = _v_eps(p, p[P_MUSEAT] * fn)
+        scale = p[P_MUSEAT] * fn / math.sqrt(vh[0] * vh[0] + vh[1] * vh[1] + eps * eps)
+        f[0] -= scale * vh[0]
+        f[1] -= scale * vh[1]
 
 
 @njit(cache=True)
@@ -207,7 +220,7 @@ def _surface_force(p, ex, ey, r, height, vh, f):
 
 
 @njit(cache=True)
-def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
+def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh, shake):
     t = st[S_T]
     kind = st[S_KIND]
     armed = t >= p[P_FROM]
@@ -247,7 +260,7 @@ def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
             if hk[h, H_ENG] == 1.0 and d < 0.0 and hk[h, H_REL] == 0.0:
                 hk[h, H_ENG] = 0.0
             if hk[h, H_ENG] == 1.0:
-                _engaged_force(st, hk, h, p, ex, ey, r, d, vh[2], t, f)
+                _engaged_force(st, hk, h, p, ex, ey, r, d, vh, t, f)
             else:
                 _surface_force(p, ex, ey, r, -d, vh, f)
             if hk[h, H_ENG] == 0.0 or hk[h, H_REL] == 1.0:
@@ -294,15 +307,23 @@ def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
         cfx, cfy, cfz = a * p[P_CDIR], a * p[P_CDIR + 1], a * p[P_CDIR + 2]
         if kind == 4.0 and st[S_ONSET] < 0.0:
             st[S_ONSET] = t
-    # compliant TCP translation
+    # compliant TCP translation, hanging from the reference carried by the structural mode
     acc = np.empty(3)
     extf = (fsum[0] + cfx, fsum[1] + cfy, fsum[2] + cfz)
+    q, qv, load = st[S_Q], st[S_QV], 0.0
     for i in range(3):
         k, c = (p[P_KAL], p[P_CAL]) if i < 2 else (p[P_KA], p[P_CA])
-        spring = k * (st[S_REF + i] - st[S_X + i]) + c * (st[S_REFV + i] - st[S_V + i])
+        u = p[P_MDIR + i]
+        spring = (k * (st[S_REF + i] + u * q - st[S_X + i])
+                  + c * (st[S_REFV + i] + u * qv - st[S_V + i]))
+        load -= u * spring
         acc[i] = (spring + extf[i]) / p[P_MA]
         st[S_V + i] += acc[i] * dt
         st[S_X + i] += st[S_V + i] * dt
+    wn = 2.0 * math.pi * p[P_MF]
+    force = load + p[P_MEXC] * math.sqrt(p[P_PHZ]) * shake
+    st[S_QV] += (force / p[P_MM] - wn * wn * q - 2.0 * p[P_MZETA] * wn * qv) * dt
+    st[S_Q] += st[S_QV] * dt
     # sensor wrench: contact + impact + weight - inertia of the tool below the sensor
     mt = p[P_MT] + (p[P_PMASS] if st[S_PRESENT] > 0.5 else 0.0)
     bx = extf[0] - mt * acc[0]
@@ -322,7 +343,8 @@ def _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh):
 
 @njit(cache=True)
 def advance(st, hk, p, noise):
-    """Run len(noise) sensor ticks; noise is standard normal (n, 6), scaled here."""
+    """Run len(noise) sensor ticks; noise is standard normal (n, 7), scaled here: columns 0..5
+    the sensor's white noise, column 6 the structure's white force (read at physics steps)."""
     ratio = int(round(p[P_SHZ] / p[P_PHZ]))
     dt = 1.0 / p[P_PHZ]
     alpha = 1.0 - math.exp(-2.0 * math.pi * p[P_FHZ] / p[P_SHZ])
@@ -330,7 +352,7 @@ def advance(st, hk, p, noise):
     fsum, msum, f, vh = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for k in range(noise.shape[0]):
         if int(st[S_TICK]) % ratio == 0:
-            _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh)
+            _physics_step(st, hk, p, dt, rot, fsum, msum, f, vh, noise[k, 6])
         st[S_TICK] += 1.0
         st[S_T] = st[S_TICK] / p[P_SHZ]
         for i in range(6):
@@ -349,15 +371,15 @@ STATUS_SATURATED = 0x1
 def period(st, hk, p, noise, k0, n, sens, dt_period, ws_lo, ws_hi, out):
     """One control period: `n` ticks from noise row k0, then the JR3 read-out into `out` (6,).
 
-    Noise rows have 12 columns: 6 for the wrench noise of each tick, and the first row's last 6
-    drive the bias drift. Returns the status flags."""
-    advance(st, hk, p, noise[k0:k0 + n, :6])
+    Noise rows have 13 columns: 7 for each tick (`advance`), and the first row's last 6 drive
+    the bias drift. Returns the status flags."""
+    advance(st, hk, p, noise[k0:k0 + n, :7])
     for i in range(6):  # the servo reference stays in the workspace even under twist commands
         st[S_REF + i] = _clip(st[S_REF + i], ws_lo[i], ws_hi[i])
     status = 0
     sq = math.sqrt(dt_period)
     for i in range(6):
-        sens[R_BIAS + i] += sens[R_DRIFT + i] * sq * noise[k0, 6 + i]
+        sens[R_BIAS + i] += sens[R_DRIFT + i] * sq * noise[k0, 7 + i]
         fs = sens[R_FS + i]
         c = float(round((st[S_FILT + i] + sens[R_BIAS + i]) / fs * COUNTS))
         if c > COUNTS or c < -COUNTS:

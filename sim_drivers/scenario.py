@@ -1,11 +1,13 @@
 """Scenarios: nominal or one anomaly kind, with trial-to-trial variation drawn from a seed.
 
 `Scenario(anomaly=None | "misaligned" | "wedged" | "missing_part" | "collision" | "slip",
-onset_s=None, variation=True, overrides={})`; `scenario.world_params(rng)` draws the trial.
+onset_s=None, vary=True, tolerances=Tolerances(), overrides={})`; `scenario.world_params(rng)`
+draws the trial.
 
-Variation (every trial): friction 0.25..0.35, Young's modulus +-10 %, undercut 0.9..1.1 mm and
-+-5 % from snap to snap (the snaps release one after another), beam thickness +-3 %, female pose error (sd 0.25 mm in x and y, clipped to 0.6 mm, below the 0.8 mm
-capture; sd 0.1 mm in z), sensor noise x0.8..1.2 (bias and drift are drawn by the sensor model).
+Variation (every trial with `vary`, the default): the world is drawn from the stated tolerances
+(`sim_drivers.tolerances.Tolerances`: part dimensions and friction, the female part's pose, the
+arm's compliance and structural mode, sensor noise and bias); `vary=False` gives the centre world
+(the `WorldParams` defaults, no sensor bias), for tests that need it.
 
 Anomaly kinds, what they do and when they manifest (the world records that time as the
 ground-truth onset, `World.onset_s`); `onset_s` is when the anomaly becomes armed (default 0;
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim_drivers.params import WorldParams
+from sim_drivers.tolerances import Tolerances
 
 ANOMALY_KINDS = ("misaligned", "wedged", "missing_part", "collision", "slip")
 RECOVERABLE = ("misaligned", "wedged", "collision")
@@ -42,7 +45,8 @@ RECOVERABLE = ("misaligned", "wedged", "collision")
 class Scenario:
     anomaly: str | None = None
     onset_s: float | None = None
-    variation: bool = True
+    vary: bool = True
+    tolerances: Tolerances = field(default_factory=Tolerances)
     overrides: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -57,6 +61,8 @@ class Scenario:
             if self.anomaly in ("misaligned", "missing_part"):
                 raise ValueError(f"Scenario.onset_s does not apply to {self.anomaly!r}: it is there "
                                  "from the start and manifests at the (expected) contact")
+        if not isinstance(self.tolerances, Tolerances):
+            raise ValueError(f"Scenario.tolerances must be a Tolerances, got {type(self.tolerances).__name__}")
         WorldParams().with_(**self.overrides)  # fail early on unknown fields or bad values
 
     @property
@@ -68,20 +74,9 @@ class Scenario:
         base = WorldParams()
         ch = {}
         # draw everything in a fixed order whatever the kind, so kinds share the nominal variation
-        u = rng.uniform(size=8)
-        ex, ey, ez = rng.normal(size=3)
-        if self.variation:
-            ch.update(friction=0.25 + 0.10 * u[0], youngs_modulus=base.youngs_modulus * (0.9 + 0.2 * u[1]),
-                      undercut=base.undercut * (0.9 + 0.2 * u[2]),
-                      beam_thickness=base.beam_thickness * (0.97 + 0.06 * u[3]),
-                      female_x=float(np.clip(2.5e-4 * ex, -6e-4, 6e-4)),
-                      female_y=float(np.clip(2.5e-4 * ey, -6e-4, 6e-4)),
-                      female_z=float(np.clip(1e-4 * ez, -3e-4, 3e-4)),
-                      noise_force=base.noise_force * (0.8 + 0.4 * u[4]),
-                      noise_torque=base.noise_torque * (0.8 + 0.4 * u[4]))
-        spread = rng.uniform(-1.0, 1.0, size=4)
-        if self.variation:
-            ch["undercut_scale"] = tuple(float(x) for x in 1.0 + 0.05 * spread)
+        drawn = self.tolerances.draw(rng, base)
+        if self.vary:
+            ch.update(drawn)
         a = rng.uniform(size=4)
         kind = self.anomaly
         if kind is not None:

@@ -55,7 +55,8 @@ class World:
         seeds = np.random.SeedSequence(int(seed)).spawn(3)
         self.params = self.scenario.world_params(np.random.default_rng(seeds[0]))
         self._noise_rng = np.random.default_rng(seeds[1])
-        self.sensor = JR3Model(np.random.default_rng(seeds[2]))
+        bias_sd = self.scenario.tolerances.sensor_bias_sd if self.scenario.vary else (0.0, 0.0)
+        self.sensor = JR3Model(np.random.default_rng(seeds[2]), bias_sd=bias_sd)
         p = self.params
         ticks = p.sensor_hz / float(rate_hz) if rate_hz > 0 else 0.0
         if not math.isfinite(ticks) or ticks < 1 or abs(ticks - round(ticks)) > 1e-9 \
@@ -85,7 +86,7 @@ class World:
         self.clipped_commands = 0
         # noise drawn each period into one buffer: the same stream as drawing it in blocks, but
         # without a millisecond's stall once a second to draw the next block
-        self._noise = np.empty((self._ticks, 12))
+        self._noise = np.empty((self._ticks, 13))
         self._out = np.zeros(6)
         self.sensor.sens[ph.R_LAST:ph.R_LAST + 6] = np.rint(
             (st[ph.S_FILT:ph.S_FILT + 6] + self.sensor.sens[ph.R_BIAS:ph.R_BIAS + 6])

@@ -63,7 +63,7 @@ def test_step_advances_one_period_and_pose_does_not():
 
 
 def test_weight_shows_when_the_tool_rotates():
-    w = World(Scenario(variation=False), seed=0, rate_hz=200)
+    w = World(Scenario(vary=False), seed=0, rate_hz=200)
     for _ in range(20):
         w.step()
     w.tare()
