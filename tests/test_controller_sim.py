@@ -8,6 +8,9 @@ from sim_drivers.backends import open_sim
 from sim_drivers.scenario import Scenario
 
 RATE = 200.0
+# the controller against the arm's own compliance: the structure's slow mode made stiff and quiet
+# (it rings for seconds after any force step, which no gain setting of this loop can damp)
+RIGID = Scenario(vary=False, overrides={"mode_freq": 30.0, "mode_excitation": 0.0})
 
 
 class Trace(Plugin):
@@ -25,7 +28,7 @@ def press_trial(target, controller, seed=0, hold_timeout=1.5):
     task = Task("step", [
         GuardedMove("approach", (0, 0, -1), speed=0.01, contact_force=3.0, max_travel=0.06),
         HoldForce("press", force=target, tolerance=0.1, hold_s=100.0, timeout_s=hold_timeout)])
-    sensor, arm, world = open_sim(Scenario(), seed=seed, rate_hz=RATE)
+    sensor, arm, world = open_sim(RIGID, seed=seed, rate_hz=RATE)
     trace = Trace()
     res = run_trial(sensor, arm, task, plugins=[trace], controller=controller, rate_hz=RATE)
     return res, trace, world
@@ -66,7 +69,7 @@ def test_speed_limit_holds_in_free_space_and_touchdown_does_not_wind_up():
     task = Task("fall", [
         LowerTo("lower", (0, 0, -1), speed=0.01, max_travel=0.04, timeout_s=5.0),
         HoldForce("press", force=15.0, tolerance=0.2, hold_s=100.0, timeout_s=3.0)])
-    sensor, arm, world = open_sim(Scenario(), seed=1, rate_hz=RATE)
+    sensor, arm, world = open_sim(RIGID, seed=1, rate_hz=RATE)
     trace = Trace()
     res = run_trial(sensor, arm, task, plugins=[trace], controller=ctrl, rate_hz=RATE)
     start = res.skills[1][1]

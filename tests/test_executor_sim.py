@@ -55,13 +55,13 @@ def test_unrecoverable_anomaly_fails_safe(tmp_path, kind):
     assert res.outcome == "failure" and res.final_state == "failure"
     assert not world.assembled
     assert res.events[-2]["kind"] == kind and res.events[-1]["event"] == "failed"
-    # stopped: the tool holds its place (the compliant mount rings a little) instead of going on
-    # at the 4 to 10 mm/s it moved at, which would be 2 to 5 mm in this half second
+    # stopped: the tool holds its place (the arm's structure shakes it about 0.1 mm) instead of
+    # going on at the 4 to 10 mm/s it moved at, which would be 2 to 5 mm in this half second
     z = []
     for _ in range(100):
         world.step()
         z.append(world.pose[2])
-    assert np.ptp(z) < 5e-4
+    assert np.ptp(z) < 1.5e-3 and abs(np.mean(z[-20:]) - np.mean(z[:20])) < 1e-3
     trial = read_trial(tmp_path / "t")
     assert trial.outcome == "failure" and "gave up" in trial.meta["failure_reason"]
 

@@ -25,7 +25,9 @@ def test_open_sim_shares_one_world_in_lockstep():
 
 
 def test_arm_commands_move_the_tool_and_zero_tares():
-    sensor, arm, _ = open_sim(seed=2)
+    # a stiff, quiet structure: the arm then reaches its target to 0.1 mm
+    sensor, arm, _ = open_sim(Scenario(vary=False, overrides={"mode_freq": 30.0, "mode_excitation": 0.0}),
+                              seed=2)
     sensor.start()
     sample = sensor.read()
     assert np.max(np.abs(sample.wrench)) > 1.0            # bias and weight before the tare

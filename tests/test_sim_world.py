@@ -139,10 +139,14 @@ def test_saturation_is_flagged_and_clipped_to_the_full_scale():
     assert statuses[-1] == 0                                       # the impact is over
 
 
-def test_finer_physics_steps_give_the_same_trial_shape(nominal):
-    fine = run_scripted_trial(Scenario(overrides={"physics_hz": 4000.0}), seed=0, rate_hz=200)
+def test_finer_physics_steps_give_the_same_trial_shape():
+    # the structure's white shake is drawn per physics step (another realisation at 4 kHz): off
+    quiet = {"mode_excitation": 0.0}
+    nominal = run_scripted_trial(Scenario(overrides=quiet), seed=0, rate_hz=200)
+    fine = run_scripted_trial(Scenario(overrides={**quiet, "physics_hz": 4000.0}), seed=0, rate_hz=200)
     assert fine["outcome"] == "success"
     for a, b in zip(fine["skills"], nominal["skills"]):
-        assert abs(a["start"] - b["start"]) <= 10             # skill boundaries within 50 ms
+        # within 100 ms: the release is a force drop that may land on another cycle of the ringing
+        assert abs(a["start"] - b["start"]) <= 20
     peak_fine, peak = np.max(fine["wrench"][:, 2]), np.max(nominal["wrench"][:, 2])
     assert abs(peak_fine - peak) < 0.15 * peak
