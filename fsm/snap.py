@@ -7,6 +7,14 @@
 The guard must be among the plugins (the recoveries read the rim height and the contact force it
 keeps); `SnapAssembly(detect=False)` keeps it from raising anomalies itself.
 
+Two protocols, after the HIRO 2012 recordings: `protocol=1` (the default) approaches at a 22.5 deg
+pitch from 50 mm above the rim, rotates to 0 in contact (align) and pushes until the snaps release
+(insert); `protocol=2`, HIRO's second 2012 protocol (S-22 on), approaches at HIRO's 16.75 deg from
+55 mm at 10.5 mm/s (about 5.2 s, as HIRO), mates at 20 N (HIRO's level), hands over from align to insert on align's first tick
+(HIRO's one-sample rotation) and rotates in contact at 3 deg/s inside a long insert (about 6 s)
+that then pushes until the snaps release. The world must start at the protocol's pose
+(`sim_drivers.geometry.start_pose(protocol)`).
+
 Geometry and levels follow the simulated part (see the `sim_drivers` documentation): the tool
 starts `contact_distance` above the female part's rim at a 22.5 deg pitch, approaches straight
 down, rotates the pitch to 0 in contact, pushes until the snaps release (peak about 30 to 40 N)
@@ -25,16 +33,20 @@ Recoveries by kind (what the world needs; `diagnose` names the kind when the det
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
-from controllers import ForceWatchdog, Gains, HybridController, Limits, ToolLoad
+from controllers import ForceWatchdog, Gains, HybridController, Limits, Setpoint, ToolLoad
 from fsm.plugins import Event, Plugin
 from fsm.recovery import RecoveryRegistry
-from fsm.skills import GuardedMove, HoldForce, PushUntilSnap, RotateInContact
+from fsm.skills import GuardedMove, HoldForce, PushUntilSnap, RotateInContact, Skill
 from fsm.task import Task
 
 APPROACH_PITCH = np.deg2rad(22.5)
+# protocol: contact distance [m], approach speed [m/s], mating force [N] (HIRO's S-22 on mate
+# at about 20 N, S-01..21 at about 28 N)
+PROTOCOLS = {1: (0.05, 0.01, 25.0), 2: (0.055, 0.0105, 20.0)}
 UNRECOVERABLE = ("missing_part", "slip")
 
 
@@ -46,14 +58,14 @@ class SnapGuard(Plugin):
     than `jump_force` N from its running level, time constant `level_tau` s), missing_part (the
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
     below `lead_in_band` m above the rim), slip (insert travels more than
-    `slip_travel` m without a snap; the collision check is off during the insertion and the first
+    `slip_travel` m without a snap; the collision check is off while the insertion pushes (`pushing`) and the first
     `release_quiet_s` s of the mate: the snaps' release jolts the part sideways and sets the arm
     ringing; `seated_depth` m below the rim the part is through). Keeps the
     trial's first start pose, `rim_z` and the lateral force at the last contact,
     which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
     another plugin, e.g. the introspector, is to be the only detector)."""
 
-    def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=55.0, jump_force=12.0,
+    def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=45.0, jump_force=12.0,
                  level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008,
                  seated_depth=0.0022, high_hold_s=0.1, release_quiet_s=0.3, detect=True):
         self.detect, self.seated_depth, self.high_hold_s = detect, seated_depth, high_hold_s
@@ -63,6 +75,7 @@ class SnapGuard(Plugin):
         self.wedge_force, self.jump_force, self.level_tau = wedge_force, jump_force, level_tau
         self.overtravel, self.slip_travel = overtravel, slip_travel
         self.rim_z = None
+        self.pushing = lambda: True   # is the insertion pushing for the snap? (set by the kit)
         self._new_trial()
 
     def _new_trial(self):
@@ -88,7 +101,7 @@ class SnapGuard(Plugin):
 
     def _resting_high(self, skill: str, push: float, z: float, t: float) -> bool:
         """In contact above the rim for `high_hold_s` (a collision's push is shorter)."""
-        if skill not in ("approach", "align") or push <= 2.0 or not self._high(z):
+        if skill not in ("approach", "align", "insert") or push <= 2.0 or not self._high(z):
             self._high_since = None
             return False
         if self._high_since is None:
@@ -116,7 +129,7 @@ class SnapGuard(Plugin):
         self._level = [lx + (fx - lx) * gain, ly + (fy - ly) * gain]
         kind, why = None, ""
         # the snaps' release rattles the part sideways: no collision check around it
-        releasing = obs.skill == "insert" or (
+        releasing = (obs.skill == "insert" and self.pushing()) or (
             obs.skill == "mate" and obs.t - self._skill_t0 < self.release_quiet_s)
         if jump > self.jump_force and not releasing:
             kind, why = "collision", f"horizontal force jumped by {jump:.1f} N"
@@ -139,7 +152,7 @@ def diagnose(ctx, guard: SnapGuard) -> str:
     z, push = float(obs.state.pose[2]), float(obs.wrench[2])
     if rim is None:
         return "collision"
-    if skill in ("approach", "align") and push > 2.0 and guard._high(z):
+    if skill in ("approach", "align", "insert") and push > 2.0 and guard._high(z):
         return "misaligned"
     if skill == "approach" and z < rim - guard.overtravel:
         return "missing_part"
@@ -198,43 +211,132 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, trave
 
 
 class SnapInsert(PushUntilSnap):
-    """The insertion: done on the snap (force drop) or, as a backstop for a release the force
-    missed, once the tool is the guard's `seated_depth` m below the rim it measured (past every
-    release, about 1.6 to 1.9 mm, short of the seat, about 2.4 mm) after the force has built up
-    to `snap_peak` N (the snaps push back 30 to 40 N; a part sliding in a weak grip, 14 to 20 N,
+    """The insertion: done on the snap, a force drop by `drop` of the largest force of the last
+    `release_s` s once that has exceeded `min_peak` N (a release drops the force within a tick or
+    two; the arm's structure makes the force swing as much, but over a few hundred ms, and in a
+    jam it would otherwise pass for a snap), or, as a backstop for a release the force missed,
+    once the tool is the guard's `seated_depth` m below the rim it measured (past every release,
+    about 1.6 to 1.9 mm, short of the seat, about 2.4 mm) after the force has built up to
+    `snap_peak` N (the snaps push back 25 to 35 N; a part sliding in a weak grip, 14 to 20 N,
     goes as deep)."""
 
-    def __init__(self, guard: SnapGuard, snap_peak=25.0, **kwargs):
+    def __init__(self, guard: SnapGuard, snap_peak=25.0, release_s=0.05, **kwargs):
         super().__init__("insert", **kwargs)
-        self.guard, self.snap_peak = guard, snap_peak
+        self.guard, self.snap_peak, self.release_s = guard, snap_peak, release_s
+
+    def start(self, obs):
+        super().start(obs)
+        self._recent = deque()
 
     def done(self, obs):
-        if super().done(obs):
+        push = -float(obs.wrench[:3] @ self.direction)
+        self.peak = max(self.peak, push)
+        recent = self._recent
+        recent.append((obs.t, push))
+        while obs.t - recent[0][0] > self.release_s:
+            recent.popleft()
+        top = max(f for _, f in recent)
+        if top >= self.min_peak and push <= (1.0 - self.drop) * top:
             return True
         rim = self.guard.rim_z
         return (rim is not None and self.peak >= self.snap_peak
                 and float(obs.state.pose[2]) <= rim - self.guard.seated_depth)
 
 
-class SnapAssembly:
-    """The snap-assembly task with its guard, recoveries and a controller tuned for the part."""
+class HandOver(Skill):
+    """A skill that is done on its first tick, holding the pose it started at (HIRO's second 2012
+    protocol switches from its rotation to the insertion at once: a one-sample align)."""
 
-    def __init__(self, contact_distance=0.05, approach_speed=0.01, align_force=8.0,
-                 insert_force=60.0, insert_speed=0.004, mate_force=25.0, mate_hold_s=1.0,
-                 max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True):
+    def __init__(self, name):
+        self.name, self.timeout_s = name, 1.0
+
+    def setpoint(self, obs):
+        return Setpoint(pose=self.start_pose)
+
+    def done(self, obs):
+        return True
+
+
+class RotateAndInsert(SnapInsert):
+    """The long insertion of HIRO's second 2012 protocol: rotate `angle_index` to 0 at `rate` rad/s
+    while pressing with `press_force` N, hold `settle_s` once within `tolerance`, then push until
+    the snaps release (a SnapInsert: the snap is looked for only after the rotation)."""
+
+    def __init__(self, guard, rate, press_force, tolerance, settle_s, angle_index=4, **kwargs):
+        super().__init__(guard, **kwargs)
+        self.rate, self.press_force, self.tolerance = rate, press_force, tolerance
+        self.settle_s, self.angle_index = settle_s, angle_index
+
+    def start(self, obs):
+        super().start(obs)
+        self._upright_since = None
+        self._t = obs.t
+
+    def _rotating(self, t) -> bool:
+        return self._upright_since is None or t - self._upright_since < self.settle_s
+
+    def setpoint(self, obs):
+        pose = self.start_pose.copy()
+        a0 = pose[self.angle_index]
+        pose[self.angle_index] = a0 - np.sign(a0) * min(abs(a0), self.rate * obs.t_skill)
+        rotating = self._rotating(obs.t)
+        force = self.press_force if rotating else self.force
+        return Setpoint(pose=pose, wrench=np.array([0, 0, force, 0, 0, 0.0]),
+                        force_axes=(False, False, True, False, False, False), frame=self.frame,
+                        max_speed=None if rotating else self.speed)
+
+    def pushing(self) -> bool:
+        return self._upright_since is not None and not self._rotating(self._t)
+
+    def done(self, obs):
+        self._t = obs.t
+        if self._rotating(obs.t):
+            if self._upright_since is None and abs(obs.state.pose[self.angle_index]) <= self.tolerance:
+                self._upright_since = obs.t
+            self.peak = 0.0      # the rotation's contact force is no snap
+            self._recent.clear()
+            return False
+        return super().done(obs)
+
+
+class SnapAssembly:
+    """The snap-assembly task with its guard, recoveries and a controller tuned for the part;
+    `protocol` 1 or 2 (see the module docstring; contact distance, approach speed and mating
+    force default to the protocol's)."""
+
+    def __init__(self, contact_distance=None, approach_speed=None, align_force=8.0,
+                 insert_force=60.0, insert_speed=0.004, mate_force=None, mate_hold_s=1.0,
+                 max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True,
+                 protocol=1):
+        if protocol not in PROTOCOLS:
+            raise ValueError(f"SnapAssembly: protocol {protocol!r}, expected one of {sorted(PROTOCOLS)}")
+        default_distance, default_speed, default_mate = PROTOCOLS[protocol]
+        contact_distance = default_distance if contact_distance is None else contact_distance
+        approach_speed = default_speed if approach_speed is None else approach_speed
+        mate_force = default_mate if mate_force is None else mate_force
+        self.protocol = protocol
         self.guard = SnapGuard(contact_distance=contact_distance, detect=detect)
-        self.task = Task("snap_assembly", [
-            GuardedMove("approach", (0, 0, -1), speed=approach_speed, contact_force=3.0,
-                        max_travel=contact_distance + 0.01, timeout_s=15.0),
-            RotateInContact("align", 0.0, angle_index=4, rate=np.deg2rad(10.0),
-                            press_force=align_force, tolerance=np.deg2rad(0.5), settle_s=0.5,
-                            timeout_s=10.0),
-            SnapInsert(self.guard, force=insert_force, min_peak=15.0, drop=0.4, speed=insert_speed,
-                       timeout_s=8.0),
-            HoldForce("mate", force=mate_force, tolerance=3.0, hold_s=mate_hold_s, timeout_s=8.0),
-        ], max_retries=max_retries, meta={"task_params": {
-            "contact_distance": contact_distance, "approach_speed": approach_speed,
-            "align_force": align_force, "insert_force": insert_force, "insert_speed": insert_speed,
+        approach = GuardedMove("approach", (0, 0, -1), speed=approach_speed, contact_force=3.0,
+                               max_travel=contact_distance + 0.01, timeout_s=15.0)
+        insert = dict(force=insert_force, min_peak=20.0, drop=0.4, speed=insert_speed)
+        mate = HoldForce("mate", force=mate_force, tolerance=5.0, hold_s=mate_hold_s, timeout_s=8.0)
+        if protocol == 1:
+            skills = [approach,
+                      RotateInContact("align", 0.0, angle_index=4, rate=np.deg2rad(10.0),
+                                      press_force=align_force, tolerance=np.deg2rad(0.5),
+                                      settle_s=0.5, timeout_s=10.0),
+                      SnapInsert(self.guard, timeout_s=8.0, **insert), mate]
+        else:
+            skills = [approach, HandOver("align"),
+                      RotateAndInsert(self.guard, rate=np.deg2rad(3.0), press_force=align_force,
+                                      tolerance=np.deg2rad(0.5), settle_s=0.5, timeout_s=15.0,
+                                      **insert), mate]
+            # the collision check stays on while the long insertion rotates
+            self.guard.pushing = skills[2].pushing
+        self.task = Task("snap_assembly", skills, max_retries=max_retries, meta={"task_params": {
+            "protocol": protocol, "contact_distance": contact_distance,
+            "approach_speed": approach_speed, "align_force": align_force,
+            "insert_force": insert_force, "insert_speed": insert_speed,
             "mate_force": mate_force, "mate_hold_s": mate_hold_s}})
         self.recoveries = snap_recoveries(self.task, self.guard)
         self.tool = ToolLoad(tool_mass, tuple(tool_com))

@@ -26,6 +26,9 @@ Geometry of the task
 --------------------
 START_POSE      TCP 50 mm above the front slots' rim, pitch +22.5 deg (a positive pitch lifts
                 the back snaps: they sit width * sin(22.5 deg) = 11.5 mm above the TCP).
+                `start_pose(protocol)`: protocol 1 is that; protocol 2, HIRO's second 2012
+                protocol (S-22 on), starts 55 mm above the rim at HIRO's approach angle,
+                16.75 deg (HIRO's pitch -73.25 deg against about -90 deg mated).
 approach        straight down along base -z (NOMINAL_APPROACH_DIR); the front snaps touch the
                 rim when the TCP reaches FEMALE_ORIGIN z, i.e. after CONTACT_DISTANCE = 50 mm.
 align           rotate pitch from +22.5 deg to 0 about the TCP (keep the TCP where it is) while
@@ -45,6 +48,8 @@ CONTACT_DISTANCE = 0.05
 START_POSE = np.array([FEMALE_ORIGIN[0], FEMALE_ORIGIN[1], FEMALE_ORIGIN[2] + CONTACT_DISTANCE,
                        0.0, APPROACH_PITCH, 0.0])
 NOMINAL_APPROACH_DIR = np.array([0.0, 0.0, -1.0])
+# protocol: (approach pitch, TCP height above the rim at the start)
+PROTOCOLS = {1: (APPROACH_PITCH, CONTACT_DISTANCE), 2: (np.deg2rad(16.75), 0.055)}
 # the sensor origin in tool coordinates: above the part's centre (half the default width back)
 SENSOR_OFFSET = np.array([-0.015, 0.0, 0.07])
 # the tool's centre of mass (gripper and part below the sensor), tool coordinates
@@ -67,3 +72,11 @@ def sensor_to_base(wrench_s, pose) -> np.ndarray:
     rot = rpy_matrix(np.asarray(pose, float)[3:6])
     w = np.asarray(wrench_s, float)
     return np.concatenate([rot @ w[:3], rot @ w[3:6]])
+
+
+def start_pose(protocol: int = 1) -> np.ndarray:
+    """The TCP's start pose of a protocol (see PROTOCOLS)."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol {protocol!r}: expected one of {sorted(PROTOCOLS)}")
+    pitch, height = PROTOCOLS[protocol]
+    return np.array([FEMALE_ORIGIN[0], FEMALE_ORIGIN[1], FEMALE_ORIGIN[2] + height, 0.0, pitch, 0.0])

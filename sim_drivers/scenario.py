@@ -1,8 +1,9 @@
 """Scenarios: nominal or one anomaly kind, with trial-to-trial variation drawn from a seed.
 
 `Scenario(anomaly=None | "misaligned" | "wedged" | "missing_part" | "collision" | "slip",
-onset_s=None, vary=True, tolerances=Tolerances(), overrides={})`; `scenario.world_params(rng)`
-draws the trial.
+onset_s=None, vary=True, tolerances=Tolerances(), protocol=1, overrides={})`;
+`scenario.world_params(rng)` draws the trial, `scenario.start_pose` is where the tool starts
+(protocol 1 or 2, `sim_drivers.geometry.start_pose`).
 
 Variation (every trial with `vary`, the default): the world is drawn from the stated tolerances
 (`sim_drivers.tolerances.Tolerances`: part dimensions and friction, the female part's pose, the
@@ -34,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim_drivers.geometry import PROTOCOLS, start_pose
 from sim_drivers.params import WorldParams
 from sim_drivers.tolerances import Tolerances
 
@@ -47,6 +49,7 @@ class Scenario:
     onset_s: float | None = None
     vary: bool = True
     tolerances: Tolerances = field(default_factory=Tolerances)
+    protocol: int = 1
     overrides: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -61,9 +64,15 @@ class Scenario:
             if self.anomaly in ("misaligned", "missing_part"):
                 raise ValueError(f"Scenario.onset_s does not apply to {self.anomaly!r}: it is there "
                                  "from the start and manifests at the (expected) contact")
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"Scenario.protocol {self.protocol!r}: expected one of {sorted(PROTOCOLS)}")
         if not isinstance(self.tolerances, Tolerances):
             raise ValueError(f"Scenario.tolerances must be a Tolerances, got {type(self.tolerances).__name__}")
         WorldParams().with_(**self.overrides)  # fail early on unknown fields or bad values
+
+    @property
+    def start_pose(self) -> np.ndarray:
+        return start_pose(self.protocol)
 
     @property
     def recoverable(self) -> bool:

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from sim_drivers import physics as ph
-from sim_drivers.geometry import SENSOR_OFFSET, START_POSE, TOOL_COM, rpy_matrix
+from sim_drivers.geometry import SENSOR_OFFSET, TOOL_COM, rpy_matrix
 from sim_drivers.scenario import Scenario
 from sim_drivers.sensor_model import JR3Model
 
@@ -48,7 +48,7 @@ _TWIST = np.r_[ph.S_V:ph.S_V + 3, ph.S_REFV + 3:ph.S_REFV + 6]
 
 class World:
     def __init__(self, scenario: Scenario | None = None, seed: int = 0, rate_hz: float = 200.0,
-                 start_pose=START_POSE):
+                 start_pose=None):
         self.scenario = Scenario() if scenario is None else scenario
         if not isinstance(self.scenario, Scenario):
             raise ValueError(f"World.scenario must be a Scenario, got {type(scenario).__name__}")
@@ -69,7 +69,8 @@ class World:
         self._lo, self._hi = np.array(p.workspace_lo), np.array(p.workspace_hi)
         self._vmax = np.array([p.max_lin_vel] * 3 + [p.max_ang_vel] * 3)
         self._vmin = -self._vmax
-        start = _vector6(start_pose, "World.start_pose")
+        start = _vector6(self.scenario.start_pose if start_pose is None else start_pose,
+                         "World.start_pose")
         if not np.all(np.isfinite(start)):
             raise ValueError(f"World.start_pose: non-finite value in {start.tolist()}")
         start = np.clip(start, self._lo, self._hi)

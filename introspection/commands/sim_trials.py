@@ -35,11 +35,13 @@ def world_truth(world, rate_hz: float):
 
 def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = None, plugins=(),
                   detect: bool = True, realtime: bool = False, max_duration_s: float = 60.0,
-                  meta: dict | None = None, onset_s: float | None = None):
+                  meta: dict | None = None, onset_s: float | None = None, protocol: int = 1):
     """One snap-assembly trial on a fresh simulated world; returns (TrialResult, ground truth).
-    onset_s: when the anomaly is armed (a collision: when it strikes); the world's default if None."""
-    kit = SnapAssembly(detect=detect)
-    sensor, arm, world = open_sim(Scenario(anomaly=kind, onset_s=onset_s), seed=seed, rate_hz=rate_hz)
+    onset_s: when the anomaly is armed (a collision: when it strikes); the world's default if None.
+    protocol: 1, or 2 for HIRO's second 2012 protocol (task and start pose, `fsm.snap`)."""
+    kit = SnapAssembly(detect=detect, protocol=protocol)
+    scenario = Scenario(anomaly=kind, onset_s=onset_s, protocol=protocol)
+    sensor, arm, world = open_sim(scenario, seed=seed, rate_hz=rate_hz)
     truth = world_truth(world, rate_hz)
     try:
         result = run_trial(sensor, arm, kit.task, plugins=[kit.guard, *plugins],

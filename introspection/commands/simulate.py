@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (trial i uses seed + i)")
     parser.add_argument("--out", type=Path, required=True, help="folder to record the trials into")
     parser.add_argument("--rate", type=float, default=200.0, help="control and recording rate [Hz]")
+    parser.add_argument("--protocol", type=int, default=1, choices=(1, 2),
+                        help="1: the default task; 2: HIRO's second 2012 protocol (one-sample align, long insert)")
     parser.add_argument("--no-guard", action="store_true",
                         help="do not let the physical guard raise anomalies (no detection, no recovery)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -37,7 +39,7 @@ def write_json(path: Path, obj) -> None:
 
 
 def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 200.0,
-             detect: bool = True, progress: bool = False) -> list[dict]:
+             detect: bool = True, progress: bool = False, protocol: int = 1) -> list[dict]:
     """Record `trials` trials into `out`; returns one summary dict per trial (also in summary.json)."""
     if trials < 1:
         raise ValueError(f"--trials must be >= 1, got {trials}")
@@ -49,18 +51,20 @@ def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 2
     kinds = trial_kinds(anomaly, trials)
     for i, kind in enumerate(tqdm(kinds, desc="trials", unit="trial", disable=not progress)):
         folder = out / f"{i:04d}-{kind or 'nominal'}"
-        result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect)
+        result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect,
+                                      protocol=protocol)
         rows.append({"trial": folder.name, "seed": seed + i, "kind": kind,
                      "outcome": result.outcome, "reason": result.reason,
                      "assembled": truth["assembled"], "anomalies": result.anomalies,
                      "recoveries": result.recoveries, "duration_s": round(result.duration_s, 3)})
-        write_json(out / "summary.json", {"rate_hz": rate_hz, "trials": rows})
+        write_json(out / "summary.json", {"rate_hz": rate_hz, "protocol": protocol, "trials": rows})
     return rows
 
 
 def run(args) -> int:
     rows = simulate(args.trials, args.anomaly, args.seed, args.out, args.rate,
-                    detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty())
+                    detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
+                    protocol=args.protocol)
     done = sum(r["outcome"] == "success" for r in rows)
     print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
     return 0
