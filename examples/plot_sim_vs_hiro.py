@@ -1,27 +1,33 @@
-"""Plot a simulated nominal trial beside a real HIRO 2012 trial (wrench, pose, skill boundaries).
+"""Plot a simulated nominal trial beside a real HIRO 2012 trial of the same protocol (wrench, pose,
+skill boundaries).
 
-    python examples/plot_sim_vs_hiro.py [--seed S] [--trial 20121127-HIROSA-S-01] [--out FILE.png]
+    python examples/plot_sim_vs_hiro.py [--protocol 1|2] [--seed S] [--trial NAME] [--out FILE.png]
 
-The HIRO recordings are looked up in ../shared/data/hiro beside the checkout, or in the folder
-named by INTROSPECTION_HIRO_DATA. The simulated wrench is the sensor reading tared at the start
-pose (so the tool's weight shows when the tool rotates, as gravity is not compensated here).
+The simulated trial is what `introspect simulate --protocol P` records (the executor on the world
+drawn from its tolerances with seed S), its wrench tared at the start pose (the tool's weight
+shows when the tool rotates). The HIRO trial defaults to S-01 (protocol 1) or S-25 (protocol 2);
+the recordings are looked up in ../shared/data/hiro beside the checkout, or in the folder named
+by INTROSPECTION_HIRO_DATA.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import sys
+import tempfile
+import warnings
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from sim_drivers.scenario import Scenario  # noqa: E402
-from sim_drivers.scripted import run_scripted_trial  # noqa: E402
+from introspection.commands.sim_trials import run_sim_trial  # noqa: E402
+from introspection.datasets import load_trials  # noqa: E402
+
+DEFAULT_TRIALS = {1: "20121127-HIROSA-S-01", 2: "20121127-HIROSA-S-25"}
 
 
 def hiro_root() -> Path:
@@ -29,47 +35,43 @@ def hiro_root() -> Path:
     return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hiro"
 
 
-def load_hiro(folder: Path):
-    for name in ("R_Torques.dat", "R_CartPos.dat", "R_State.dat"):
-        if not (folder / name).is_file():
-            raise SystemExit(f"{folder}: missing {name}")
-    wr = np.loadtxt(folder / "R_Torques.dat")
-    pose = np.loadtxt(folder / "R_CartPos.dat")
-    starts = np.atleast_1d(np.loadtxt(folder / "R_State.dat"))
-    return wr, pose, starts
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--protocol", type=int, default=1, choices=(1, 2))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--trial", default="20121127-HIROSA-S-01")
+    ap.add_argument("--trial", help="HIRO trial folder name (default: one of the protocol)")
     ap.add_argument("--out", default="sim_vs_hiro.png")
     args = ap.parse_args(argv)
-    folder = hiro_root() / "success_2012" / args.trial
+    name = args.trial or DEFAULT_TRIALS[args.protocol]
+    folder = hiro_root() / "success_2012" / name
     if not folder.is_dir():
         raise SystemExit(f"HIRO trial not found: {folder} (set INTROSPECTION_HIRO_DATA)")
-    wr, pose, starts = load_hiro(folder)
-    sim = run_scripted_trial(Scenario(), seed=args.seed, rate_hz=200)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        real = load_trials(folder)[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        run_sim_trial(None, args.seed, 200.0, out=Path(tmp) / "t", protocol=args.protocol)
+        sim = load_trials(Path(tmp) / "t")[0]
 
     fig, ax = plt.subplots(3, 2, figsize=(14, 9), sharex="col")
-    panels = [("HIRO " + args.trial, wr[:, 0], wr[:, 1:], pose[:, 0], pose[:, 1:], starts),
-              (f"simulated nominal (seed {args.seed})", sim["t"], sim["wrench"], sim["t"],
-               sim["pose"], [sim["t"][min(s["start"], len(sim["t"]) - 1)] for s in sim["skills"]])]
-    for col, (title, t, w, tp, p, bounds) in enumerate(panels):
+    panels = [(f"HIRO {name}", real),
+              (f"simulated nominal, protocol {args.protocol} (seed {args.seed})", sim)]
+    for col, (title, trial) in enumerate(panels):
+        t, w, p = trial.t - trial.t[0], trial.wrench, trial.pose
         for i, n in enumerate(("Fx", "Fy", "Fz")):
-            ax[0, col].plot(t, w[:, i], label=n)
+            ax[0, col].plot(t, w[:, i], label=n, lw=0.8)
         for i, n in enumerate(("Mx", "My", "Mz")):
-            ax[1, col].plot(t, w[:, 3 + i], label=n)
+            ax[1, col].plot(t, w[:, 3 + i], label=n, lw=0.8)
         for i, n in enumerate(("x", "y", "z")):
-            ax[2, col].plot(tp, p[:, i] - p[0, i], label=f"{n} - {n}0")
+            ax[2, col].plot(t, p[:, i] - p[0, i], label=f"{n} - {n}0", lw=0.8)
         ax[0, col].set_title(title)
         ax[0, col].set_ylabel("force [N]")
         ax[1, col].set_ylabel("torque [N m]")
         ax[2, col].set_ylabel("position [m]")
         ax[2, col].set_xlabel("time [s]")
         for a in ax[:, col]:
-            for b in bounds:
-                a.axvline(b, color="k", ls="--", lw=0.8)
+            for s in trial.skills:
+                a.axvline(t[min(s.start, len(t) - 1)], color="k", ls="--", lw=0.8)
             a.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     out = Path(args.out)
@@ -77,8 +79,8 @@ def main(argv=None) -> int:
     fig.savefig(tmp, dpi=80)
     os.replace(tmp, out)
     print(f"wrote {out}; simulated skills: "
-          + ", ".join(f"{s['name']} {sim['t'][s['start']]:.2f} s" for s in sim["skills"])
-          + f"; peak Fz {sim['wrench'][:, 2].max():.1f} N (HIRO {wr[:, 3].max():.1f} N)")
+          + ", ".join(f"{s.name} {sim.t[s.start] - sim.t[0]:.2f} s" for s in sim.skills)
+          + f"; peak Fz {sim.wrench[:, 2].max():.1f} N (HIRO {real.wrench[:, 2].max():.1f} N)")
     return 0
 
 
