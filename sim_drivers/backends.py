@@ -18,9 +18,11 @@ and `sim_drivers.scripted`.
 How a skill can see its own end from the wrench (sensor frame, tared at the start pose) and pose:
 - approach: Fz > 3 N (first contact; nominally at the rim height, FEMALE_ORIGIN z).
 - align: pitch within 0.5 deg of 0 and the torque My settled (the back snaps touch at pitch 0).
-- insert: the snaps release: Fz falls below 60 % of its running peak after a peak above 15 N
-  (the peak is about 30 to 40 N), or the TCP is `release_depth` (~1.7 mm) below the rim.
-- mate: Fz within 3 N of the target (20 to 30 N) for a hold time.
+- insert: the snaps release: Fz falls within a tick or two below 60 % of a peak above 20 N
+  (the peak is about 25 to 35 N; the arm's structure swings the force as much, but over a few
+  hundred ms), or the TCP is `release_depth` (~1.7 mm) below the rim.
+- mate: Fz within 5 N of the target (20 to 30 N; the structure rings, sd 1 to 2 N) for a hold
+  time.
 """
 from __future__ import annotations
 

@@ -95,13 +95,15 @@ class WorldParams:
                     "youngs_modulus", "undercut", "beam_mass", "part_mass", "capture",
                     "top_radius", "engage_tilt", "seat_gap", "contact_stiffness", "seat_stiffness", "servo_lag",
                     "max_lin_vel", "max_ang_vel", "max_lin_acc", "max_ang_acc", "arm_stiffness", "arm_lateral_stiffness",
-                    "arm_mass", "mode_freq", "mode_mass", "tool_mass", "grip_force", "slip_damping", "max_slip",
+                    "arm_mass", "mode_freq", "mode_mass", "tool_mass", "grip_force", "slip_damping",
+                    "max_slip",
                     "jam_stiffness", "collision_duration", "sensor_hz", "filter_hz", "physics_hz"]
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"WorldParams.{name} must be > 0, got {getattr(self, name)!r}")
         nonneg = ["friction", "beam_damping", "chamfer", "contact_damping", "seat_damping",
-                  "arm_damping", "arm_lateral_damping", "seat_friction", "mode_damping", "mode_excitation", "noise_force", "noise_torque", "collision_force", "active_from"]
+                  "arm_damping", "arm_lateral_damping", "seat_friction", "mode_damping",
+                  "mode_excitation", "noise_force", "noise_torque", "collision_force", "active_from"]
         for name in nonneg:
             if getattr(self, name) < 0:
                 raise ValueError(f"WorldParams.{name} must be >= 0, got {getattr(self, name)!r}")

@@ -14,8 +14,9 @@ acceleration. A NaN, infinite or wrongly shaped command raises ValueError. Time 
 `step`: each call runs sensor_hz / rate_hz internal ticks (physics every sensor_hz / physics_hz).
 
 Force levels (default part): about 8 N per snap (P), peak insertion about 33 N for the four snaps
-(37 to 50 N read, with the arm's dynamics), release about 1.7 mm below the rim, seat 0.4 mm
-further; the seated stack takes 1e5 N/m, the arm mount 2e4 N/m along z and 1e5 N/m sideways.
+(25 to 50 N read, with the push speed and the arm's dynamics), release about 1.7 mm below the rim,
+seat 0.4 mm further; the seated stack takes 1e5 N/m, the arm mount 2e4 N/m along z and 1e5 N/m
+sideways, and the arm's structure rings at 1 to 2.5 Hz (a swing of 1 to 2 N sd in the mate).
 Good skill levels: 3 N contact threshold, 5 to 12 N while aligning (the slip anomaly's weak grip
 gives way from 14 N), 20 to 30 N to mate. The snaps only enter their slots with the part within
 3 deg of upright; tilted, they rest on the slot edges. Beyond 200 N axially the part slides in
