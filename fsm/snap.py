@@ -10,10 +10,10 @@ keeps); `SnapAssembly(detect=False)` keeps it from raising anomalies itself.
 Two protocols, after the HIRO 2012 recordings: `protocol=1` (the default) approaches at a 22.5 deg
 pitch from 50 mm above the rim, rotates to 0 in contact (align) and pushes until the snaps release
 (insert); `protocol=2`, HIRO's second 2012 protocol (S-22 on), approaches at HIRO's 16.75 deg from
-55 mm at 10.5 mm/s (about 5.2 s, as HIRO), mates at 20 N (HIRO's level), hands over from align to insert on align's first tick
-(HIRO's one-sample rotation) and rotates in contact at 3 deg/s inside a long insert (about 6 s)
-that then pushes until the snaps release. The world must start at the protocol's pose
-(`sim_drivers.geometry.start_pose(protocol)`).
+55 mm at 10.5 mm/s (about 5.2 s, as HIRO), hands over from align to insert on align's first tick
+(HIRO's one-sample rotation), rotates in contact at 3 deg/s inside a long insert (about 6 s) that
+then pushes until the snaps release, and mates at 20 N (HIRO's level). The world must start at
+the protocol's pose (`sim_drivers.geometry.start_pose(protocol)`).
 
 Geometry and levels follow the simulated part (see the `sim_drivers` documentation): the tool
 starts `contact_distance` above the female part's rim at a 22.5 deg pitch, approaches straight
@@ -58,9 +58,10 @@ class SnapGuard(Plugin):
     than `jump_force` N from its running level, time constant `level_tau` s), missing_part (the
     approach passes the rim by `overtravel` m without contact; a contact counts as misaligned only
     below `lead_in_band` m above the rim), slip (insert travels more than
-    `slip_travel` m without a snap; the collision check is off while the insertion pushes (`pushing`) and the first
-    `release_quiet_s` s of the mate: the snaps' release jolts the part sideways and sets the arm
-    ringing; `seated_depth` m below the rim the part is through). Keeps the
+    `slip_travel` m without a snap; the collision check is off while the insertion pushes
+    (`pushing`) and in the first `release_quiet_s` s of the mate: the snaps' release jolts the
+    part sideways and sets the arm ringing; `seated_depth` m below the rim the part is through).
+    Keeps the
     trial's first start pose, `rim_z` and the lateral force at the last contact,
     which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
     another plugin, e.g. the introspector, is to be the only detector)."""
