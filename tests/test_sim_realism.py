@@ -1,5 +1,6 @@
 """The realistic world: trial statistics, the structure's ringing, contact on all axes, the
 tolerance model, HIRO's second 2012 protocol, and the statistics beside the HIRO 2012 trials."""
+import json
 import math
 import warnings
 from pathlib import Path
@@ -8,6 +9,7 @@ import numpy as np
 import pytest
 
 from fsm.snap import SnapAssembly
+from introspection.cli import main
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials
 from sim_drivers.params import WorldParams
@@ -155,3 +157,17 @@ def test_simulated_statistics_lie_near_the_hiro_2012_trials(tmp_path):
         lo, hi = min(r[key] for r in real), max(r[key] for r in real)
         med = float(np.median([s[key] for s in sim]))
         assert 0.67 * lo <= med <= 1.5 * hi, (key, med, lo, hi)
+
+
+def test_simulate_records_protocol_two(tmp_path):
+    out = tmp_path / "sim"
+    assert main(["simulate", "--trials", "1", "--protocol", "2", "--seed", "3", "--out", str(out),
+                 "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["protocol"] == 2 and summary["trials"][0]["outcome"] == "success"
+    trial = load_trials(out)[0]
+    assert len(trial.segments("align")[0]) == 1
+    assert trial.meta["task_params"]["protocol"] == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", "--trials", "1", "--protocol", "3", "--out", str(tmp_path / "x")])
+    assert exc.value.code == 2
