@@ -91,15 +91,16 @@ def open_emulated(driver: str, options: dict, scenario: Scenario, seed: int):
 
 def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = None, plugins=(),
                   detect: bool = True, realtime: bool = False, max_duration_s: float = 60.0,
-                  meta: dict | None = None, onset_s: float | None = None, driver: str = "sim",
-                  driver_options: dict | None = None):
+                  meta: dict | None = None, onset_s: float | None = None, protocol: int = 1,
+                  driver: str = "sim", driver_options: dict | None = None):
     """One snap-assembly trial on a fresh simulated world; returns (TrialResult, ground truth).
     onset_s: when the anomaly is armed (a collision: when it strikes); the world's default if None.
+    protocol: 1, or 2 for HIRO's second 2012 protocol (task and start pose, `fsm.snap`).
     driver: "sim" (lockstep with the world at `rate_hz`) or a sensor driver whose protocol
     emulator streams the world (at 1 kHz, which paces the loop), so that a recording sees the
     signal path the robot will."""
-    kit = SnapAssembly(detect=detect)
-    scenario = Scenario(anomaly=kind, onset_s=onset_s)
+    kit = SnapAssembly(detect=detect, protocol=protocol)
+    scenario = Scenario(anomaly=kind, onset_s=onset_s, protocol=protocol)
     emulator, clock = None, None
     if driver == "sim":
         sensor, arm, world = open_sim(scenario, seed=seed, rate_hz=rate_hz)

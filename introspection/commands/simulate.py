@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "its protocol emulator (1 kHz: --rate 1000)")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="sensor driver option, repeatable (e.g. counts_per_force=1000000)")
+    parser.add_argument("--protocol", type=int, default=1, choices=(1, 2),
+                        help="1: the default task; 2: HIRO's second 2012 protocol (one-sample align, long insert)")
     parser.add_argument("--no-guard", action="store_true",
                         help="do not let the physical guard raise anomalies (no detection, no recovery)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -46,7 +48,7 @@ def write_json(path: Path, obj) -> None:
 
 
 def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 200.0,
-             detect: bool = True, progress: bool = False, driver: str = "sim",
+             detect: bool = True, progress: bool = False, protocol: int = 1, driver: str = "sim",
              driver_options: dict | None = None) -> list[dict]:
     """Record `trials` trials into `out`; returns one summary dict per trial (also in summary.json)."""
     if trials < 1:
@@ -60,19 +62,21 @@ def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 2
     for i, kind in enumerate(tqdm(kinds, desc="trials", unit="trial", disable=not progress)):
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect,
-                                      driver=driver, driver_options=driver_options)
+                                      protocol=protocol, driver=driver, driver_options=driver_options)
         rows.append({"trial": folder.name, "seed": seed + i, "kind": kind,
                      "outcome": result.outcome, "reason": result.reason,
                      "assembled": truth["assembled"], "anomalies": result.anomalies,
                      "recoveries": result.recoveries, "duration_s": round(result.duration_s, 3)})
-        write_json(out / "summary.json", {"rate_hz": rate_hz, "driver": driver, "trials": rows})
+        write_json(out / "summary.json", {"rate_hz": rate_hz, "protocol": protocol, "driver": driver,
+                                          "trials": rows})
     return rows
 
 
 def run(args) -> int:
     rows = simulate(args.trials, args.anomaly, args.seed, args.out, args.rate,
                     detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
-                    driver=args.driver, driver_options=dict(parse_option(t) for t in args.option))
+                    protocol=args.protocol, driver=args.driver,
+                    driver_options=dict(parse_option(t) for t in args.option))
     done = sum(r["outcome"] == "success" for r in rows)
     print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
     return 0
