@@ -1,3 +1,7 @@
+import matplotlib
+import matplotlib.colors
+import matplotlib.image
+import matplotlib.pyplot
 import numpy as np
 import pytest
 
@@ -6,26 +10,100 @@ from introspection.evaluation.metrics import expected_curve, roc_auc
 from introspection.plots import plot_loglik_curves, plot_roc, plot_trial, results_table
 
 PNG = b"\x89PNG\r\n\x1a\n"
+K = 3
 
 
-def test_figures_written_as_png(tmp_path):
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures the plot functions draw, kept open (the module closes each after saving)."""
+    from introspection import plots
+    kept, close = [], plots.plt.close
+    monkeypatch.setattr(plots.plt, "close", kept.append)
+    yield kept
+    for fig in kept:
+        close(fig)
+
+
+def _lines(ax):
+    return [(np.asarray(l.get_xdata(), float), np.asarray(l.get_ydata(), float)) for l in ax.get_lines()]
+
+
+def test_loglik_panels_draw_every_curve_the_expected_curve_and_its_threshold(tmp_path, figures):
     rng = np.random.default_rng(0)
     curves = [np.cumsum(rng.normal(-1, 0.2, 80 + i)) for i in range(5)]
     e = expected_curve(curves)
-    p1 = plot_loglik_curves(tmp_path / "f" / "fig3.png",
-                            {"approach": {"curves": curves, "mu": e.mu, "sigma": e.sigma,
-                                          "anomalous": [curves[0] * 2]}}, k=3, rate_hz=200)
-    p2 = plot_roc(tmp_path / "roc.png", {"a": roc_auc([0, 1], [2, 3]), "b": roc_auc([0, 2], [1, 3])})
-    n = 100
-    tr = Trial("t", 200.0, np.arange(n) / 200, rng.normal(size=(n, 6)), np.zeros((n, 6)),
-               [Segment("approach", 0, 40), Segment("align", 40, 41), Segment("insert", 41, n)],
-               anomaly={"kind": "wedged", "onset_s": 0.3})
-    p3 = plot_trial(tmp_path / "trial.png", tr, alarms_s=[0.35])
-    for p in (p1, p2, p3):
-        assert p.read_bytes()[:8] == PNG
-    assert sorted(x.name for x in tmp_path.rglob("*") if x.is_file()) == ["fig3.png", "roc.png", "trial.png"]
+    panels = {"approach": {"curves": curves, "mu": e.mu, "sigma": e.sigma, "anomalous": [curves[0] * 2]},
+              "insert": {"curves": curves[:2], "mu": e.mu[:60], "sigma": e.sigma[:60]}}
+    path = plot_loglik_curves(tmp_path / "f" / "fig3.png", panels, k=K, rate_hz=200)
+    assert path.read_bytes()[:8] == PNG
+    (fig,) = figures
+    assert [ax.get_title() for ax in fig.axes] == ["approach", "insert"]
+    for ax, (name, d) in zip(fig.axes, panels.items()):
+        lines = _lines(ax)
+        drawn = d["curves"] + d.get("anomalous", [])
+        assert len(lines) == len(drawn) + 2  # the curves, mu(t) and the threshold
+        for (x, y), c in zip(lines, drawn):
+            np.testing.assert_array_equal(y, c)
+            np.testing.assert_allclose(x, np.arange(len(c)) / 200)  # seconds in the skill
+        np.testing.assert_array_equal(lines[-2][1], d["mu"])
+        np.testing.assert_allclose(lines[-1][1], d["mu"] - K * d["sigma"])
+    assert matplotlib.colors.to_hex(fig.axes[0].get_lines()[5].get_color()) == matplotlib.colors.to_hex("tab:red")
+
+
+def test_roc_plot_draws_each_configurations_points_and_names_its_auc(tmp_path, figures):
+    rocs = {"a": roc_auc([0, 1], [2, 3]), "b": roc_auc([0, 2], [1, 3])}
+    plot_roc(tmp_path / "roc.png", rocs)
+    (ax,) = figures[0].axes
+    lines = _lines(ax)
+    assert len(lines) == 3  # two configurations and the chance diagonal
+    for (x, y), d in zip(lines, rocs.values()):
+        np.testing.assert_array_equal(np.c_[x, y], np.asarray(d["roc"], float))
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        f"a (AUC {rocs['a']['auc']:.3f})", f"b (AUC {rocs['b']['auc']:.3f})"]
     with pytest.raises(ValueError, match="roc"):
         plot_roc(tmp_path / "bad.png", {"a": {"roc": [1, 2, 3], "auc": 0.5}})
+
+
+def _trial():
+    rng = np.random.default_rng(0)
+    n = 100
+    return Trial("t", 200.0, np.arange(n) / 200, rng.normal(size=(n, 6)), np.zeros((n, 6)),
+                 [Segment("approach", 0, 40), Segment("align", 40, 40), Segment("insert", 40, n)],
+                 anomaly={"kind": "wedged", "onset_s": 0.3})
+
+
+def test_trial_plot_draws_the_wrench_skill_bands_onset_and_alarms(tmp_path, figures):
+    tr = _trial()
+    plot_trial(tmp_path / "trial.png", tr, alarms_s=[0.35, 0.4])
+    axf, axm = figures[0].axes
+    for ax, cols in ((axf, range(3)), (axm, range(3, 6))):
+        lines = _lines(ax)
+        for (x, y), j in zip(lines, cols):
+            np.testing.assert_array_equal(x, tr.t)
+            np.testing.assert_array_equal(y, tr.wrench[:, j])
+        # then the onset (red) and the two alarms (black, dashed), vertical at their times
+        assert [x[0] for x, _ in lines[3:]] == [0.3, 0.35, 0.4]
+        assert [l.get_linestyle() for l in ax.get_lines()[4:]] == ["--", "--"]
+        # one band per non-empty skill: approach 0 .. 0.2 s, insert 0.2 .. 0.495 s
+        bands = sorted((p.get_x(), p.get_x() + p.get_width()) for p in ax.patches)
+        np.testing.assert_allclose(bands, [(0.0, 0.2), (0.2, 0.495)])
+    assert [t.get_text() for t in axf.texts] == ["approach", "insert"]
+
+
+def test_the_written_trial_image_shows_the_red_onset_line(tmp_path):
+    """Pixel statistics of the saved file: the anomaly onset is the only tab:red in the figure."""
+    tr = _trial()
+    with_onset = matplotlib.image.imread(plot_trial(tmp_path / "a.png", tr))
+    without = matplotlib.image.imread(plot_trial(tmp_path / "b.png", Trial(**{**tr.__dict__, "anomaly": None})))
+    red = np.array(matplotlib.colors.to_rgb("tab:red"))
+
+    def red_pixels(img):
+        return int((np.abs(img[..., :3] - red).max(axis=2) < 0.03).sum())
+
+    assert with_onset.shape[2] in (3, 4) and with_onset.shape[0] > 300
+    assert red_pixels(without) == 0
+    assert red_pixels(with_onset) > 2 * with_onset.shape[0] * 0.5  # two axes' worth of a vertical line
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.png", "b.png"]
 
 
 def test_results_table_from_crossval_json():
