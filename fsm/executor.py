@@ -1,4 +1,5 @@
-"""The executor: runs a task's chart on a sensor and an arm, one control tick at a time.
+"""The executor: runs a task's chart on a sensor and an arm, one control tick at a time
+(docs/architecture.md, one tick).
 
 One tick: read the sensor, read the arm, compute the contact wrench, get the skill's (or the
 recovery's) set-point, step the controller and command the arm, call the plugins, record the row,

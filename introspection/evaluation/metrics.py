@@ -1,4 +1,4 @@
-"""Evaluation metrics on cumulative log-likelihood curves (ALGORITHM.md section 6), pure numpy.
+"""Evaluation metrics on cumulative log-likelihood curves (docs/algorithm.md section 6), pure numpy.
 
 - Skill identification: the skill's true model must have the strictly largest cumulative
   log-likelihood at the end of the segment. Decision time: the earliest frame from which it stays
@@ -224,7 +224,7 @@ def roc_auc(nominal_scores, anomalous_scores) -> dict:
 
 def summary(identifications: Iterable[Identification], nominal_scores=None, anomalous_scores=None,
             skills: Iterable[str] | None = None) -> dict:
-    """The evaluate JSON of DESIGN.md: per-skill accuracy and decision time, overall accuracy and,
+    """The evaluate JSON (docs/architecture.md): per-skill accuracy and decision time, overall accuracy and,
     when both score sets are given, the anomaly ROC and AUC (else ``"anomaly": None``)."""
     out = aggregate_identification(identifications, skills)
     have = nominal_scores is not None and anomalous_scores is not None

@@ -99,7 +99,8 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
 
 
 def result_json(scored: Scored, skills: Sequence[str]) -> dict:
-    """The evaluate JSON of DESIGN.md, with counts of what was skipped and the trial scores."""
+    """The evaluate JSON (docs/architecture.md, files on disk), with counts of what was skipped
+    and the trial scores."""
     have = scored.nominal_scores and scored.anomalous_scores
     out = summary(scored.identifications,
                   list(scored.nominal_scores.values()) if have else None,

@@ -1,11 +1,11 @@
 """The HDP part of the blocked Gibbs sweep: table counts, override variables, the concentrations
-gamma, alpha + kappa and rho, and the draws of beta, pi_0 and pi (ALGORITHM.md section 2).
+gamma, alpha + kappa and rho, and the draws of beta, pi_0 and pi (docs/algorithm.md section 2).
 
 Compiled with numba; random numbers come from numba's generator, which the sweep seeds from the
 caller's `numpy.random.Generator` (`seed`), so a seed still fixes every result.
 
 Each concentration update is a Markov kernel that leaves its exact conditional posterior
-invariant. Two go beyond the step-by-step list of ALGORITHM.md, because its model draws the
+invariant. Two go beyond the step-by-step list of Fox et al., because its model draws the
 initial distribution pi_0 ~ Dir(alpha beta) with alpha = (1 - rho)(alpha + kappa):
 
 - the initial row's tables enter the alpha + kappa update through auxiliary variables of their

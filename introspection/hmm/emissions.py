@@ -1,4 +1,5 @@
-"""Emission models as Bayesian linear regressions with a matrix-normal inverse-Wishart prior.
+"""Emission models as Bayesian linear regressions with a matrix-normal inverse-Wishart prior
+(docs/algorithm.md sections 1 and 3).
 
 Both emissions share one code path. The VAR(r) emission regresses y_t on the lag vector
 psi_t = [y_{t-1}; ...; y_{t-r}] (m = d r). The Gaussian emission is the same regression on the

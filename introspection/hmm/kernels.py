@@ -1,4 +1,4 @@
-"""Numba kernels of the blocked Gibbs sweep and of scoring.
+"""Numba kernels of the blocked Gibbs sweep and of scoring (docs/algorithm.md sections 2 to 4).
 
 Random numbers are drawn by the caller from its `numpy.random.Generator` and passed in, so a seed
 fixes every result regardless of numba's own generator.

@@ -1,4 +1,5 @@
-"""The weak-limit sticky HDP-HMM with VAR(r) or Gaussian emissions, fitted by blocked Gibbs sampling."""
+"""The weak-limit sticky HDP-HMM with VAR(r) or Gaussian emissions, fitted by blocked Gibbs sampling
+(the model, its priors and one sweep: docs/algorithm.md sections 1 and 2)."""
 from __future__ import annotations
 
 import sys

@@ -1,4 +1,4 @@
-"""Posterior predictive scoring with a set of HMM parameter samples.
+"""Posterior predictive scoring with a set of HMM parameter samples (docs/algorithm.md section 4).
 
 Shared by `StickyHDPHMM` and the skill library: any set of samples of (whitening matrices,
 normalisers, initial and transition log-probabilities) over one regression design scores the same
