@@ -61,3 +61,24 @@ def test_feature_noise_reads_the_noise_and_the_resolution():
     got = feature_noise([noisy[:2000], noisy[2000:]])
     assert got[0] == pytest.approx(0.2, rel=0.08)
     assert got[1] == pytest.approx(step / np.sqrt(12), rel=1e-9)
+
+
+def test_outlier_contamination_is_the_exact_mixture_and_bounds_a_frame():
+    from introspection.skills.scorer import OUTLIER_BOX
+
+    rng = np.random.default_rng(6)
+    S = np.diag([0.01, 0.02])
+    A = np.zeros((2, 1))
+    eps = 1e-3
+    sc = var_scorer(A, S, 0)
+    sc.outlier_rate = eps
+    y = rng.normal(0, 0.1, size=(5, 2))
+    y[2] = [6.0, -7.0]                                    # one frame far outside every state
+    u = 1.0 / (2 * OUTLIER_BOX) ** 2
+    steps = [np.log((1 - eps) * multivariate_normal(np.zeros(2), S).pdf(v) + eps * u) for v in y]
+    np.testing.assert_allclose(sc.cumulative(y), np.cumsum(steps), rtol=1e-10)
+    plain = var_scorer(A, S, 0).cumulative(y)
+    assert np.diff(plain)[1] < -1000                      # the odd frame alone costs thousands of nats
+    assert np.diff(sc.cumulative(y))[1] >= np.log(eps * u) - 1e-9   # contaminated: at most -log(eps u)
+    with pytest.raises(ValueError, match="outlier_rate"):
+        SkillScorer.from_arrays(0, {**sc.to_arrays(), "outlier_rate": np.asarray(1.5)}, "here")

@@ -110,14 +110,27 @@ def ffbs(ll, offsets, pi0, Pi, u):
 
 
 @njit(cache=True)
-def forward_step(la, log_pi0, log_Pi, ll, n, first, nxt):
+def contaminated(ll, log_keep, log_out):
+    """A state's log-likelihood under the emission (1 - eps) p(y | k) + eps p_out(y), with
+    log_keep = log(1 - eps) and log_out = log(eps p_out(y)) (-inf: no contamination)."""
+    a = ll + log_keep
+    if log_out == -np.inf:
+        return a
+    if a >= log_out:
+        return a + math.log1p(math.exp(log_out - a))
+    return log_out + math.log1p(math.exp(a - log_out))
+
+
+@njit(cache=True)
+def forward_step(la, log_pi0, log_Pi, ll, n, first, nxt, log_keep, log_out):
     """One step of the forward recursion over the first n states, in log space and in place: la
     (the filtered log-probabilities of the previous frame) becomes this frame's, from the frame's
-    state log-likelihoods ll; returns the step's log normaliser, log p(y_t | y_1..t-1). With
-    `first`, the initial distribution log_pi0 starts the recursion. nxt: scratch of >= n."""
+    state log-likelihoods ll (each contaminated by an outlier density, see `contaminated`);
+    returns the step's log normaliser, log p(y_t | y_1..t-1). With `first`, the initial
+    distribution log_pi0 starts the recursion. nxt: scratch of >= n."""
     if first:
         for k in range(n):
-            nxt[k] = log_pi0[k] + ll[k]
+            nxt[k] = log_pi0[k] + contaminated(ll[k], log_keep, log_out)
     else:
         for k in range(n):
             m = -np.inf
@@ -129,7 +142,7 @@ def forward_step(la, log_pi0, log_Pi, ll, n, first, nxt):
                 acc = 0.0
                 for j in range(n):
                     acc += math.exp(la[j] + log_Pi[j, k] - m)
-                nxt[k] = m + math.log(acc) + ll[k]
+                nxt[k] = m + math.log(acc) + contaminated(ll[k], log_keep, log_out)
             else:
                 nxt[k] = -np.inf
     c = lse(nxt[:n])
@@ -139,10 +152,11 @@ def forward_step(la, log_pi0, log_Pi, ll, n, first, nxt):
 
 
 @njit(cache=True)
-def forward_cumulative(ll, log_pi0, log_Pi):
+def forward_cumulative(ll, log_pi0, log_Pi, log_keep, log_out):
     """Prefix log-likelihoods log p(y_1..t) of one sequence, in log space: (T,).
 
-    One forward pass; the running sum of the log normalisers gives every prefix.
+    One forward pass; the running sum of the log normalisers gives every prefix. log_keep,
+    log_out: the outlier contamination of `forward_step` (0 and -inf for none).
     """
     T, L = ll.shape
     out = np.empty(T)
@@ -150,7 +164,7 @@ def forward_cumulative(ll, log_pi0, log_Pi):
     nxt = np.empty(L)
     total = 0.0
     for t in range(T):
-        total += forward_step(la, log_pi0, log_Pi, ll[t], L, t == 0, nxt)
+        total += forward_step(la, log_pi0, log_Pi, ll[t], L, t == 0, nxt, log_keep, log_out)
         out[t] = total
     return out
 

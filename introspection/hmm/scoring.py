@@ -13,10 +13,13 @@ from introspection.hmm.emissions import design
 from introspection.hmm.kernels import forward_cumulative, state_loglik
 
 
-def sample_cumulative(W, lognorm, log_pi0, log_Pi, order, y) -> np.ndarray:
+def sample_cumulative(W, lognorm, log_pi0, log_Pi, order, y, log_keep: float = 0.0,
+                      log_out: float = -np.inf) -> np.ndarray:
     """Prefix log-likelihoods of y under every sample: (S, T - order).
 
     W: (S, L, d, p), lognorm: (S, L), log_pi0: (S, L), log_Pi: (S, L, L); y: (T, d), T > order.
+    log_keep, log_out: an outlier density mixed into every state's emission (none by default;
+    `kernels.contaminated`).
     """
     X = design(y, order)
     S, L, d, p = W.shape
@@ -24,7 +27,7 @@ def sample_cumulative(W, lognorm, log_pi0, log_Pi, order, y) -> np.ndarray:
     out = np.empty((S, X.shape[0]))
     for s in range(S):
         ll = state_loglik(P[:, s * L * d:(s + 1) * L * d], lognorm[s], d)
-        out[s] = forward_cumulative(ll, log_pi0[s], log_Pi[s])
+        out[s] = forward_cumulative(ll, log_pi0[s], log_Pi[s], log_keep, log_out)
     return out
 
 

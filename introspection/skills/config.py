@@ -79,7 +79,9 @@ class TrainingSettings:
     row that raise an anomaly (the operating point the calibration is made for); noise_floor:
     every state's residual covariance is widened by (noise_floor x the recordings' own noise sd
     per feature)^2, so that differences below the sensor's noise and resolution are no outliers
-    (0: the sampler's covariances as they are).
+    (0: the sampler's covariances as they are); outlier_rate: the share eps of frames scored as
+    outliers, uniform over the standardised feature box (`SkillScorer`): one frame no state
+    explains costs a bounded number of nats (0: none, the paper's).
     """
 
     sweeps: int = 500
@@ -98,6 +100,7 @@ class TrainingSettings:
     false_alarm_rate: float = 0.05
     consecutive: int = 3
     noise_floor: float = 1.0
+    outlier_rate: float = 1e-3
     seed: int = 0
 
     def __post_init__(self):
@@ -120,6 +123,8 @@ class TrainingSettings:
             raise ValueError(f"false_alarm_rate must lie in (0, 1), not {self.false_alarm_rate!r}")
         if int(self.consecutive) != self.consecutive or self.consecutive < 1:
             raise ValueError(f"consecutive must be a whole number >= 1, not {self.consecutive!r}")
+        if not 0 <= self.outlier_rate < 1:
+            raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
         if not self.noise_floor >= 0:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
 

@@ -45,13 +45,15 @@ class Verdict:
 
 
 @njit(cache=True)
-def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, hi, la, cum, first):
+def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, hi, la, cum, first,
+                     log_keep, log_out):
     """Advance the (model, sample) filters pairs[lo:hi] by one frame x = [psi; y], updating la
     and cum in place.
 
     W: (R, p) the whitening rows of every reachable state of every sample, stacked in the order
     of `pairs`; row0[m, s]: where sample s of model m begins in W (its states' d rows follow one
     another), so the filters of a range own one block of rows: one matrix-vector product.
+    log_keep[m], log_out[m]: model m's outlier contamination (`SkillScorer.contamination`).
     """
     L = lognorm.shape[2]
     d = W.shape[0] // max(1, n_states.sum())
@@ -70,7 +72,8 @@ def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, 
             for i in range(base + k * d, base + (k + 1) * d):
                 acc += r[i] * r[i]
             ll[k] = lognorm[m, s, k] - 0.5 * acc
-        cum[m, s] += forward_step(la[m, s], log_pi0[m, s], log_Pi[m, s], ll, n, first, nxt)
+        cum[m, s] += forward_step(la[m, s], log_pi0[m, s], log_Pi[m, s], ll, n, first, nxt,
+                                  log_keep[m], log_out[m])
 
 
 @njit(cache=True)
@@ -164,6 +167,7 @@ class Introspector:
         self.log_Pi = np.full((M, S, L, L), -np.inf)
         self.n_states = np.zeros((M, S), dtype=np.int64)
         self.n_samples = np.array([len(s) for s in scorers], dtype=np.int64)
+        self.log_keep, self.log_out = (np.array(c) for c in zip(*(sc.contamination for sc in scorers)))
         for m, sc in enumerate(scorers):
             n, l = sc.W.shape[:2]
             self.lognorm[m, :n, :l] = sc.lognorm
@@ -266,7 +270,8 @@ class Introspector:
         hi = self.chunks[self._done]
         if hi > lo:
             _forward_filters(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi,
-                             self.n_states, self.pairs, lo, hi, self._la, self._cum, first)
+                             self.n_states, self.pairs, lo, hi, self._la, self._cum, first,
+                             self.log_keep, self.log_out)
         if self._done < len(self.chunks) - 1:
             return None
         self._pending = None

@@ -9,6 +9,8 @@ from scipy.special import logsumexp
 from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
 
 _FIELDS = ("W", "lognorm", "log_pi0", "log_Pi")
+# half-width, in standardised units, of the box over which outlier frames are uniform
+OUTLIER_BOX = 10.0
 
 
 def _evenly(n: int, k: int) -> np.ndarray:
@@ -23,7 +25,11 @@ class SkillScorer:
 
     Each sample keeps only its occupied states, padded to a common count with states that cannot
     be entered (log-probability -inf), so both the offline and the per-tick forward pass do work
-    in proportion to the states the data actually use.
+    in proportion to the states the data actually use. With `outlier_rate` eps > 0 every state's
+    emission is scored as (1 - eps) p(y | k) + eps u(y), u uniform over the box of +-OUTLIER_BOX
+    standardised units: a frame no state explains costs at most -log(eps u) nats instead of
+    thousands, so a brief event no training segment had (a snap releasing a little late) moves
+    the curve by a bounded step while a sustained anomaly still sinks it frame after frame.
     """
 
     order: int
@@ -31,10 +37,19 @@ class SkillScorer:
     lognorm: np.ndarray  # (S, L)
     log_pi0: np.ndarray  # (S, L)
     log_Pi: np.ndarray   # (S, L, L)
+    outlier_rate: float = 0.0
 
     @property
     def dim(self) -> int:
         return self.W.shape[2]
+
+    @property
+    def contamination(self) -> tuple[float, float]:
+        """(log(1 - eps), log(eps u)) for the forward recursion; (0, -inf) without outliers."""
+        eps = float(self.outlier_rate)
+        if eps <= 0:
+            return 0.0, -np.inf
+        return float(np.log1p(-eps)), float(np.log(eps) - self.dim * np.log(2 * OUTLIER_BOX))
 
     def __len__(self) -> int:
         return self.W.shape[0]
@@ -44,7 +59,8 @@ class SkillScorer:
         y = np.asarray(y, dtype=np.float64)
         if len(y) <= self.order:
             return np.zeros(len(y))
-        per_sample = sample_cumulative(self.W, self.lognorm, self.log_pi0, self.log_Pi, self.order, y)
+        per_sample = sample_cumulative(self.W, self.lognorm, self.log_pi0, self.log_Pi, self.order, y,
+                                       *self.contamination)
         return mixture_cumulative(per_sample, self.order)
 
     @classmethod
@@ -82,7 +98,7 @@ class SkillScorer:
                 W[s, k, :, :-d] = Wy_new @ np.linalg.solve(Wy, Wpsi)
                 W[s, k, :, -d:] = Wy_new
                 lognorm[s, k] = -np.log(np.diag(L)).sum() - 0.5 * d * np.log(2 * np.pi)
-        return SkillScorer(self.order, W, lognorm, self.log_pi0.copy(), self.log_Pi.copy())
+        return SkillScorer(self.order, W, lognorm, self.log_pi0.copy(), self.log_Pi.copy(), self.outlier_rate)
 
     @classmethod
     def _stack(cls, order: int, samples) -> "SkillScorer":
@@ -121,7 +137,8 @@ class SkillScorer:
             return cls(0, W, lognorm, np.log(hmm.startprob_)[None], np.log(hmm.transmat_)[None])
 
     def to_arrays(self) -> dict:
-        return {name: getattr(self, name) for name in _FIELDS}
+        return {**{name: getattr(self, name) for name in _FIELDS},
+                "outlier_rate": np.asarray(self.outlier_rate, dtype=float)}
 
     @classmethod
     def from_arrays(cls, order: int, arrays: dict, where: str) -> "SkillScorer":
@@ -138,4 +155,7 @@ class SkillScorer:
                 raise ValueError(f"{where}: {name} has shape {arr.shape}, expected {shape}")
         if p != d * order + d and not (order == 0 and p == d + 1):
             raise ValueError(f"{where}: W has {p} columns, which fits no VAR({order}) of dimension {d}")
-        return cls(order, W, lognorm, log_pi0, log_Pi)
+        outlier = float(np.asarray(arrays.get("outlier_rate", 0.0)))
+        if not 0 <= outlier < 1:
+            raise ValueError(f"{where}: outlier_rate {outlier} must lie in [0, 1)")
+        return cls(order, W, lognorm, log_pi0, log_Pi, outlier)
