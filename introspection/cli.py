@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                  "skill identification, decision times and anomaly ROC of a trained library on trials"),
     "crossval": ("introspection.commands.crossval",
                  "the paper's Table I and ROC by outer k-fold cross-validation over configurations"),
+    "import": ("introspection.commands.import_bags",
+               "ROS bags (ROS 1, ROS 2 SQLite or MCAP) to trials in the project's format"),
 }
 
 

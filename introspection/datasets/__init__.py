@@ -1,8 +1,11 @@
-"""Trials: the project's own format (reader and writer), the HIRO loader, and loading a whole tree."""
+"""Trials: the project's own format (reader and writers), the HIRO and ROS bag loaders, and loading a
+whole tree."""
 from .hiro import read_hiro_trial
 from .loader import find_trial_folders, load_trials, read_any_trial
+from .rosbag import BagTopics, read_bag
 from .trial import Segment, Trial, TrialError
+from .trial_folder import write_trial
 from .trial_format import TrialWriter, read_trial
 
-__all__ = ["Segment", "Trial", "TrialError", "TrialWriter", "find_trial_folders", "load_trials",
-           "read_any_trial", "read_hiro_trial", "read_trial"]
+__all__ = ["BagTopics", "Segment", "Trial", "TrialError", "TrialWriter", "find_trial_folders",
+           "load_trials", "read_any_trial", "read_bag", "read_hiro_trial", "read_trial", "write_trial"]

@@ -1,11 +1,11 @@
 """Load every trial under a path: a dataset folder, a group folder or one trial folder, in the
-project's own format (``trial.json``) or the HIRO layout (``R_Torques.dat``)."""
+project's own format (``trial.json``) or the HIRO layout (``R_Torques.dat``), or one ROS bag."""
 from __future__ import annotations
 
 import warnings
 from pathlib import Path
 
-from . import hiro
+from . import hiro, rosbag
 from .trial import Trial, TrialError
 from .trial_format import TRIAL_JSON, read_trial
 
@@ -42,12 +42,19 @@ def read_any_trial(folder) -> Trial:
     return hiro.read_hiro_trial(folder)
 
 
-def load_trials(path, skip_bad: bool = False, min_skill_samples: int = 0) -> list[Trial]:
+def load_trials(path, skip_bad: bool = False, min_skill_samples: int = 0,
+                topics: rosbag.BagTopics | None = None) -> list[Trial]:
     """All trials under ``path`` sorted by name.
 
     A trial that cannot be read raises a TrialError naming its folder, or with ``skip_bad`` is left
     out with a warning. Skills shorter than ``min_skill_samples`` are dropped from every trial.
+    A ROS bag (a ``.bag`` file or a ROS 2 bag folder) is one trial, read with ``topics``.
     """
+    if rosbag.is_bag(path):
+        if topics is None:
+            raise TrialError(f"{path}: a ROS bag needs its topics (BagTopics: wrench, pose, skill)")
+        trial = rosbag.read_bag(path, topics)
+        return [trial.without_short_skills(min_skill_samples) if min_skill_samples > 0 else trial]
     folders = find_trial_folders(path)
     if not folders:
         raise TrialError(f"{path}: no trial folders (with {TRIAL_JSON} or {hiro.TORQUES}) found")

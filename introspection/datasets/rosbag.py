@@ -1,0 +1,240 @@
+"""Trials from ROS bags (ROS 1 ``.bag``, ROS 2 with SQLite or MCAP storage), read with the
+pure-Python ``rosbags`` library (no ROS install; the ``ros`` extra).
+
+A bag gives one trial: a row at every stamp of the wrench topic (``geometry_msgs/WrenchStamped``),
+the pose topic (``geometry_msgs/PoseStamped``) interpolated to those stamps (position linearly,
+orientation by spherical interpolation, then roll, pitch, yaw with R = Rz(yaw) Ry(pitch) Rx(roll)),
+and the skill segments from a ``std_msgs/String`` topic (each message names the skill that starts
+at its time) or from a segments file. Times are header stamps, or the receive time for messages
+without a header; the trial's t = 0 is the first wrench stamp. Rows outside the time span the pose
+topic covers are left out (as the HIRO loader keeps the span both files cover).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .trial import Segment, Trial, TrialError
+
+EXTRA = "ros"
+WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+SKILL_TYPE = "std_msgs/msg/String"
+ROS2_STORAGE = (".db3", ".mcap")
+
+
+@dataclass(frozen=True)
+class BagTopics:
+    """Which topics of a bag hold what; `segments`: a JSON file of skill segments used instead
+    of a skill topic."""
+
+    wrench: str
+    pose: str | None = None
+    skill: str | None = None
+    segments: Path | None = None
+    rate_hz: float | None = None
+
+    def __post_init__(self):
+        if not self.wrench:
+            raise ValueError("a bag needs a wrench topic (--wrench-topic)")
+        if self.skill and self.segments:
+            raise ValueError("give the skills by a skill topic or a segments file, not both")
+        if self.rate_hz is not None and not self.rate_hz > 0:
+            raise ValueError(f"rate must be > 0 Hz, got {self.rate_hz!r}")
+
+
+def is_bag(path) -> bool:
+    """A ROS 1 bag file, or a ROS 2 bag folder (metadata.yaml) or one of its storage files."""
+    path = Path(path)
+    if path.is_file():
+        return path.suffix == ".bag" or (path.suffix in ROS2_STORAGE
+                                         and (path.parent / "metadata.yaml").is_file())
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def _bag_root(path: Path) -> Path:
+    return path.parent if path.suffix in ROS2_STORAGE else path
+
+
+def _anyreader():
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise ImportError(f"reading ROS bags needs the rosbags package: pip install "
+                          f"'introspection[{EXTRA}]'") from None
+    return AnyReader, get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _stamp_ns(msg, receive_ns: int) -> int:
+    """Integer nanoseconds: seconds since 1970 in a double would keep only about 0.2 us."""
+    header = getattr(msg, "header", None)
+    if header is not None:
+        return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+    return receive_ns
+
+
+def _messages(reader, bag: Path, topic: str, msgtype: str) -> list:
+    """(stamp in ns, message) of every message on `topic`, checking the topic exists with
+    `msgtype`."""
+    conns = [c for c in reader.connections if c.topic == topic]
+    if not conns:
+        have = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+        raise TrialError(f"{bag}: no topic {topic!r} (topics: {have})")
+    for c in conns:
+        if c.msgtype != msgtype:
+            raise TrialError(f"{bag}: topic {topic!r} has type {c.msgtype}, expected {msgtype}")
+    out = []
+    for conn, receive_ns, raw in reader.messages(connections=conns):
+        msg = reader.deserialize(raw, conn.msgtype)
+        out.append((_stamp_ns(msg, receive_ns), msg))
+    return out
+
+
+def _increasing(bag: Path, topic: str, stamps: np.ndarray) -> None:
+    bad = np.flatnonzero(np.diff(stamps) <= 0)
+    if bad.size:
+        i = bad[0]
+        raise TrialError(f"{bag}: stamps of {topic!r} are not increasing at message {i + 1} "
+                         f"({stamps[i]:.9f} then {stamps[i + 1]:.9f} s)")
+
+
+def _pose_at(bag: Path, topic: str, msgs: list, t: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation, Slerp
+    stamps = np.array([s for s, _ in msgs])
+    _increasing(bag, topic, stamps)
+    p = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for _, m in msgs])
+    q = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+                   m.pose.orientation.w] for _, m in msgs])
+    norms = np.linalg.norm(q, axis=1)
+    if not np.all(norms > 0):
+        raise TrialError(f"{bag}: topic {topic!r} holds a zero quaternion at message "
+                         f"{int(np.argmin(norms))}")
+    xyz = np.column_stack([np.interp(t, stamps, p[:, i]) for i in range(3)])
+    if len(stamps) == 1:
+        rot = Rotation.from_quat(np.repeat(q, len(t), axis=0))
+    else:
+        rot = Slerp(stamps, Rotation.from_quat(q))(t)
+    return np.hstack([xyz, rot.as_euler("ZYX")[:, ::-1]])
+
+
+def _skills_from_topic(bag: Path, topic: str, msgs: list, t: np.ndarray) -> list[Segment]:
+    stamps = np.array([s for s, _ in msgs])
+    if len(stamps) > 1:
+        _increasing(bag, topic, stamps)
+    starts = np.searchsorted(t, stamps - 0.5 * _period(t), side="left")  # nearest row at or after
+    names = [m.data.strip() for _, m in msgs]
+    for name in names:
+        if not name:
+            raise TrialError(f"{bag}: topic {topic!r} holds an empty skill name")
+    segments = []
+    for i, (name, start) in enumerate(zip(names, starts)):
+        end = starts[i + 1] if i + 1 < len(starts) else len(t)
+        if end > start:
+            segments.append(Segment(name, int(start), int(end)))
+    return segments
+
+
+def _period(t: np.ndarray) -> float:
+    return float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+
+
+def read_segments_file(path) -> list[dict]:
+    """A segments file: a JSON list (or {"segments": [...]}) of {"name", "start", "end"}, in
+    seconds from the trial's first row."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TrialError(f"{path}: no such segments file") from None
+    except json.JSONDecodeError as exc:
+        raise TrialError(f"{path}: not valid JSON ({exc})") from None
+    items = doc.get("segments") if isinstance(doc, dict) else doc
+    if not isinstance(items, list) or not items:
+        raise TrialError(f"{path}: expected a non-empty list of {{name, start, end}} segments")
+    out, prev_end = [], -np.inf
+    for i, s in enumerate(items):
+        where = f"{path}: segment {i}"
+        if not isinstance(s, dict) or not isinstance(s.get("name"), str) or not s["name"]:
+            raise TrialError(f"{where}: needs a non-empty 'name'")
+        for key in ("start", "end"):
+            if isinstance(s.get(key), bool) or not isinstance(s.get(key), (int, float)):
+                raise TrialError(f"{where}: '{key}' must be a number of seconds, got {s.get(key)!r}")
+        if not s["start"] < s["end"] or s["start"] < prev_end:
+            raise TrialError(f"{where}: start {s['start']} and end {s['end']} are reversed or "
+                             "overlap the previous segment")
+        prev_end = s["end"]
+        out.append({"name": s["name"], "start": float(s["start"]), "end": float(s["end"])})
+    return out
+
+
+def _skills_from_file(path: Path, t: np.ndarray) -> list[Segment]:
+    half = 0.5 * _period(t)
+    segments = []
+    for s in read_segments_file(path):
+        start, end = np.searchsorted(t, [s["start"] - half, s["end"] - half], side="left")
+        if end > start:
+            segments.append(Segment(s["name"], int(start), int(end)))
+    return segments
+
+
+def read_bag(path, topics: BagTopics) -> Trial:
+    """One trial from the bag at `path` (a ROS 1 ``.bag`` file or a ROS 2 bag folder)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such bag")
+    if not is_bag(path):
+        raise TrialError(f"{path}: not a ROS bag (a .bag file or a ROS 2 folder with metadata.yaml)")
+    bag = _bag_root(path)
+    AnyReader, typestore = _anyreader()
+    try:
+        with AnyReader([bag], default_typestore=typestore) as reader:
+            wrench_msgs = _messages(reader, bag, topics.wrench, WRENCH_TYPE)
+            pose_msgs = _messages(reader, bag, topics.pose, POSE_TYPE) if topics.pose else None
+            skill_msgs = _messages(reader, bag, topics.skill, SKILL_TYPE) if topics.skill else None
+    except TrialError:
+        raise
+    except Exception as exc:  # the library's own errors on a broken or unsupported bag
+        raise TrialError(f"{bag}: cannot read the bag ({type(exc).__name__}: {exc})") from exc
+    if not wrench_msgs:
+        raise TrialError(f"{bag}: topic {topics.wrench!r} holds no messages")
+    t0 = wrench_msgs[0][0]
+    # seconds since the first wrench stamp, from integer nanoseconds
+    seconds = lambda msgs: np.array([(s - t0) * 1e-9 for s, _ in msgs])
+    stamps = seconds(wrench_msgs)
+    _increasing(bag, topics.wrench, stamps)
+    wrench = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
+                        m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]
+                       for _, m in wrench_msgs])
+    if pose_msgs is not None:
+        if not pose_msgs:
+            raise TrialError(f"{bag}: topic {topics.pose!r} holds no messages")
+        pose_msgs = list(zip(seconds(pose_msgs), (m for _, m in pose_msgs)))
+        first, last = pose_msgs[0][0], pose_msgs[-1][0]
+        keep = (stamps >= first) & (stamps <= last)
+        if not keep.any():
+            raise TrialError(f"{bag}: the pose topic {topics.pose!r} ({first:.3f} to {last:.3f} s) "
+                             "covers no wrench stamp")
+        stamps, wrench = stamps[keep], wrench[keep]
+        pose = _pose_at(bag, topics.pose, pose_msgs, stamps)
+    else:
+        pose = np.full((len(stamps), 6), np.nan)
+    t = stamps - stamps[0]
+    if skill_msgs is not None:
+        if not skill_msgs:
+            raise TrialError(f"{bag}: topic {topics.skill!r} holds no messages")
+        starts = seconds(skill_msgs) - stamps[0]
+        skills = _skills_from_topic(bag, topics.skill, list(zip(starts, (m for _, m in skill_msgs))), t)
+    elif topics.segments is not None:
+        skills = _skills_from_file(Path(topics.segments), t)
+    else:
+        skills = []
+    rate = topics.rate_hz or (round(1.0 / _period(t), 3) if len(t) > 1 else 1.0)
+    meta = {"source": "rosbag", "bag": str(bag), "t0_stamp_ns": int(t0 + round(stamps[0] * 1e9)),
+            "topics": {"wrench": topics.wrench, "pose": topics.pose, "skill": topics.skill},
+            "segments_file": None if topics.segments is None else str(topics.segments)}
+    return Trial(name=bag.stem if bag.is_file() else bag.name, rate_hz=float(rate), t=t,
+                 wrench=wrench, pose=pose, skills=skills, meta=meta, source=bag).validate(str(bag))

@@ -1,0 +1,148 @@
+"""ROS bags in: a simulated trial written as ROS 1, ROS 2 SQLite and ROS 2 MCAP bags by the test
+itself imports back exactly; bad bags give one line, exit 2 and write nothing."""
+import json
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from introspection.cli import main
+from introspection.datasets import BagTopics, load_trials, read_trial
+from ros_bags import STORAGES, write_bag
+
+TOPICS = ["--wrench-topic", "/ft/wrench", "--pose-topic", "/arm/pose"]
+
+
+@pytest.fixture(scope="module")
+def sim_trial(tmp_path_factory):
+    from introspection.commands.sim_trials import run_sim_trial
+    folder = tmp_path_factory.mktemp("sim") / "trial"
+    result, _ = run_sim_trial(None, 3, 200.0, out=folder)
+    assert result.outcome == "success"
+    return read_trial(folder)
+
+
+def _bag(tmp_path, storage, trial, **kw):
+    path = tmp_path / ("run.bag" if storage == "ros1" else f"run-{storage}")
+    skills = [(s.name, trial.t[s.start]) for s in trial.skills]
+    return write_bag(path, storage, trial.t, trial.wrench, trial.pose, skills, **kw)
+
+
+def _import(argv, capsys):
+    code = main(["import", *map(str, argv)])
+    return code, capsys.readouterr()
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_a_simulated_trial_imports_back_exactly(tmp_path, sim_trial, storage, capsys):
+    bag = _bag(tmp_path, storage, sim_trial)
+    code, out = _import([bag, "--out", tmp_path / "out", *TOPICS, "--skill-topic", "/task/skill"], capsys)
+    assert code == 0, out.err
+    back = read_trial(tmp_path / "out" / bag.stem)
+    assert len(back) == len(sim_trial) and back.rate_hz == sim_trial.rate_hz
+    np.testing.assert_allclose(back.t, sim_trial.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(back.wrench, sim_trial.wrench, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(back.pose, sim_trial.pose, rtol=0, atol=1e-6)
+    assert back.skill_names == sim_trial.skill_names == ["approach", "align", "insert", "mate"]
+    for got, want in zip(back.skills, sim_trial.skills):
+        assert abs(got.start - want.start) <= 1
+    assert back.meta["topics"]["wrench"] == "/ft/wrench"
+
+
+def test_load_trials_reads_a_bag_with_the_topic_options(tmp_path, sim_trial):
+    bag = _bag(tmp_path, "mcap", sim_trial)
+    topics = BagTopics(wrench="/ft/wrench", pose="/arm/pose", skill="/task/skill")
+    [trial] = load_trials(bag, topics=topics)
+    assert [(s.name, s.start) for s in trial.skills] == [(s.name, s.start) for s in sim_trial.skills]
+    with pytest.raises(ValueError, match="needs its topics"):
+        load_trials(bag)
+
+
+def test_pose_at_the_wrench_stamps_and_a_bag_without_pose(tmp_path):
+    t = np.arange(5) * 0.01
+    pose = np.zeros((5, 6))
+    pose[:, 0] = t * 10                     # x ramps
+    pose[:, 3:] = [[0.3, -0.2, k] for k in (-3.0, -1.5, 0.0, 1.5, 3.0)]  # yaw sweeps about the circle
+    bag = write_bag(tmp_path / "b.bag", "ros1", t, np.ones((5, 6)), pose)
+    trial = load_trials(bag, topics=BagTopics(wrench="/ft/wrench", pose="/arm/pose"))[0]
+    np.testing.assert_allclose(trial.pose, pose, atol=1e-12)
+    assert trial.skills == []
+    no_pose = load_trials(bag, topics=BagTopics(wrench="/ft/wrench"))[0]
+    assert np.isnan(no_pose.pose).all() and not no_pose.has_pose
+
+
+def test_interpolation_between_pose_messages(tmp_path):
+    from introspection.datasets.rosbag import _pose_at
+    from scipy.spatial.transform import Rotation
+
+    class M:  # a PoseStamped as rosbags deserialises it
+        def __init__(self, x, yaw):
+            q = Rotation.from_euler("ZYX", [yaw, 0.0, 0.0]).as_quat()
+            P = type("P", (), {})
+            self.pose = P()
+            self.pose.position = type("V", (), {"x": x, "y": 0.0, "z": 0.0})()
+            self.pose.orientation = type("Q", (), dict(zip("xyzw", q)))()
+
+    pose = _pose_at("b", "/p", [(0.0, M(0.0, 0.0)), (1.0, M(2.0, 0.5))], np.array([0.0, 0.25, 1.0]))
+    np.testing.assert_allclose(pose[:, 0], [0.0, 0.5, 2.0])
+    np.testing.assert_allclose(pose[:, 5], [0.0, 0.125, 0.5])   # slerp about one axis: linear in yaw
+    np.testing.assert_allclose(pose[:, 3:5], 0.0, atol=1e-12)
+
+
+def test_a_segments_file_labels_a_bag_without_skill_topic(tmp_path, capsys):
+    t = np.arange(100) * 0.01
+    bag = write_bag(tmp_path / "b.bag", "ros1", t, np.zeros((100, 6)), np.zeros((100, 6)))
+    seg = tmp_path / "segments.json"
+    seg.write_text(json.dumps([{"name": "approach", "start": 0.0, "end": 0.4},
+                               {"name": "insert", "start": 0.4, "end": 0.99}]))
+    code, out = _import([bag, "--out", tmp_path / "out", *TOPICS, "--segments", seg, "--rate", 100], capsys)
+    assert code == 0, out.err
+    back = read_trial(tmp_path / "out" / "b")
+    assert [(s.name, s.start, s.end) for s in back.skills] == [("approach", 0, 40), ("insert", 40, 99)]
+    assert back.rate_hz == 100
+
+
+def _one_line_error(code, out, *words):
+    assert code == 2
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1, out.err
+    for w in words:
+        assert w in lines[0]
+
+
+def test_unknown_topic_wrong_type_and_nothing_half_written(tmp_path, capsys):
+    t = np.arange(10) * 0.01
+    good = write_bag(tmp_path / "good.bag", "ros1", t, np.zeros((10, 6)), np.zeros((10, 6)))
+    out_dir = tmp_path / "out"
+    code, out = _import([good, "--out", out_dir, "--wrench-topic", "/nope"], capsys)
+    _one_line_error(code, out, "/nope", "/ft/wrench")
+    wrong = write_bag(tmp_path / "wrong.bag", "ros1", t, np.zeros((10, 6)), np.zeros((10, 6)),
+                      wrench_type="geometry_msgs/msg/PoseStamped")
+    code, out = _import([good, wrong, "--out", out_dir, *TOPICS], capsys)   # the good bag comes first
+    _one_line_error(code, out, "PoseStamped", "WrenchStamped", "wrong.bag")
+    assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_non_monotonic_stamps_and_empty_bag(tmp_path, capsys):
+    t = np.array([0.0, 0.01, 0.02, 0.015, 0.04])
+    bag = write_bag(tmp_path / "back.bag", "ros1", t, np.zeros((5, 6)), np.zeros((5, 6)),
+                    received=np.arange(5) * 0.01)   # received in order, stamped out of order
+    code, out = _import([bag, "--out", tmp_path / "out", *TOPICS], capsys)
+    _one_line_error(code, out, "not increasing", "/ft/wrench")
+    empty = write_bag(tmp_path / "empty", "sqlite3", [], np.zeros((0, 6)), np.zeros((0, 6)))
+    code, out = _import([empty, "--out", tmp_path / "out", *TOPICS], capsys)
+    _one_line_error(code, out, "no messages")
+    assert not (tmp_path / "out").exists()
+
+
+def test_existing_output_and_missing_library(tmp_path, capsys, monkeypatch):
+    t = np.arange(10) * 0.01
+    bag = write_bag(tmp_path / "b.bag", "ros1", t, np.zeros((10, 6)), np.zeros((10, 6)))
+    assert _import([bag, "--out", tmp_path / "out", *TOPICS], capsys)[0] == 0
+    code, out = _import([bag, "--out", tmp_path / "out", *TOPICS], capsys)
+    _one_line_error(code, out, "already exists")
+    monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)   # as if rosbags were not installed
+    code, out = _import([bag, "--out", tmp_path / "out2", *TOPICS], capsys)
+    _one_line_error(code, out, "introspection[ros]")
