@@ -1,18 +1,24 @@
 """Time the executor's full tick at 1 kHz: sensor read, controller, plugins (physical guard and a
 four-skill introspector), chart check and recording, on the simulated snap assembly.
 
-    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB]
+    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB] [--live PORT] [--mcap]
 
 Prints p50 / p99 in microseconds of the full tick (from the sensor read on; with the simulated
 sensor the read is the world's physics step, timed apart too) and of the work after the read.
 Without --library the introspector is a stand-in of the same shape and cost as the online forward
 step of the skill models (numba; every tick; 4 skills x L = 20 states, VAR(2) on 18 features, one
 kept sample each), and the output says so.
+
+With --live and/or --mcap every trial runs twice, without and with the telemetry (the Foxglove
+live server with a client subscribed to every channel, in a process of its own, and/or the MCAP
+recording), in turn, and the figures of both are printed with their ratio.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -23,6 +29,7 @@ from numba import njit
 
 from fsm import IntrospectionPlugin
 from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.telemetry_options import with_telemetry
 
 SKILLS = ("approach", "align", "insert", "mate")
 
@@ -110,11 +117,22 @@ class StandInIntrospector:
         return StandInVerdict(False, best, 1.0, loglik, -np.inf)
 
 
+def _percentiles(label, tick, work, read, rate):
+    p = lambda a, q: np.percentile(a, q)
+    print(f"{label}: {len(tick)} ticks")
+    print(f"  full tick      p50 {p(tick, 50):7.1f} us   p95 {p(tick, 95):7.1f} us   p99 {p(tick, 99):7.1f} us   max {tick.max():8.1f} us")
+    print(f"    sensor read  p50 {p(read, 50):7.1f} us   p99 {p(read, 99):7.1f} us   (simulated world physics step)")
+    print(f"    after read   p50 {p(work, 50):7.1f} us   p99 {p(work, 99):7.1f} us   (controller, plugins, chart, recording)")
+    print(f"  ticks over the {1e6 / rate:.0f} us period: {int(np.sum(tick > 1e6 / rate))}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--library", type=Path, help="a skill library: time the real introspector")
+    ap.add_argument("--live", type=int, metavar="PORT", help="also time the trials with the live server")
+    ap.add_argument("--mcap", action="store_true", help="also time the trials recording trial.mcap")
     args = ap.parse_args()
     if args.library:
         from introspection import Introspector, SkillLibrary
@@ -125,29 +143,54 @@ def main() -> None:
         make = StandInIntrospector
         label = ("introspector: STAND-IN of realistic cost (numba forward step, 4 skills x L = 20, "
                  "VAR(2), 18 features, 1 kept sample, every tick) - the real one is not used")
+    telemetry = client = None
+    modes = ["plain"]
+    if args.live is not None or args.mcap:
+        from introspection.telemetry import Telemetry
+        telemetry = Telemetry(live_port=args.live)
+        modes.append("telemetry")
+        if args.live is not None:
+            client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("foxglove_client.py")),
+                                       "--port", str(telemetry.port), "--idle", "30"],
+                                      stdout=subprocess.PIPE, text=True)
+            time.sleep(2.0)   # connected and subscribed before the first trial
     warm = IntrospectionPlugin(make())
     run_sim_trial(None, 999, args.rate, plugins=[warm], max_duration_s=0.5)  # compile and load
-    ticks, work, reads = [], [], []
+    runs = {m: ([], [], []) for m in modes}
+    info = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.trials):
-            plugin = IntrospectionPlugin(make())
-            t0 = time.perf_counter()
-            res, _ = run_sim_trial(None, i, args.rate, out=Path(tmp) / f"t{i}", plugins=[plugin])
-            wall = time.perf_counter() - t0
-            ticks.append(res.tick_us)
-            work.append(res.work_us)
-            reads.append(res.tick_us - res.work_us)
-            print(f"trial {i}: {res.outcome}, {res.ticks} ticks, {wall:.2f} s wall "
-                  f"({res.duration_s:.2f} s simulated)")
-    tick, work, read = (np.concatenate(a) for a in (ticks, work, reads))
-    p = lambda a, q: np.percentile(a, q)
+            for mode in modes:
+                plugin = IntrospectionPlugin(make())
+                out = Path(tmp) / f"t{i}-{mode}"
+                plugins, probe = with_telemetry(telemetry if mode == "telemetry" else None, [plugin],
+                                                plugin, out, args.mcap)
+                t0 = time.perf_counter()
+                res, _ = run_sim_trial(None, i, args.rate, out=out, plugins=plugins)
+                wall = time.perf_counter() - t0
+                for acc, a in zip(runs[mode], (res.tick_us, res.work_us, res.tick_us - res.work_us)):
+                    acc.append(a)
+                if probe is not None:
+                    info.append(probe.info)
+                print(f"trial {i} {mode}: {res.outcome}, {res.ticks} ticks, {wall:.2f} s wall "
+                      f"({res.duration_s:.2f} s simulated)" + (f", {probe.info}" if probe else ""))
+    if telemetry is not None:
+        telemetry.close()
     print(label)
     print(f"load average at the end (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cpus")
-    print(f"rate {args.rate:g} Hz, {len(tick)} ticks over {args.trials} nominal trials, recording on")
-    print(f"full tick      p50 {p(tick, 50):7.1f} us   p95 {p(tick, 95):7.1f} us   p99 {p(tick, 99):7.1f} us   max {tick.max():8.1f} us")
-    print(f"  sensor read  p50 {p(read, 50):7.1f} us   p99 {p(read, 99):7.1f} us   (simulated world physics step)")
-    print(f"  after read   p50 {p(work, 50):7.1f} us   p99 {p(work, 99):7.1f} us   (controller, plugins, chart, recording)")
-    print(f"ticks over the {1e6 / args.rate:.0f} us period: {int(np.sum(tick > 1e6 / args.rate))}")
+    print(f"rate {args.rate:g} Hz, {args.trials} nominal trials per mode, recording on")
+    p99 = {}
+    for mode in modes:
+        tick, work, read = (np.concatenate(a) for a in runs[mode])
+        what = mode if mode == "plain" else ("telemetry:" + (f" live (a client subscribed)" if args.live is not None else "")
+                                             + (" mcap" if args.mcap else ""))
+        _percentiles(what, tick, work, read, args.rate)
+        p99[mode] = np.percentile(tick, 99)
+    if client is not None:
+        received, _ = client.communicate(timeout=120)
+        print(f"live client received: {received.strip()}")
+    if telemetry is not None:
+        print(f"tick p99 with telemetry / without: {p99['telemetry'] / p99['plain']:.3f}")
 
 
 if __name__ == "__main__":

@@ -25,9 +25,10 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import world_truth
+from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
-USER_ERRORS = (DriverError, FileExistsError)
+USER_ERRORS = (DriverError, FileExistsError, ImportError)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the run's summary as JSON")
     parser.add_argument("--diagram", type=Path, help="write the task chart (.mmd, .md, .dot, .png, .svg)")
     parser.add_argument("--max-seconds", type=float, default=60.0, help="fail the trial after this long")
+    add_telemetry_options(parser, "with --record: also write DIR/trial.mcap (wrench, pose, skill, "
+                                  "verdicts, events) for Foxglove")
 
 
 def load_introspector(folder: Path, consecutive: int, rate_hz: float,
@@ -149,10 +152,15 @@ def run(args) -> int:
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz,
                                          not args.unwatched_retries))
+    if args.mcap and not args.record:
+        raise ValueError("--mcap writes into the recording: give --record DIR")
+    introspection, telemetry = (plugins[-1] if args.library else None), None
     sensor, arm, world, emulator = _open(args, rate_hz)
     # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began
     truth = world_truth(world, rate_hz) if world is not None and emulator is None else None
     try:
+        telemetry = open_telemetry(args)
+        plugins, probe = with_telemetry(telemetry, plugins, introspection, args.record, args.mcap)
         result = run_trial(sensor, arm, kit.task, plugins=plugins, recoveries=kit.recoveries,
                            controller=kit.controller(rate_hz), rate_hz=rate_hz,
                            scheduler=FixedRate(rate_hz) if args.realtime else None,
@@ -165,6 +173,8 @@ def run(args) -> int:
         arm.close()
         if emulator is not None:
             emulator.stop()
+        if telemetry is not None:
+            telemetry.close()
     summary = result.summary()
     if world is not None:
         summary["world"] = world.ground_truth() if truth is None else truth(result.t0)
@@ -175,4 +185,6 @@ def run(args) -> int:
     print(f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
           f"{result.duration_s:.2f} s, tick p50 {result.tick_percentile_us(50):.0f} us "
           f"p99 {result.tick_percentile_us(99):.0f} us, overruns {result.overruns}")
+    if probe is not None and probe.info and probe.info["mcap"]:
+        print(f"mcap: {probe.info['mcap']} ({probe.info['messages']} messages)")
     return 0 if result.outcome == "success" else 1

@@ -1,0 +1,100 @@
+"""The channels: topic names, their JSON Schemas and the JSON messages (Foxglove's Plot, State
+Transitions and Raw Messages panels read them; `t` is seconds since the trial's first tick)."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+_NUM = {"type": "number"}
+_XYZ = {"type": "object", "properties": {"x": _NUM, "y": _NUM, "z": _NUM}}
+_T = {"type": "number", "description": "seconds since the trial's first tick"}
+_NULLABLE_STR = {"type": ["string", "null"]}
+_NULLABLE_NUM = {"type": ["number", "null"]}
+
+# topic -> (schema name, JSON Schema)
+CHANNELS: dict[str, tuple[str, dict]] = {
+    "/wrench": ("introspection.Wrench", {
+        "type": "object", "title": "raw wrench of one tick [N, N m]",
+        "properties": {"t": _T, "force": _XYZ, "torque": _XYZ}}),
+    "/pose": ("introspection.Pose", {
+        "type": "object", "title": "tool pose [m, rad], R = Rz(yaw) Ry(pitch) Rx(roll)",
+        "properties": {"t": _T, "position": _XYZ, "orientation": {
+            "type": "object", "properties": {"roll": _NUM, "pitch": _NUM, "yaw": _NUM}}}}),
+    "/skill": ("introspection.Skill", {
+        "type": "object", "title": "the running skill (or recovering), on change",
+        "properties": {"t": _T, "name": {"type": "string"}, "attempt": {"type": "integer"}}}),
+    "/introspection": ("introspection.Verdict", {
+        "type": "object", "title": "the introspector's verdict, once per model frame",
+        "properties": {"t": _T, "skill": {"type": "string"}, "identified": _NULLABLE_STR,
+                       "confidence": _NULLABLE_NUM, "loglik": _NULLABLE_NUM,
+                       "threshold": _NULLABLE_NUM, "anomaly": {"type": "boolean"},
+                       "kind": _NULLABLE_STR}}),
+    "/events": ("introspection.Event", {
+        "type": "object", "title": "skill starts, anomalies raised by plugins, the trial's end",
+        "properties": {"t": _T, "event": {"type": "string"}, "skill": _NULLABLE_STR,
+                       "kind": _NULLABLE_STR, "reason": _NULLABLE_STR, "source": _NULLABLE_STR}}),
+}
+TOPICS = tuple(CHANNELS)
+
+
+def schema_bytes(topic: str) -> bytes:
+    return json.dumps(CHANNELS[topic][1]).encode()
+
+
+def _num(x: float):
+    return float(x) if math.isfinite(x) else None   # JSON has no NaN or infinity
+
+
+def encode(obj: dict) -> bytes:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+# the per-tick messages of a batch of finite rows by %-formatting: twice as fast as json.dumps
+_WRENCH = '{"t":%.17g,"force":{"x":%.17g,"y":%.17g,"z":%.17g},"torque":{"x":%.17g,"y":%.17g,"z":%.17g}}'
+_POSE = ('{"t":%.17g,"position":{"x":%.17g,"y":%.17g,"z":%.17g},'
+         '"orientation":{"roll":%.17g,"pitch":%.17g,"yaw":%.17g}}')
+
+
+def tick_messages(t: np.ndarray, wrench: np.ndarray, pose: np.ndarray) -> tuple[list, list]:
+    """(wrench messages, pose messages) of a batch of ticks: t (N,), wrench and pose (N, 6)."""
+    finite = np.isfinite(t) & np.isfinite(wrench).all(axis=1) & np.isfinite(pose).all(axis=1)
+    tl, wl, pl = t.tolist(), wrench.tolist(), pose.tolist()
+    ws, ps = [], []
+    for i, ok in enumerate(finite.tolist()):
+        if ok:
+            ws.append((_WRENCH % (tl[i], *wl[i])).encode())
+            ps.append((_POSE % (tl[i], *pl[i])).encode())
+        else:   # NaN (a pose not measured) is null in JSON
+            ws.append(wrench_message(tl[i], wl[i]))
+            ps.append(pose_message(tl[i], pl[i]))
+    return ws, ps
+
+
+def wrench_message(t: float, w) -> bytes:
+    return encode({"t": t, "force": {"x": _num(w[0]), "y": _num(w[1]), "z": _num(w[2])},
+                   "torque": {"x": _num(w[3]), "y": _num(w[4]), "z": _num(w[5])}})
+
+
+def pose_message(t: float, p) -> bytes:
+    return encode({"t": t, "position": {"x": _num(p[0]), "y": _num(p[1]), "z": _num(p[2])},
+                   "orientation": {"roll": _num(p[3]), "pitch": _num(p[4]), "yaw": _num(p[5])}})
+
+
+def verdict_message(t: float, skill: str, identified, confidence: float, loglik: float,
+                    threshold: float, anomaly: bool, kind) -> bytes:
+    return encode({"t": t, "skill": skill, "identified": identified, "confidence": _num(confidence),
+                   "loglik": _num(loglik), "threshold": _num(threshold), "anomaly": bool(anomaly),
+                   "kind": kind})
+
+
+def plain(obj):
+    """`obj` with non-finite floats as None, for JSON."""
+    if isinstance(obj, float):
+        return _num(obj)
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj if obj is None or isinstance(obj, (str, int, bool)) else str(obj)

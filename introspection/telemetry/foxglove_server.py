@@ -1,0 +1,135 @@
+"""A live server of the channels over the Foxglove WebSocket protocol (JSON control messages,
+binary message frames), on the `websockets` library in a thread of its own.
+
+The protocol is the one Foxglove, Lichtblick and PlotJuggler speak: the subprotocol is named
+`foxglove.websocket.v1` (the Foxglove SDK's servers call the same protocol `foxglove.sdk.v1`;
+both are accepted). On connecting a client gets `serverInfo` and `advertise` (every channel, JSON
+encoding, JSON Schema); it sends `subscribe` / `unsubscribe`; each message then comes as a binary
+frame: opcode 0x01, subscription id (uint32 LE), log time in ns (uint64 LE), the JSON payload.
+A client that cannot keep up loses messages (its queue is bounded), never the publisher's time.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import struct
+import threading
+
+from .channels import CHANNELS, schema_bytes
+
+SUBPROTOCOLS = ("foxglove.websocket.v1", "foxglove.sdk.v1")
+MESSAGE_DATA = 0x01
+CLIENT_QUEUE = 20_000   # frames a client may lag behind (20 s of wrench at 1 kHz)
+
+
+class _Client:
+    def __init__(self, ws):
+        self.ws = ws
+        self.subscriptions: dict[int, int] = {}   # channel id -> subscription id
+        self.queue: asyncio.Queue = asyncio.Queue(CLIENT_QUEUE)
+        self.dropped = 0
+
+
+class FoxgloveServer:
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "introspection"):
+        self.name = name
+        self._channel_ids = {topic: i + 1 for i, topic in enumerate(CHANNELS)}
+        self._advertise = json.dumps({"op": "advertise", "channels": [
+            {"id": cid, "topic": topic, "encoding": "json", "schemaName": CHANNELS[topic][0],
+             "schema": schema_bytes(topic).decode(), "schemaEncoding": "jsonschema"}
+            for topic, cid in self._channel_ids.items()]})
+        self._clients: set[_Client] = set()
+        self._loop = asyncio.new_event_loop()
+        self._started = threading.Event()
+        self._error: BaseException | None = None
+        self._stop: asyncio.Future | None = None
+        self._thread = threading.Thread(target=self._run, args=(host, port), daemon=True,
+                                        name="foxglove-server")
+        self._thread.start()
+        self._started.wait(10)
+        if self._error is not None:
+            raise self._error
+        if not self._started.is_set():
+            raise RuntimeError(f"the live server on {host}:{port} did not start")
+
+    # --- the server's thread ---------------------------------------------------------------
+    def _run(self, host, port):
+        asyncio.set_event_loop(self._loop)
+        try:
+            self._loop.run_until_complete(self._serve(host, port))
+        except BaseException as exc:   # reported to the constructor while it waits
+            self._error = exc
+            self._started.set()
+
+    async def _serve(self, host, port):
+        from websockets.asyncio.server import serve
+        self._stop = self._loop.create_future()
+        async with serve(self._handle, host, port, subprotocols=list(SUBPROTOCOLS),
+                         compression=None) as server:
+            self.port = server.sockets[0].getsockname()[1]
+            self._started.set()
+            await self._stop
+
+    async def _handle(self, ws):
+        client = _Client(ws)
+        await ws.send(json.dumps({"op": "serverInfo", "name": self.name, "capabilities": [],
+                                  "supportedEncodings": [], "metadata": {}, "sessionId": self.name}))
+        await ws.send(self._advertise)
+        self._clients.add(client)
+        sender = asyncio.create_task(self._send_frames(client))
+        try:
+            async for text in ws:
+                self._on_client_message(client, text)
+        except Exception:   # a client that goes away mid-message: drop it
+            pass
+        finally:
+            self._clients.discard(client)
+            sender.cancel()
+
+    def _on_client_message(self, client: _Client, text) -> None:
+        if not isinstance(text, str):
+            return
+        try:
+            msg = json.loads(text)
+        except json.JSONDecodeError:
+            return
+        if msg.get("op") == "subscribe":
+            for s in msg.get("subscriptions", []):
+                if s.get("channelId") in self._channel_ids.values():
+                    client.subscriptions[int(s["channelId"])] = int(s["id"])
+        elif msg.get("op") == "unsubscribe":
+            gone = set(msg.get("subscriptionIds", []))
+            client.subscriptions = {c: s for c, s in client.subscriptions.items() if s not in gone}
+
+    async def _send_frames(self, client: _Client):
+        while True:
+            frame = await client.queue.get()
+            await client.ws.send(frame)
+
+    def _enqueue(self, batch) -> None:
+        for client in list(self._clients):
+            subs = client.subscriptions
+            for topic, log_time_ns, data in batch:
+                sid = subs.get(self._channel_ids[topic])
+                if sid is None:
+                    continue
+                frame = struct.pack("<BIQ", MESSAGE_DATA, sid, log_time_ns) + data
+                try:
+                    client.queue.put_nowait(frame)
+                except asyncio.QueueFull:
+                    client.dropped += 1
+
+    # --- any thread ------------------------------------------------------------------------
+    @property
+    def clients(self) -> int:
+        return len(self._clients)
+
+    def publish(self, batch) -> None:
+        """Send [(topic, log time ns, JSON bytes)] to the clients subscribed to those topics."""
+        if batch and self._clients:
+            self._loop.call_soon_threadsafe(self._enqueue, batch)
+
+    def close(self) -> None:
+        if self._stop is not None and self._thread.is_alive():
+            self._loop.call_soon_threadsafe(self._stop.set_result, None)
+        self._thread.join(5)

@@ -1,0 +1,153 @@
+"""The control loop's side: `Telemetry` starts the worker process (with the live server when a
+port is given) and takes each tick's numbers into the shared ring; skill starts, events and the
+trial's end go by a pipe (rare, off the per-tick path).
+
+    tel = Telemetry(live_port=8765)              # or Telemetry() for MCAP recordings only
+    tel.start_trial("run/trial.mcap")            # or None: live only
+    tel.skill(0.0, "approach")
+    tel.tick(t, wrench, pose)                    # every tick
+    tel.tick(t, wrench, pose, tel.verdict_row(skill, identified, confidence, loglik, threshold, anomaly, kind))
+    info = tel.end_trial(t, outcome="success")   # waits until the MCAP file is complete
+    tel.close()
+"""
+from __future__ import annotations
+
+import importlib.util
+import socket
+import subprocess
+import sys
+from multiprocessing.connection import Connection
+
+from . import ring
+
+EXTRA = "ros"
+START_TIMEOUT_S = 60.0   # the worker imports numpy and the libraries: seconds on a busy machine
+END_TIMEOUT_S = 60.0
+
+
+class TelemetryError(RuntimeError):
+    """The telemetry worker could not start or stopped answering; the message says why."""
+
+
+def require(*modules: str) -> None:
+    """Raise ImportError naming the extra when one of `modules` is not installed."""
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ImportError(f"{', '.join(missing)} not installed: pip install 'introspection[{EXTRA}]'")
+
+
+class Telemetry:
+    def __init__(self, live_port: int | None = None, live_host: str = "127.0.0.1",
+                 capacity: int = ring.CAPACITY):
+        require("mcap", *(("websockets",) if live_port is not None else ()))
+        if live_port is not None and not (isinstance(live_port, int) and 0 <= live_port <= 65535):
+            raise ValueError(f"live port must be 0..65535, got {live_port!r}")
+        self._shm = ring.create(capacity)
+        self._rows, self._count = ring.views(self._shm, capacity)
+        self._count[0] = 0
+        self._cap = capacity
+        self._n = 0
+        self._codes: dict[str, float] = {}
+        # a process of its own, started afresh (not forked, not re-running the caller's script)
+        ours, theirs = socket.socketpair()
+        self._conn = Connection(ours.detach())
+        port = "-" if live_port is None else str(live_port)
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "introspection.telemetry.worker", self._shm.name, str(capacity),
+             str(theirs.fileno()), live_host, port], pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
+        theirs.close()
+        reply = self._reply(START_TIMEOUT_S, "start")
+        if reply[0] == "error":
+            self._proc.wait(5)
+            self._release()
+            where = f"live server on {live_host}:{live_port}" if live_port is not None else "telemetry"
+            raise TelemetryError(f"{where}: {reply[1]}")
+        self.port = reply[1]
+        self.in_trial = False
+
+    def _reply(self, timeout: float, what: str):
+        if not self._conn.poll(timeout):
+            self._proc.kill()
+            self._proc.wait()
+            self._release()
+            raise TelemetryError(f"the telemetry worker did not answer ({what}) within {timeout:g} s")
+        try:
+            return self._conn.recv()
+        except EOFError:
+            self._proc.wait(5)
+            self._release()
+            raise TelemetryError(f"the telemetry worker ended ({what}), exit status "
+                                 f"{self._proc.returncode}") from None
+
+    def _send(self, op: str, *args) -> None:
+        self._conn.send((op, self._n, *args))
+
+    def code(self, name: str | None) -> float:
+        """The ring code of `name` (announced to the worker the first time)."""
+        if name is None:
+            return ring.NONE
+        c = self._codes.get(name)
+        if c is None:
+            c = self._codes[name] = float(len(self._codes))
+            self._send("names", {c: name})
+        return c
+
+    # --- per trial -------------------------------------------------------------------------
+    def start_trial(self, mcap_path=None) -> None:
+        self._send("start", None if mcap_path is None else str(mcap_path))
+        self.in_trial = True
+
+    def skill(self, t: float, name: str, attempt: int = 1) -> None:
+        self._send("skill", float(t), name, int(attempt))
+
+    def event(self, t: float, **fields) -> None:
+        self._send("event", float(t), fields)
+
+    def verdict_row(self, skill, identified, confidence, loglik, threshold, anomaly, kind) -> tuple:
+        """The verdict part of a ring row (names coded)."""
+        return (1.0, self.code(skill), self.code(identified), confidence, loglik, threshold,
+                1.0 if anomaly else 0.0, self.code(kind))
+
+    def tick(self, t: float, wrench, pose, verdict: tuple | None = None) -> None:
+        """One tick's row; `verdict` from `verdict_row` on ticks with a fresh verdict."""
+        row = self._rows[self._n % self._cap]
+        row[ring.T] = t
+        row[ring.WRENCH] = wrench
+        row[ring.POSE] = pose
+        if verdict is None:
+            row[ring.FRESH] = 0.0
+        else:
+            row[ring.FRESH:] = verdict
+        self._n += 1
+        self._count[0] = self._n
+
+    def end_trial(self, t: float, **fields) -> dict:
+        """Publish the trial's end event, close its MCAP file; returns {"mcap", "messages", "lost"}."""
+        self._send("end", float(t), {"event": "trial_end", **fields})
+        self.in_trial = False
+        reply = self._reply(END_TIMEOUT_S, "end of trial")
+        return reply[1]
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            try:
+                self._send("stop")
+                self._proc.wait(10)
+            except (OSError, subprocess.TimeoutExpired):
+                self._proc.kill()
+                self._proc.wait(5)
+        self._release()
+
+    def _release(self) -> None:
+        self._conn.close()
+        if self._shm is not None:
+            del self._rows, self._count
+            self._shm.close()
+            self._shm.unlink()
+            self._shm = None
+
+    def __enter__(self) -> "Telemetry":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
