@@ -26,9 +26,10 @@ from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_d
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import world_truth
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
+from introspection.telemetry import TelemetryError
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
-USER_ERRORS = (DriverError, FileExistsError, ImportError)
+USER_ERRORS = (DriverError, FileExistsError, ImportError, TelemetryError)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -101,7 +101,9 @@ class TelemetryPlugin(Plugin):
         row = None
         if self.introspection is not None and obs.phase == "skill":
             v = self.introspection.verdict
-            if v is not None and v is not self._verdict:
+            # a new verdict once per model frame (between frames the introspector repeats a
+            # copy marked not fresh)
+            if v is not None and v is not self._verdict and getattr(v, "fresh", True):
                 self._verdict = v
                 row = self._safely(self.telemetry.verdict_row, obs.skill, v.identified,
                                    v.confidence, v.loglik.get(obs.skill, math.nan), v.threshold,

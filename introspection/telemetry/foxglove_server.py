@@ -6,7 +6,9 @@ The protocol is the one Foxglove, Lichtblick and PlotJuggler speak: the subproto
 both are accepted). On connecting a client gets `serverInfo` and `advertise` (every channel, JSON
 encoding, JSON Schema); it sends `subscribe` / `unsubscribe`; each message then comes as a binary
 frame: opcode 0x01, subscription id (uint32 LE), log time in ns (uint64 LE), the JSON payload.
-A client that cannot keep up loses messages (its queue is bounded), never the publisher's time.
+A new subscription gets the channel's latest message at once (a viewer that connects mid-run
+sees the running skill). A client that cannot keep up loses messages (its queue is bounded),
+never the publisher's time.
 """
 from __future__ import annotations
 
@@ -39,6 +41,7 @@ class FoxgloveServer:
              "schema": schema_bytes(topic).decode(), "schemaEncoding": "jsonschema"}
             for topic, cid in self._channel_ids.items()]})
         self._clients: set[_Client] = set()
+        self._latest: dict[int, tuple[int, bytes]] = {}   # channel id -> (log time, payload)
         self._loop = asyncio.new_event_loop()
         self._started = threading.Event()
         self._error: BaseException | None = None
@@ -95,8 +98,11 @@ class FoxgloveServer:
             return
         if msg.get("op") == "subscribe":
             for s in msg.get("subscriptions", []):
-                if s.get("channelId") in self._channel_ids.values():
-                    client.subscriptions[int(s["channelId"])] = int(s["id"])
+                cid = s.get("channelId")
+                if cid in self._channel_ids.values():
+                    client.subscriptions[cid] = int(s["id"])
+                    if cid in self._latest:
+                        self._put(client, int(s["id"]), *self._latest[cid])
         elif msg.get("op") == "unsubscribe":
             gone = set(msg.get("subscriptionIds", []))
             client.subscriptions = {c: s for c, s in client.subscriptions.items() if s not in gone}
@@ -106,18 +112,22 @@ class FoxgloveServer:
             frame = await client.queue.get()
             await client.ws.send(frame)
 
+    def _put(self, client: _Client, sid: int, log_time_ns: int, data: bytes) -> None:
+        try:
+            client.queue.put_nowait(struct.pack("<BIQ", MESSAGE_DATA, sid, log_time_ns) + data)
+        except asyncio.QueueFull:
+            client.dropped += 1
+
     def _enqueue(self, batch) -> None:
+        ids = self._channel_ids
+        for topic, log_time_ns, data in batch:
+            self._latest[ids[topic]] = (log_time_ns, data)
         for client in list(self._clients):
             subs = client.subscriptions
             for topic, log_time_ns, data in batch:
-                sid = subs.get(self._channel_ids[topic])
-                if sid is None:
-                    continue
-                frame = struct.pack("<BIQ", MESSAGE_DATA, sid, log_time_ns) + data
-                try:
-                    client.queue.put_nowait(frame)
-                except asyncio.QueueFull:
-                    client.dropped += 1
+                sid = subs.get(ids[topic])
+                if sid is not None:
+                    self._put(client, sid, log_time_ns, data)
 
     # --- any thread ------------------------------------------------------------------------
     @property
@@ -126,7 +136,7 @@ class FoxgloveServer:
 
     def publish(self, batch) -> None:
         """Send [(topic, log time ns, JSON bytes)] to the clients subscribed to those topics."""
-        if batch and self._clients:
+        if batch:
             self._loop.call_soon_threadsafe(self._enqueue, batch)
 
     def close(self) -> None:

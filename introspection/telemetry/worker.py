@@ -51,7 +51,7 @@ class _Worker:
             t = float(r[ring.T])
             live = self.server is not None and not t < self.live_next
             if live:
-                self.live_next = t + 1.0 / LIVE_TICK_HZ
+                self.live_next = t + 0.9 / LIVE_TICK_HZ   # 0.9: a tick of exactly that rate is kept
             self.emit("/wrench", t, w, live)
             self.emit("/pose", t, p, live)
             if r[ring.FRESH]:

@@ -1,0 +1,190 @@
+"""MCAP recordings and the Foxglove live view: a recorded run's trial.mcap read back (one wrench
+message per tick, the skill changes, the verdicts), and a WebSocket client on 127.0.0.1 that
+subscribes and receives messages while a run goes on."""
+import json
+import struct
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mcap")
+pytest.importorskip("websockets")
+
+from fsm import IntrospectionPlugin
+from introspection.cli import main
+from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.telemetry_options import with_telemetry
+from introspection.datasets import read_trial
+from introspection.telemetry import Telemetry, TelemetryError
+
+
+def read_mcap(path):
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        schemas = {ch.topic: s for s, ch, _ in reader.iter_messages()}
+        f.seek(0)
+        out = {}
+        for _, ch, msg in make_reader(f).iter_messages(log_time_order=True):
+            out.setdefault(ch.topic, []).append((msg.log_time, json.loads(msg.data)))
+    return out, schemas
+
+
+@dataclass
+class StubVerdict:
+    identified: str
+    confidence: float
+    loglik: dict
+    threshold: float
+    anomaly: bool
+    fresh: bool
+
+
+class StubIntrospector:
+    """A fresh verdict every 5th tick of a skill, the log-likelihood falling by 1 per frame."""
+
+    def reset(self, skill):
+        self.n, self.v = 0, None
+
+    def update(self, row, skill):
+        if self.n % 5 == 0:
+            frame = self.n // 5
+            self.v = StubVerdict(skill, 0.75, {skill: -float(frame)}, -10.0, frame > 10, True)
+        elif self.v.fresh:
+            self.v = StubVerdict(**{**self.v.__dict__, "fresh": False})
+        self.n += 1
+        return self.v
+
+
+def test_a_recorded_run_writes_one_wrench_message_per_tick(tmp_path, capsys):
+    folder = tmp_path / "run"
+    assert main(["run", "--driver", "sim", "--record", str(folder), "--mcap"]) == 0
+    assert "trial.mcap" in capsys.readouterr().out
+    trial = read_trial(folder)
+    msgs, schemas = read_mcap(folder / "trial.mcap")
+    wrench = msgs["/wrench"]
+    assert len(wrench) == len(trial)
+    got = np.array([[m["force"][k] for k in "xyz"] + [m["torque"][k] for k in "xyz"] for _, m in wrench])
+    np.testing.assert_allclose(got, trial.wrench, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([m["t"] for _, m in wrench], trial.t, rtol=0, atol=1e-12)
+    pose = np.array([[m["position"][k] for k in "xyz"] + [m["orientation"][k] for k in ("roll", "pitch", "yaw")]
+                     for _, m in msgs["/pose"]])
+    np.testing.assert_allclose(pose, trial.pose, rtol=0, atol=1e-12)
+    assert [m["name"] for _, m in msgs["/skill"]] == trial.skill_names
+    # the skill changes at the recorded segment starts
+    np.testing.assert_allclose([m["t"] for _, m in msgs["/skill"]], [trial.t[s.start] for s in trial.skills])
+    log_times = [ns for _, ch in msgs.items() for ns, _ in ch]
+    assert min(log_times) > 1.5e18          # wall-clock nanoseconds
+    assert msgs["/events"][-1][1]["event"] == "trial_end" and msgs["/events"][-1][1]["outcome"] == "success"
+    assert schemas["/wrench"].encoding == "jsonschema" and schemas["/wrench"].name == "introspection.Wrench"
+    assert "force" in json.loads(schemas["/wrench"].data)["properties"]
+
+
+def test_the_verdicts_and_plugin_events_are_recorded(tmp_path):
+    with Telemetry() as tel:
+        plugin = IntrospectionPlugin(StubIntrospector(), consecutive=1000)
+        plugins, probe = with_telemetry(tel, [plugin], plugin, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    assert result.outcome == "success" and probe.info["lost"] == 0
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    verdicts = [m for _, m in msgs["/introspection"]]
+    skills = [s for s, start, end in result.skills for _ in range(start, end, 5)]
+    assert [v["skill"] for v in verdicts] == skills           # one per model frame, none in between
+    first = [v for v in verdicts if v["skill"] == "align"]
+    assert [v["loglik"] for v in first[:3]] == [0.0, -1.0, -2.0]
+    assert first[0]["threshold"] == -10.0 and first[0]["identified"] == "align"
+    assert [v["anomaly"] for v in first[10:13]] == [False, True, True]
+    assert first[0]["kind"] is None
+    starts = [m for _, m in msgs["/events"] if m["event"] == "skill_start"]
+    assert [m["skill"] for m in starts] == ["approach", "align", "insert", "mate"]
+
+
+class Client(threading.Thread):
+    """Subscribes to every channel; keeps (wall time, topic, payload) of each message frame."""
+
+    def __init__(self, port, protocol="foxglove.websocket.v1", seconds=60.0):
+        super().__init__(daemon=True)
+        self.port, self.protocol, self.seconds = port, protocol, seconds
+        self.frames, self.ops, self.subscribed, self.error = [], [], threading.Event(), None
+
+    def run(self):
+        from websockets.sync.client import connect
+        try:
+            end = time.monotonic() + self.seconds
+            with connect(f"ws://127.0.0.1:{self.port}", subprotocols=[self.protocol], open_timeout=10) as ws:
+                self.subprotocol = ws.subprotocol
+                topics = {}
+                while time.monotonic() < end:
+                    try:
+                        msg = ws.recv(timeout=1.0)
+                    except TimeoutError:
+                        if self.frames and self.frames[-1][1] == "/events" and \
+                                json.loads(self.frames[-1][2])["event"] == "trial_end":
+                            return
+                        continue
+                    if isinstance(msg, str):
+                        doc = json.loads(msg)
+                        self.ops.append(doc["op"])
+                        if doc["op"] == "advertise":
+                            topics = {c["id"]: c for c in doc["channels"]}
+                            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                                {"id": 100 + cid, "channelId": cid} for cid in topics]}))
+                            self.channels = topics
+                            self.subscribed.set()
+                    else:
+                        op, sid, ns = struct.unpack_from("<BIQ", msg)
+                        assert op == 1
+                        self.frames.append((time.monotonic(), topics[sid - 100]["topic"], msg[13:]))
+        except Exception as exc:   # reported by the test
+            self.error = exc
+            self.subscribed.set()
+
+
+@pytest.mark.parametrize("protocol", ["foxglove.websocket.v1", "foxglove.sdk.v1"])
+def test_a_live_run_streams_to_a_websocket_client(tmp_path, protocol):
+    with Telemetry(live_port=0) as tel:
+        client = Client(tel.port, protocol)
+        client.start()
+        assert client.subscribed.wait(20) and client.error is None
+        assert client.ops[:2] == ["serverInfo", "advertise"] and client.subprotocol == protocol
+        assert {c["topic"] for c in client.channels.values()} == {"/wrench", "/pose", "/skill",
+                                                                 "/introspection", "/events"}
+        assert all(c["encoding"] == "json" and c["schemaEncoding"] == "jsonschema"
+                   for c in client.channels.values())
+        plugin = IntrospectionPlugin(StubIntrospector(), consecutive=1000)
+        plugins, _ = with_telemetry(tel, [plugin], plugin)
+        start = time.monotonic()
+        result, _ = run_sim_trial(None, 2, 200.0, plugins=plugins, realtime=True, max_duration_s=3.0)
+        end = time.monotonic()
+        client.join(20)
+    assert client.error is None
+    assert result.ticks > 100
+    wrench = [f for f in client.frames if f[1] == "/wrench"]
+    assert len(wrench) == result.ticks                 # at 200 Hz every tick goes out live
+    np.testing.assert_allclose([json.loads(p)["t"] for _, _, p in wrench[:3]], [0.0, 0.005, 0.01])
+    during = [f for f in wrench if f[0] < end]
+    assert len(during) > 0.5 * result.ticks and during[0][0] < start + 0.5 * (end - start)  # while it ran
+    skills = [json.loads(p)["name"] for _, topic, p in client.frames if topic == "/skill"]
+    assert skills[0] == "approach"
+    last = json.loads(client.frames[-1][2])
+    assert last["event"] == "trial_end" and last["ticks"] == result.ticks
+
+
+def test_run_options_errors(tmp_path, capsys, monkeypatch):
+    assert main(["run", "--driver", "sim", "--mcap"]) == 2
+    assert "--record" in capsys.readouterr().err
+    import importlib.util
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "mcap" else real(name, *a))
+    assert main(["run", "--driver", "sim", "--record", str(tmp_path / "r"), "--mcap"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "introspection[ros]" in err[0]
+
+
+def test_a_taken_port_is_a_clear_error():
+    with Telemetry(live_port=0) as tel:
+        with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}"):
+            Telemetry(live_port=tel.port)
