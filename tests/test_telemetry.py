@@ -188,3 +188,25 @@ def test_a_taken_port_is_a_clear_error():
     with Telemetry(live_port=0) as tel:
         with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}"):
             Telemetry(live_port=tel.port)
+
+
+def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch, capsys):
+    from introspection.commands import demo
+    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=2, per_kind=0, sweeps=10, folds=2))
+    out = tmp_path / "demo"
+    assert main(["demo", "--quick", "--out", str(out), "--quiet", "--jobs", "1", "--mcap", "--live", "0"]) == 0
+    assert "ws://127.0.0.1:" in capsys.readouterr().out
+    runs = sorted((out / "runs").iterdir())
+    assert len(runs) == 2
+    for folder in runs:
+        trial = read_trial(folder)
+        msgs, _ = read_mcap(folder / "trial.mcap")
+        assert len(msgs["/wrench"]) == len(trial)
+        verdicts = [m for _, m in msgs["/introspection"]]
+        # one verdict per model frame (200 Hz: one a tick, after the VAR(2)'s first frames)
+        skill_ticks = sum(len(s) for s in trial.skills if s.name != "recovering")
+        assert 0.9 * skill_ticks < len(verdicts) <= skill_ticks
+        assert {v["identified"] for v in verdicts} - {None} <= set(demo.SKILLS)
+        recorded = trial.extra["loglik"][np.isfinite(trial.extra["loglik"])]
+        assert set(np.round([v["loglik"] for v in verdicts if v["loglik"] is not None], 6)) \
+            <= set(np.round(recorded, 6))

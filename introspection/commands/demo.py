@@ -31,10 +31,15 @@ from tqdm import tqdm
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.telemetry_options import (add_telemetry_options, check_telemetry_options,
+                                                     open_telemetry, with_telemetry)
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
+from introspection.telemetry import TelemetryError
 from sim_drivers.scenario import ANOMALY_KINDS, RECOVERABLE
+
+USER_ERRORS = (ImportError, TelemetryError)   # --mcap / --live: a missing extra, a port in use
 
 SKILLS = ("approach", "align", "insert", "mate")
 RATE_HZ = 200.0
@@ -66,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_telemetry_options(parser, "also write trial.mcap into each test run's recording folder")
 
 
 def _progress(args) -> bool:
@@ -111,8 +117,9 @@ def segment_identification(history) -> list:
     return out
 
 
-def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float):
-    """The test trials; `task_s`: the shortest nominal task, within which collisions strike."""
+def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float, telemetry=None):
+    """The test trials; `task_s`: the shortest nominal task, within which collisions strike;
+    `telemetry`: a Telemetry for --mcap / --live, or None."""
     library = SkillLibrary.load(library_path)
     kinds = [None] * plan.nominal + [k for k in ANOMALY_KINDS for _ in range(plan.per_kind)]
     rows, ticks, segments = [], [], []
@@ -124,7 +131,8 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float):
         seed = args.seed + 10_000 + i
         # a collision strikes at a random time while the task runs
         onset = float(np.random.default_rng(seed).uniform(1.0, task_s - 0.5)) if kind == "collision" else None
-        result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False,
+        plugins, _ = with_telemetry(telemetry, [plugin], plugin, folder, args.mcap)
+        result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=plugins, detect=False,
                                       onset_s=onset)
         alarms = introspection_alarms(result)
         onset = truth["anomaly"][1] if truth["anomaly"] else None
@@ -223,6 +231,7 @@ def run(args) -> int:
     if args.consecutive < 1 or args.jobs < 1:
         raise ValueError("--consecutive and --jobs must be at least 1")
     get_config(args.config)  # an unknown name fails now, not after the recording
+    check_telemetry_options(args)
     out = args.out or Path("demo-output") / time.strftime("run-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
@@ -237,7 +246,13 @@ def run(args) -> int:
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
     task_s = min(len(t.t) for t in trials) / RATE_HZ
-    library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s)
+    telemetry = open_telemetry(args)
+    try:
+        library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s,
+                                                   telemetry)
+    finally:
+        if telemetry is not None:
+            telemetry.close()
     summary = summarise(rows, ticks, segments)
     summary["seconds"] = round(time.perf_counter() - start, 1)
     summary["settings"] = {"config": args.config, "consecutive": args.consecutive, "k": library.settings.k,

@@ -20,6 +20,13 @@ def add_telemetry_options(parser: argparse.ArgumentParser, mcap_help: str) -> No
                         help="address the live server listens on (default 127.0.0.1; 0.0.0.0 for all)")
 
 
+def check_telemetry_options(args) -> None:
+    """Fail now (not after minutes of work) when --mcap or --live needs a library not installed."""
+    from introspection.telemetry.publisher import require
+    if args.mcap or args.live is not None:
+        require("mcap", *(("websockets",) if args.live is not None else ()))
+
+
 def open_telemetry(args):
     """A Telemetry for the options given, or None when neither --mcap nor --live is given."""
     if not args.mcap and args.live is None:
