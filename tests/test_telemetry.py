@@ -149,6 +149,10 @@ def test_a_live_run_streams_to_a_websocket_client(tmp_path, protocol):
         client = Client(tel.port, protocol)
         client.start()
         assert client.subscribed.wait(20) and client.error is None
+        deadline = time.monotonic() + 20
+        while tel.live_status()["subscriptions"] < 5 and time.monotonic() < deadline:
+            time.sleep(0.05)   # the server has taken the subscriptions: no message goes by unseen
+        assert tel.live_status() == {"clients": 1, "subscriptions": 5, "dropped": 0}
         assert client.ops[:2] == ["serverInfo", "advertise"] and client.subprotocol == protocol
         assert {c["topic"] for c in client.channels.values()} == {"/wrench", "/pose", "/skill",
                                                                  "/introspection", "/events"}
@@ -210,3 +214,23 @@ def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch,
         recorded = trial.extra["loglik"][np.isfinite(trial.extra["loglik"])]
         assert set(np.round([v["loglik"] for v in verdicts if v["loglik"] is not None], 6)) \
             <= set(np.round(recorded, 6))
+
+
+def test_the_foxglove_layout_reads_only_published_fields():
+    from pathlib import Path
+    from introspection.telemetry import CHANNELS
+    layout = json.loads((Path(__file__).parent.parent / "docs" / "foxglove-layout.json").read_text())
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    panels = leaves(layout["layout"])
+    assert sorted(panels) == sorted(layout["configById"])
+    paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]
+    paths += [c["topicPath"] for c in layout["configById"].values() if "topicPath" in c]
+    assert {"/wrench.force.x", "/skill.name", "/introspection.loglik", "/introspection.threshold"} <= set(paths)
+    for path in paths:
+        topic, *fields = path.split(".")
+        schema = CHANNELS[topic][1]
+        for f in fields:
+            schema = schema["properties"][f]

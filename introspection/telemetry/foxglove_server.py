@@ -130,9 +130,11 @@ class FoxgloveServer:
                     self._put(client, sid, log_time_ns, data)
 
     # --- any thread ------------------------------------------------------------------------
-    @property
-    def clients(self) -> int:
-        return len(self._clients)
+    def status(self) -> dict:
+        """Connected clients and their subscriptions (as the server's thread last left them)."""
+        clients = list(self._clients)
+        return {"clients": len(clients), "subscriptions": sum(len(c.subscriptions) for c in clients),
+                "dropped": sum(c.dropped for c in clients)}
 
     def publish(self, batch) -> None:
         """Send [(topic, log time ns, JSON bytes)] to the clients subscribed to those topics."""

@@ -128,6 +128,11 @@ class Telemetry:
         reply = self._reply(END_TIMEOUT_S, "end of trial")
         return reply[1]
 
+    def live_status(self) -> dict:
+        """{"clients", "subscriptions", "dropped"} of the live server ({} without one)."""
+        self._send("status")
+        return self._reply(END_TIMEOUT_S, "status")[1]
+
     def close(self) -> None:
         if self._proc.poll() is None:
             try:

@@ -4,7 +4,8 @@ writes them to the trial's MCAP file and hands them to the live server.
 Commands (tuples, the second item the number of ring rows written when it was sent, so that the
 worker handles rows and commands in the order the control loop produced them):
 ("names", n, {code: name}), ("start", n, mcap_path or None), ("skill", n, t, name, attempt),
-("event", n, t, fields), ("end", n, t, fields) -> replies ("closed", info), ("stop", n).
+("event", n, t, fields), ("end", n, t, fields) -> replies ("closed", info), ("status", n) ->
+replies ("status", the live server's clients and subscriptions), ("stop", n).
 """
 from __future__ import annotations
 
@@ -87,6 +88,8 @@ class _Worker:
                 self.mcap = None
             self.reader.lost = 0
             self.conn.send(("closed", info))
+        elif op == "status":
+            self.conn.send(("status", {} if self.server is None else self.server.status()))
         elif op == "stop":
             return False
         return True
