@@ -153,7 +153,9 @@ def main() -> None:
             client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("foxglove_client.py")),
                                        "--port", str(telemetry.port), "--idle", "30"],
                                       stdout=subprocess.PIPE, text=True)
-            time.sleep(2.0)   # connected and subscribed before the first trial
+            deadline = time.monotonic() + 60
+            while not telemetry.live_status().get("subscriptions") and time.monotonic() < deadline:
+                time.sleep(0.1)   # connected and subscribed before the first trial
     warm = IntrospectionPlugin(make())
     run_sim_trial(None, 999, args.rate, plugins=[warm], max_duration_s=0.5)  # compile and load
     runs = {m: ([], [], []) for m in modes}
@@ -174,6 +176,8 @@ def main() -> None:
                     info.append(probe.info)
                 print(f"trial {i} {mode}: {res.outcome}, {res.ticks} ticks, {wall:.2f} s wall "
                       f"({res.duration_s:.2f} s simulated)" + (f", {probe.info}" if probe else ""))
+    if client is not None:
+        print(f"live server: {telemetry.live_status()}")
     if telemetry is not None:
         telemetry.close()
     print(label)
@@ -185,12 +189,14 @@ def main() -> None:
         what = mode if mode == "plain" else ("telemetry:" + (f" live (a client subscribed)" if args.live is not None else "")
                                              + (" mcap" if args.mcap else ""))
         _percentiles(what, tick, work, read, args.rate)
-        p99[mode] = np.percentile(tick, 99)
+        per_trial = [np.percentile(a, 99) for a in runs[mode][0]]
+        print(f"  p99 per trial: {' '.join(f'{v:.0f}' for v in per_trial)} us, median {np.median(per_trial):.1f} us")
+        p99[mode] = np.median(per_trial)
     if client is not None:
         received, _ = client.communicate(timeout=120)
         print(f"live client received: {received.strip()}")
     if telemetry is not None:
-        print(f"tick p99 with telemetry / without: {p99['telemetry'] / p99['plain']:.3f}")
+        print(f"tick p99 (median over trials) with telemetry / without: {p99['telemetry'] / p99['plain']:.3f}")
 
 
 if __name__ == "__main__":
