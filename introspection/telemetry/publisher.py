@@ -18,7 +18,10 @@ import subprocess
 import sys
 from multiprocessing.connection import Connection
 
+import numpy as np
+
 from . import ring
+from .ring_kernels import write_tick, write_verdict_tick
 
 EXTRA = "ros"
 START_TIMEOUT_S = 60.0   # the worker imports numpy and the libraries: seconds on a busy machine
@@ -64,6 +67,18 @@ class Telemetry:
             raise TelemetryError(f"{where}: {reply[1]}")
         self.port = reply[1]
         self.in_trial = False
+        self._compile()
+
+    def _compile(self) -> None:
+        """Load (or compile) the ring writes for the usual argument types now, not in a tick
+        (into scratch arrays of the ring's types: the worker must not see these rows)."""
+        rows, count = np.zeros((1, ring.WIDTH)), np.zeros(1, dtype=np.int64)
+        scratch = np.zeros(6)
+        frozen = np.zeros(6)
+        frozen.flags.writeable = False      # a sensor sample's wrench is read-only
+        for w in (scratch, frozen):
+            write_tick(rows, count, 0, 0.0, w, scratch)
+            write_verdict_tick(rows, count, 0, 0.0, w, scratch, *([0.0] * 7))
 
     def _reply(self, timeout: float, what: str):
         if not self._conn.poll(timeout):
@@ -105,21 +120,17 @@ class Telemetry:
 
     def verdict_row(self, skill, identified, confidence, loglik, threshold, anomaly, kind) -> tuple:
         """The verdict part of a ring row (names coded)."""
-        return (1.0, self.code(skill), self.code(identified), confidence, loglik, threshold,
-                1.0 if anomaly else 0.0, self.code(kind))
+        return (self.code(skill), self.code(identified), float(confidence), float(loglik),
+                float(threshold), 1.0 if anomaly else 0.0, self.code(kind))
 
     def tick(self, t: float, wrench, pose, verdict: tuple | None = None) -> None:
-        """One tick's row; `verdict` from `verdict_row` on ticks with a fresh verdict."""
-        row = self._rows[self._n % self._cap]
-        row[ring.T] = t
-        row[ring.WRENCH] = wrench
-        row[ring.POSE] = pose
+        """One tick's row (wrench and pose: float arrays of 6); `verdict` from `verdict_row` on
+        ticks with a fresh verdict."""
         if verdict is None:
-            row[ring.FRESH] = 0.0
+            write_tick(self._rows, self._count, self._n, t, wrench, pose)
         else:
-            row[ring.FRESH:] = verdict
+            write_verdict_tick(self._rows, self._count, self._n, t, wrench, pose, *verdict)
         self._n += 1
-        self._count[0] = self._n
 
     def end_trial(self, t: float, **fields) -> dict:
         """Publish the trial's end event, close its MCAP file; returns {"mcap", "messages", "lost"}."""
