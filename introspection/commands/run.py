@@ -2,6 +2,7 @@
 real force-torque sensor.
 
     introspect run --driver sim [--anomaly wedged] [--library LIB] [--realtime] [--record DIR] [--json OUT]
+                   [--mcap] [--live PORT]                # trial.mcap in the recording, Foxglove live view
     introspect run --driver jr3-can --emulate ...       # JR3 CAN emulator streaming the simulated world
     introspect run --driver jr3-udp --option host=192.168.1.10 --arm my-arm ...
 
