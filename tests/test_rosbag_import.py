@@ -146,3 +146,12 @@ def test_existing_output_and_missing_library(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)   # as if rosbags were not installed
     code, out = _import([bag, "--out", tmp_path / "out2", *TOPICS], capsys)
     _one_line_error(code, out, "introspection[ros]")
+
+
+def test_a_republished_skill_name_continues_its_skill(tmp_path):
+    t = np.arange(100) * 0.01
+    skills = [("approach", 0.0), ("approach", 0.2), ("insert", 0.5), ("insert", 0.7), ("mate", 0.9)]
+    bag = write_bag(tmp_path / "b.bag", "ros1", t, np.zeros((100, 6)), np.zeros((100, 6)), skills)
+    [trial] = load_trials(bag, topics=BagTopics(wrench="/ft/wrench", skill="/task/skill"))
+    assert [(s.name, s.start, s.end) for s in trial.skills] == [("approach", 0, 50), ("insert", 50, 90),
+                                                               ("mate", 90, 100)]

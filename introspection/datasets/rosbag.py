@@ -123,13 +123,15 @@ def _pose_at(bag: Path, topic: str, msgs: list, t: np.ndarray) -> np.ndarray:
 
 def _skills_from_topic(bag: Path, topic: str, msgs: list, t: np.ndarray) -> list[Segment]:
     stamps = np.array([s for s, _ in msgs])
-    if len(stamps) > 1:
-        _increasing(bag, topic, stamps)
-    starts = np.searchsorted(t, stamps - 0.5 * _period(t), side="left")  # nearest row at or after
+    _increasing(bag, topic, stamps)
+    starts = np.searchsorted(t, stamps - 0.5 * _period(t), side="left")  # the nearest row
     names = [m.data.strip() for _, m in msgs]
-    for name in names:
-        if not name:
-            raise TrialError(f"{bag}: topic {topic!r} holds an empty skill name")
+    if not all(names):
+        raise TrialError(f"{bag}: topic {topic!r} holds an empty skill name at message "
+                         f"{names.index('')}")
+    # a name repeated (a recorder that republishes the running skill) continues its skill
+    keep = [i for i in range(len(names)) if i == 0 or names[i] != names[i - 1]]
+    names, starts = [names[i] for i in keep], starts[keep]
     segments = []
     for i, (name, start) in enumerate(zip(names, starts)):
         end = starts[i + 1] if i + 1 < len(starts) else len(t)

@@ -13,6 +13,7 @@ never the publisher's time.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import json
 import struct
 import threading
@@ -131,10 +132,18 @@ class FoxgloveServer:
 
     # --- any thread ------------------------------------------------------------------------
     def status(self) -> dict:
-        """Connected clients and their subscriptions (as the server's thread last left them)."""
-        clients = list(self._clients)
-        return {"clients": len(clients), "subscriptions": sum(len(c.subscriptions) for c in clients),
-                "dropped": sum(c.dropped for c in clients)}
+        """Connected clients, their subscriptions and the messages they lost (counted in the
+        server's thread, which owns them)."""
+        done = concurrent.futures.Future()
+
+        def count():
+            clients = list(self._clients)
+            done.set_result({"clients": len(clients),
+                             "subscriptions": sum(len(c.subscriptions) for c in clients),
+                             "dropped": sum(c.dropped for c in clients)})
+
+        self._loop.call_soon_threadsafe(count)
+        return done.result(10)
 
     def publish(self, batch) -> None:
         """Send [(topic, log time ns, JSON bytes)] to the clients subscribed to those topics."""
