@@ -150,7 +150,14 @@ class FoxgloveServer:
         if batch:
             self._loop.call_soon_threadsafe(self._enqueue, batch)
 
-    def close(self) -> None:
+    def close(self, drain_s: float = 2.0) -> None:
+        """Stop serving, after giving the clients up to `drain_s` to take their queued messages."""
         if self._stop is not None and self._thread.is_alive():
-            self._loop.call_soon_threadsafe(self._stop.set_result, None)
-        self._thread.join(5)
+            asyncio.run_coroutine_threadsafe(self._drain_and_stop(drain_s), self._loop)
+        self._thread.join(drain_s + 5)
+
+    async def _drain_and_stop(self, drain_s: float) -> None:
+        end = self._loop.time() + drain_s
+        while any(not c.queue.empty() for c in self._clients) and self._loop.time() < end:
+            await asyncio.sleep(0.02)
+        self._stop.set_result(None)
