@@ -32,6 +32,8 @@ class WatchedPlugin(Plugin):
         return self.plugin.name
 
     def __getattr__(self, attr):   # the wrapped plugin's own attributes (verdict, history, ...)
+        if attr == "plugin":       # not set yet (a copy being built): no recursion
+            raise AttributeError(attr)
         return getattr(self.plugin, attr)
 
     def on_skill_start(self, skill, obs):

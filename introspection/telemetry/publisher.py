@@ -13,10 +13,12 @@ trial's end go by a pipe (rare, off the per-tick path).
 from __future__ import annotations
 
 import importlib.util
+import os
 import socket
 import subprocess
 import sys
 from multiprocessing.connection import Connection
+from pathlib import Path
 
 import numpy as np
 
@@ -55,9 +57,13 @@ class Telemetry:
         ours, theirs = socket.socketpair()
         self._conn = Connection(ours.detach())
         port = "-" if live_port is None else str(live_port)
+        # the worker imports this package from where the caller found it
+        root = str(Path(__file__).resolve().parents[2])
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "introspection.telemetry.worker", self._shm.name, str(capacity),
-             str(theirs.fileno()), live_host, port], pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
+             str(theirs.fileno()), live_host, port], pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL,
+            env=env)
         theirs.close()
         reply = self._reply(START_TIMEOUT_S, "start")
         if reply[0] == "error":
