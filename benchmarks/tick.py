@@ -1,17 +1,22 @@
 """Time the executor's full tick at 1 kHz: sensor read, controller, plugins (physical guard and a
 four-skill introspector), chart check and recording, on the simulated snap assembly.
 
-    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB] [--live PORT] [--mcap]
+    python benchmarks/tick.py [--trials 3] [--rate 1000] [--library LIB | --train N] [--live PORT] [--mcap]
 
 Prints p50 / p99 in microseconds of the full tick (from the sensor read on; with the simulated
 sensor the read is the world's physics step, timed apart too) and of the work after the read.
-Without --library the introspector is a stand-in of the same shape and cost as the online forward
-step of the skill models (numba; every tick; 4 skills x L = 20 states, VAR(2) on 18 features, one
-kept sample each), and the output says so.
+With --library the real introspector runs on that library (trained at --rate: another rate is
+refused); --train N first records N nominal trials at --rate and trains a library on them (a few
+minutes). Timings are printed only when every timed trial succeeded with no anomaly raised: a
+trial cut short by a false alarm and its recoveries times another loop. Without either the
+introspector is a stand-in of the same shape and cost as the online forward step of the skill
+models (numba; every tick; 4 skills x L = 20 states, VAR(2) on 18 features, one kept sample each),
+and the output says so.
 
 With --live and/or --mcap every trial runs twice, without and with the telemetry (the Foxglove
 live server with a client subscribed to every channel, in a process of its own, and/or the MCAP
-recording), in turn, and the figures of both are printed with their ratio.
+recording), in turn, and the figures of both are printed, with the ratio of their per-trial p99
+medians.
 """
 from __future__ import annotations
 
@@ -126,40 +131,48 @@ def _percentiles(label, tick, work, read, rate):
     print(f"  ticks over the {1e6 / rate:.0f} us period: {int(np.sum(tick > 1e6 / rate))}")
 
 
+def _start_telemetry(args):
+    """(Telemetry, client process or None): with --live, a client subscribed to every channel."""
+    from introspection.telemetry import Telemetry
+    telemetry = Telemetry(live_port=args.live)
+    if args.live is None:
+        return telemetry, None
+    client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("foxglove_client.py")),
+                               "--port", str(telemetry.port), "--idle", "30"], stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not telemetry.live_status().get("subscriptions") and time.monotonic() < deadline:
+        time.sleep(0.1)   # connected and subscribed before the first trial
+    return telemetry, client
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--library", type=Path, help="a skill library: time the real introspector")
+    ap.add_argument("--train", type=int, metavar="N",
+                    help="record N nominal trials at --rate and time a library trained on them")
+    ap.add_argument("--sweeps", type=int, default=200, help="with --train: Gibbs sweeps (default 200)")
     ap.add_argument("--live", type=int, metavar="PORT", help="also time the trials with the live server")
     ap.add_argument("--mcap", action="store_true", help="also time the trials recording trial.mcap")
     args = ap.parse_args()
-    if args.library:
+    if args.library or args.train:
         from introspection import Introspector, SkillLibrary
-        library = SkillLibrary.load(args.library)
+        library = SkillLibrary.load(args.library) if args.library else train_library(args)
         make = lambda: Introspector(library, rate_hz=args.rate)
-        label = f"introspector: the real one, library {args.library}"
+        cal = library.calibration
+        label = (f"introspector: the real one, library {args.library or 'trained here'} "
+                 f"({cal.scheme} threshold {cal.threshold:.3g}, {cal.consecutive} frames in a row)")
     else:
         make = StandInIntrospector
         label = ("introspector: STAND-IN of realistic cost (numba forward step, 4 skills x L = 20, "
                  "VAR(2), 18 features, 1 kept sample, every tick) - the real one is not used")
-    telemetry = client = None
-    modes = ["plain"]
-    if args.live is not None or args.mcap:
-        from introspection.telemetry import Telemetry
-        telemetry = Telemetry(live_port=args.live)
-        modes.append("telemetry")
-        if args.live is not None:
-            client = subprocess.Popen([sys.executable, str(Path(__file__).with_name("foxglove_client.py")),
-                                       "--port", str(telemetry.port), "--idle", "30"],
-                                      stdout=subprocess.PIPE, text=True)
-            deadline = time.monotonic() + 60
-            while not telemetry.live_status().get("subscriptions") and time.monotonic() < deadline:
-                time.sleep(0.1)   # connected and subscribed before the first trial
+    telemetry, client = _start_telemetry(args) if args.live is not None or args.mcap else (None, None)
+    modes = ["plain"] + (["telemetry"] if telemetry is not None else [])
     warm = IntrospectionPlugin(make())
     run_sim_trial(None, 999, args.rate, plugins=[warm], max_duration_s=0.5)  # compile and load
     runs = {m: ([], [], []) for m in modes}
-    info = []
+    failed = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.trials):
             for mode in modes:
@@ -172,21 +185,27 @@ def main() -> None:
                 wall = time.perf_counter() - t0
                 for acc, a in zip(runs[mode], (res.tick_us, res.work_us, res.tick_us - res.work_us)):
                     acc.append(a)
-                if probe is not None:
-                    info.append(probe.info)
-                print(f"trial {i} {mode}: {res.outcome}, {res.ticks} ticks, {wall:.2f} s wall "
-                      f"({res.duration_s:.2f} s simulated)" + (f", {probe.info}" if probe else ""))
+                print(f"trial {i} {mode}: {res.outcome}, {res.anomalies} anomalies, {res.ticks} ticks, "
+                      f"{wall:.2f} s wall ({res.duration_s:.2f} s simulated)"
+                      + (f", telemetry {probe.info}" if probe else ""))
+                if res.outcome != "success" or res.anomalies:
+                    failed.append(i)
     if client is not None:
         print(f"live server: {telemetry.live_status()}")
     if telemetry is not None:
         telemetry.close()
     print(label)
+    print(f"{args.trials - len(set(failed))} of {args.trials} nominal trials succeeded with no anomaly raised")
+    if failed:
+        print(f"NO TIMINGS: trial(s) {sorted(set(failed))} failed or raised an anomaly, so the loop timed is "
+              "not the nominal one; train a library at this rate (--train N)")
+        sys.exit(1)
     print(f"load average at the end (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cpus")
     print(f"rate {args.rate:g} Hz, {args.trials} nominal trials per mode, recording on")
     p99 = {}
     for mode in modes:
         tick, work, read = (np.concatenate(a) for a in runs[mode])
-        what = mode if mode == "plain" else ("telemetry:" + (f" live (a client subscribed)" if args.live is not None else "")
+        what = mode if mode == "plain" else ("telemetry:" + (" live (a client subscribed)" if args.live is not None else "")
                                              + (" mcap" if args.mcap else ""))
         _percentiles(what, tick, work, read, args.rate)
         per_trial = [np.percentile(a, 99) for a in runs[mode][0]]
@@ -197,6 +216,23 @@ def main() -> None:
         print(f"live client received: {received.strip()}")
     if telemetry is not None:
         print(f"tick p99 (median over trials) with telemetry / without: {p99['telemetry'] / p99['plain']:.3f}")
+
+
+def train_library(args):
+    """A library of the demo's configuration on N nominal trials recorded at the benchmark's rate
+    (seeds apart from the timed trials')."""
+    from introspection import SkillLibrary, TrainingSettings
+    from introspection.datasets import load_trials
+
+    folder = Path(tempfile.mkdtemp(prefix="tick-train-"))
+    print(f"recording {args.train} nominal trials at {args.rate:g} Hz and training ...", flush=True)
+    for i in range(args.train):
+        res, _ = run_sim_trial(None, 5000 + i, args.rate, out=folder / f"{i:04d}", detect=False)
+        if res.outcome != "success":
+            raise SystemExit(f"training trial {i} failed: {res.reason}")
+    settings = TrainingSettings(sweeps=args.sweeps, folds=4, relative_pose=True)
+    return SkillLibrary.train(load_trials(folder), "shdp-var2-wrench-pose", settings,
+                              skills=list(SKILLS), n_jobs=2, progress=False)
 
 
 if __name__ == "__main__":

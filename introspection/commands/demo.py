@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -28,11 +27,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from atomic_io import write_text
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.commands.telemetry_options import (add_telemetry_options, check_telemetry_options,
                                                      open_telemetry, with_telemetry)
+from introspection.commands.trial_options import warnings_on_stderr
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -69,6 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--consecutive", type=int, default=3,
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
+    parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
+                        help="share of nominal trials the calibrated threshold may flag (default 0.05)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     add_telemetry_options(parser, "also write trial.mcap into each test run's recording folder")
@@ -125,8 +128,8 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float, te
     rows, ticks, segments = [], [], []
     for i, kind in enumerate(tqdm(kinds, desc="running trials with introspection",
                                   disable=not _progress(args), leave=False)):
-        plugin = IntrospectionPlugin(Introspector(library, rate_hz=RATE_HZ), consecutive=args.consecutive,
-                                     skills=SKILLS, keep_history=True, watch_retries=False)
+        plugin = IntrospectionPlugin(Introspector(library, rate_hz=RATE_HZ), skills=SKILLS,
+                                     keep_history=True, watch_retries=False)
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         seed = args.seed + 10_000 + i
         # a collision strikes at a random time while the task runs
@@ -239,9 +242,11 @@ def run(args) -> int:
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_training(out / "train", plan.train, args.seed, _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
-    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True)
-    library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
-                                 progress=_progress(args))
+    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
+                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate)
+    with warnings_on_stderr():
+        library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
+                                     progress=_progress(args))
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
@@ -255,14 +260,15 @@ def run(args) -> int:
             telemetry.close()
     summary = summarise(rows, ticks, segments)
     summary["seconds"] = round(time.perf_counter() - start, 1)
-    summary["settings"] = {"config": args.config, "consecutive": args.consecutive, "k": library.settings.k,
-                           **plan.__dict__}
+    cal = library.calibration
+    summary["settings"] = {"config": args.config, "consecutive": cal.consecutive,
+                           "threshold": cal.scheme, "false_alarm_rate": cal.false_alarm_rate,
+                           "false_alarm_bound": cal.bound, "threshold_z": cal.threshold,
+                           "calibration_trials": cal.n_trials, **plan.__dict__}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")
     if not args.quiet:
         print_summary(summary)
         print(f"recordings, library and plots in {out} ({len(plots)} plots); {summary['seconds']:.0f} s")
     if args.json:
-        tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(summary, indent=1, default=float) + "\n")
-        os.replace(tmp, args.json)
+        write_text(args.json, json.dumps(summary, indent=1, default=float) + "\n")
     return 0

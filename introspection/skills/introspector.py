@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from introspection.hmm.kernels import forward_step, lse
 from introspection.skills.library import SkillLibrary
 from introspection.skills.signals import TickFeatures, decimation
 
@@ -69,27 +70,7 @@ def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, 
             for i in range(base + k * d, base + (k + 1) * d):
                 acc += r[i] * r[i]
             ll[k] = lognorm[m, s, k] - 0.5 * acc
-        if first:
-            for k in range(n):
-                nxt[k] = log_pi0[m, s, k] + ll[k]
-        else:
-            for k in range(n):
-                mx = -np.inf
-                for j in range(n):
-                    v = la[m, s, j] + log_Pi[m, s, j, k]
-                    if v > mx:
-                        mx = v
-                if mx > -np.inf:
-                    acc = 0.0
-                    for j in range(n):
-                        acc += math.exp(la[m, s, j] + log_Pi[m, s, j, k] - mx)
-                    nxt[k] = mx + math.log(acc) + ll[k]
-                else:
-                    nxt[k] = -np.inf
-        c = _lse(nxt[:n])
-        for k in range(n):
-            la[m, s, k] = nxt[k] - c
-        cum[m, s] += c
+        cum[m, s] += forward_step(la[m, s], log_pi0[m, s], log_Pi[m, s], ll, n, first, nxt)
 
 
 @njit(cache=True)
@@ -98,22 +79,8 @@ def _mixtures(cum, n_samples):
     M = cum.shape[0]
     out = np.empty(M)
     for m in range(M):
-        out[m] = _lse(cum[m, :n_samples[m]]) - math.log(n_samples[m])
+        out[m] = lse(cum[m, :n_samples[m]]) - math.log(n_samples[m])
     return out
-
-
-@njit(cache=True)
-def _lse(x):
-    mx = -np.inf
-    for v in x:
-        if v > mx:
-            mx = v
-    if mx == -np.inf:
-        return mx
-    acc = 0.0
-    for v in x:
-        acc += math.exp(v - mx)
-    return mx + math.log(acc)
 
 
 # The tick that advances a frame's last filters also builds its verdict, which the plugin then
@@ -160,8 +127,12 @@ class Introspector:
     """Per-tick skill identification and anomaly detection with a `SkillLibrary`.
 
     `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
-    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. `k` overrides the library's default
-    threshold width; `rate_hz` is the tick rate (the library's recording rate by default).
+    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. A frame is anomalous when its score
+    (mu(t) - c(t)) / sigma(t) exceeds the library's calibrated threshold (`k` overrides it, which
+    voids the calibration's false-alarm bound); `consecutive` is the number of anomalous frames in
+    a row the calibration was made for (the plugin raises an anomaly then). `rate_hz` is the tick
+    rate: it must be the rate the library was trained at (another rate changes the closed loop
+    and the signals, and the models would read that as an anomaly: record at the robot's rate).
 
     With `spread` (the default where a model frame spans several ticks) the forward steps of a
     completed block are shared out over the ticks of the next block, in chunks of about equal
@@ -175,12 +146,14 @@ class Introspector:
         if not library.skills:
             raise ValueError("the skill library holds no skill")
         self.library = library
-        self.k = float(library.settings.k if k is None else k)
+        self.k = float(library.threshold if k is None else k)
+        self.consecutive = library.consecutive
         self.rate_hz = float(library.rate_hz if rate_hz is None else rate_hz)
         self.q = decimation(self.rate_hz, library.settings.model_rate_hz)
-        if abs(self.rate_hz / self.q - library.rate_hz / library.q) > 1e-6 * self.rate_hz:
-            raise ValueError(f"tick rate {self.rate_hz} Hz gives model frames at {self.rate_hz / self.q} Hz; "
-                             f"the library was trained at {library.rate_hz / library.q} Hz")
+        if abs(self.rate_hz - library.rate_hz) > 1e-9 * library.rate_hz:
+            raise ValueError(f"tick rate {self.rate_hz:g} Hz: the library was trained on trials recorded "
+                             f"at {library.rate_hz:g} Hz; record nominal trials at {self.rate_hz:g} Hz "
+                             "through this robot's signal path and train on them")
         self.names = list(library.skills)
         self.order = library.config.lag
         scorers = [library.skills[n].scorer for n in self.names]
@@ -254,7 +227,7 @@ class Introspector:
         published = None
         if f is not None and self._pending is not None:
             published = self._advance(everything=True)   # the previous frame finishes first
-        if f is self.features._missing:
+        if f is self.features.missing:
             skipped = self._verdict(fresh=False, skipped=True)
             self._idle = skipped
             if published is None:

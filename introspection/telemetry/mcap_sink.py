@@ -1,10 +1,11 @@
 """Channels into an MCAP file (the `mcap` library; JSON messages with JSON Schema, zstd chunks).
-Written under a temporary name and renamed when closed, so a crash leaves no half file under the
-real name (the trial's CSV stays the recording the loader reads)."""
+Written through `atomic_io` (a temporary name, renamed when the trial ends), so a crash leaves no
+half file under the real name; the trial's CSV stays the recording the loader reads."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from atomic_io import atomic_write
 
 from .channels import CHANNELS, schema_bytes
 
@@ -13,9 +14,8 @@ class McapSink:
     def __init__(self, path):
         from mcap.writer import Writer
         self.path = Path(path)
-        self._tmp = self.path.with_name(self.path.name + ".part")
-        self._file = open(self._tmp, "wb")
-        self._writer = Writer(self._file)
+        self._target = atomic_write(self.path, "wb")
+        self._writer = Writer(self._target.__enter__())
         self._writer.start(profile="", library="introspection")
         self._ids = {}
         for topic, (name, _) in CHANNELS.items():
@@ -33,12 +33,13 @@ class McapSink:
 
     def close(self) -> Path:
         self._writer.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
-        os.replace(self._tmp, self.path)
+        self._target.__exit__(None, None, None)   # flushed, synced and renamed
         return self.path
 
     def abandon(self) -> None:
-        self._file.close()
-        self._tmp.unlink(missing_ok=True)
+        """The process is ending mid-trial: remove the temporary file."""
+        err = RuntimeError("trial not finished")
+        try:
+            self._target.__exit__(RuntimeError, err, None)
+        except RuntimeError:
+            pass
