@@ -100,17 +100,23 @@ class TelemetryPlugin(Plugin):
             self._phase = obs.phase
             if obs.phase == RECOVERING:
                 self._safely(self.telemetry.skill, obs.t, RECOVERING)
-        row = None
+        tel = self.telemetry
         if self.introspection is not None and obs.phase == "skill":
             v = self.introspection.verdict
             # a new verdict once per model frame (between frames the introspector repeats a
             # copy marked not fresh)
             if v is not None and v is not self._verdict and getattr(v, "fresh", True):
                 self._verdict = v
-                row = self._safely(self.telemetry.verdict_row, obs.skill, v.identified,
-                                   v.confidence, v.loglik.get(obs.skill, math.nan), v.threshold,
-                                   v.anomaly, getattr(v, "kind", None))
-        self.telemetry.tick(obs.t, obs.sample.wrench, obs.state.pose, row)
+                code = tel.code
+                try:   # a new name goes to the worker by the pipe, which may be gone
+                    tel.tick_verdict(obs.t, obs.sample.wrench, obs.state.pose, code(obs.skill),
+                                     code(v.identified), float(v.confidence),
+                                     float(v.loglik.get(obs.skill, math.nan)), float(v.threshold),
+                                     1.0 if v.anomaly else 0.0, code(getattr(v, "kind", None)))
+                except OSError as exc:
+                    self._safely(_raise, exc)
+                return None
+        tel.tick(obs.t, obs.sample.wrench, obs.state.pose)
         return None
 
     def on_trial_end(self, result):
@@ -119,3 +125,7 @@ class TelemetryPlugin(Plugin):
                                      reason=result.reason, anomalies=result.anomalies,
                                      recoveries=result.recoveries, ticks=result.ticks)
         self._new_trial()
+
+
+def _raise(exc):
+    raise exc

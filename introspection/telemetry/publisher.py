@@ -5,8 +5,9 @@ trial's end go by a pipe (rare, off the per-tick path).
     tel = Telemetry(live_port=8765)              # or Telemetry() for MCAP recordings only
     tel.start_trial("run/trial.mcap")            # or None: live only
     tel.skill(0.0, "approach")
-    tel.tick(t, wrench, pose)                    # every tick
-    tel.tick(t, wrench, pose, tel.verdict_row(skill, identified, confidence, loglik, threshold, anomaly, kind))
+    tel.tick(t, wrench, pose)                    # every tick, or on a tick with a fresh verdict:
+    tel.tick_verdict(t, wrench, pose, tel.code(skill), tel.code(identified), confidence, loglik,
+                     threshold, 1.0 if anomaly else 0.0, tel.code(kind))
     info = tel.end_trial(t, outcome="success")   # waits until the MCAP file is complete
     tel.close()
 """
@@ -105,10 +106,10 @@ class Telemetry:
 
     def code(self, name: str | None) -> float:
         """The ring code of `name` (announced to the worker the first time)."""
-        if name is None:
-            return ring.NONE
         c = self._codes.get(name)
         if c is None:
+            if name is None:
+                return ring.NONE
             c = self._codes[name] = float(len(self._codes))
             self._send("names", {c: name})
         return c
@@ -124,18 +125,17 @@ class Telemetry:
     def event(self, t: float, **fields) -> None:
         self._send("event", float(t), fields)
 
-    def verdict_row(self, skill, identified, confidence, loglik, threshold, anomaly, kind) -> tuple:
-        """The verdict part of a ring row (names coded)."""
-        return (self.code(skill), self.code(identified), float(confidence), float(loglik),
-                float(threshold), 1.0 if anomaly else 0.0, self.code(kind))
+    def tick(self, t: float, wrench, pose) -> None:
+        """One tick's row (wrench and pose: float arrays of 6)."""
+        write_tick(self._rows, self._count, self._n, t, wrench, pose)
+        self._n += 1
 
-    def tick(self, t: float, wrench, pose, verdict: tuple | None = None) -> None:
-        """One tick's row (wrench and pose: float arrays of 6); `verdict` from `verdict_row` on
-        ticks with a fresh verdict."""
-        if verdict is None:
-            write_tick(self._rows, self._count, self._n, t, wrench, pose)
-        else:
-            write_verdict_tick(self._rows, self._count, self._n, t, wrench, pose, *verdict)
+    def tick_verdict(self, t: float, wrench, pose, skill: float, identified: float,
+                     confidence: float, loglik: float, threshold: float, anomaly: float,
+                     kind: float) -> None:
+        """A tick with a fresh verdict: names as `code(name)`, the rest as floats."""
+        write_verdict_tick(self._rows, self._count, self._n, t, wrench, pose, skill, identified,
+                           confidence, loglik, threshold, anomaly, kind)
         self._n += 1
 
     def end_trial(self, t: float, **fields) -> dict:
