@@ -82,11 +82,19 @@ def pose_message(t: float, p) -> bytes:
                    "orientation": {"roll": _num(p[3]), "pitch": _num(p[4]), "yaw": _num(p[5])}})
 
 
+_VERDICT = ('{"t":%.17g,"skill":%s,"identified":%s,"confidence":%s,"loglik":%s,"threshold":%s,'
+            '"anomaly":%s,"kind":%s}')
+
+
+def _json_num(x: float) -> str:
+    return "%.17g" % x if math.isfinite(x) else "null"
+
+
 def verdict_message(t: float, skill: str, identified, confidence: float, loglik: float,
                     threshold: float, anomaly: bool, kind) -> bytes:
-    return encode({"t": t, "skill": skill, "identified": identified, "confidence": _num(confidence),
-                   "loglik": _num(loglik), "threshold": _num(threshold), "anomaly": bool(anomaly),
-                   "kind": kind})
+    """Names as JSON text already (json.dumps(name), or "null"), by the worker's cache."""
+    return (_VERDICT % (t, skill, identified, _json_num(confidence), _json_num(loglik),
+                        _json_num(threshold), "true" if anomaly else "false", kind)).encode()
 
 
 def plain(obj):

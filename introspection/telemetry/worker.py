@@ -9,6 +9,7 @@ replies ("status", the live server's clients and subscriptions), ("stop", n).
 """
 from __future__ import annotations
 
+import json
 import os
 import socket
 import sys
@@ -27,7 +28,7 @@ class _Worker:
     def __init__(self, rows, count, conn, server):
         self.reader = ring.RingReader(rows, count)
         self.conn, self.server = conn, server
-        self.names: dict[float, str] = {}
+        self.quoted: dict[float, str] = {}   # ring code -> the name as JSON text
         self.mcap = None
         self.base_ns = 0          # log time of the trial's t = 0
         self.last_ns = 0
@@ -46,7 +47,7 @@ class _Worker:
         rows = self.reader.take(upto)
         if not len(rows):
             return
-        name = self.names.get
+        name = self.quoted.get
         wrench, pose = tick_messages(rows[:, ring.T], rows[:, ring.WRENCH], rows[:, ring.POSE])
         for r, w, p in zip(rows, wrench, pose):
             t = float(r[ring.T])
@@ -57,15 +58,16 @@ class _Worker:
             self.emit("/pose", t, p, live)
             if r[ring.FRESH]:
                 self.emit("/introspection", t, verdict_message(
-                    t, name(r[ring.SKILL]), name(r[ring.IDENTIFIED]), r[ring.CONFIDENCE],
-                    r[ring.LOGLIK], r[ring.THRESHOLD], r[ring.ANOMALY] > 0, name(r[ring.KIND])))
+                    t, name(r[ring.SKILL], "null"), name(r[ring.IDENTIFIED], "null"),
+                    r[ring.CONFIDENCE], r[ring.LOGLIK], r[ring.THRESHOLD], r[ring.ANOMALY] > 0,
+                    name(r[ring.KIND], "null")))
 
     def command(self, cmd) -> bool:
         """Handle one command; False on stop."""
         op = cmd[0]
         self.rows(cmd[1])
         if op == "names":
-            self.names.update(cmd[2])
+            self.quoted.update({c: json.dumps(n) for c, n in cmd[2].items()})
         elif op == "start":
             # each trial's clock starts now, after anything already published
             self.base_ns = max(time.time_ns(), self.last_ns + 1_000_000)
