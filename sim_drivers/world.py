@@ -14,8 +14,9 @@ acceleration. A NaN, infinite or wrongly shaped command raises ValueError. Time 
 `step`: each call runs sensor_hz / rate_hz internal ticks (physics every sensor_hz / physics_hz).
 
 Force levels (default part): about 8 N per snap (P), peak insertion about 33 N for the four snaps
-(37 to 50 N read, with the arm's dynamics), release about 1.7 mm below the rim, seat 0.4 mm
-further; the seated stack takes 1e5 N/m, the arm mount 2e4 N/m along z and 1e5 N/m sideways.
+(25 to 50 N read, with the push speed and the arm's dynamics), release about 1.7 mm below the rim,
+seat 0.4 mm further; the seated stack takes 1e5 N/m, the arm mount 2e4 N/m along z and 1e5 N/m
+sideways, and the arm's structure rings at 1 to 2.5 Hz (a swing of 1 to 2 N sd in the mate).
 Good skill levels: 3 N contact threshold, 5 to 12 N while aligning (the slip anomaly's weak grip
 gives way from 14 N), 20 to 30 N to mate. The snaps only enter their slots with the part within
 3 deg of upright; tilted, they rest on the slot edges. Beyond 200 N axially the part slides in
@@ -29,7 +30,7 @@ import math
 import numpy as np
 
 from sim_drivers import physics as ph
-from sim_drivers.geometry import SENSOR_OFFSET, START_POSE, TOOL_COM, rpy_matrix
+from sim_drivers.geometry import SENSOR_OFFSET, TOOL_COM, rpy_matrix
 from sim_drivers.scenario import Scenario
 from sim_drivers.sensor_model import JR3Model
 
@@ -48,14 +49,15 @@ _TWIST = np.r_[ph.S_V:ph.S_V + 3, ph.S_REFV + 3:ph.S_REFV + 6]
 
 class World:
     def __init__(self, scenario: Scenario | None = None, seed: int = 0, rate_hz: float = 200.0,
-                 start_pose=START_POSE):
+                 start_pose=None):
         self.scenario = Scenario() if scenario is None else scenario
         if not isinstance(self.scenario, Scenario):
             raise ValueError(f"World.scenario must be a Scenario, got {type(scenario).__name__}")
         seeds = np.random.SeedSequence(int(seed)).spawn(3)
         self.params = self.scenario.world_params(np.random.default_rng(seeds[0]))
         self._noise_rng = np.random.default_rng(seeds[1])
-        self.sensor = JR3Model(np.random.default_rng(seeds[2]))
+        bias_sd = self.scenario.tolerances.sensor_bias_sd if self.scenario.vary else (0.0, 0.0)
+        self.sensor = JR3Model(np.random.default_rng(seeds[2]), bias_sd=bias_sd)
         p = self.params
         ticks = p.sensor_hz / float(rate_hz) if rate_hz > 0 else 0.0
         if not math.isfinite(ticks) or ticks < 1 or abs(ticks - round(ticks)) > 1e-9 \
@@ -68,7 +70,8 @@ class World:
         self._lo, self._hi = np.array(p.workspace_lo), np.array(p.workspace_hi)
         self._vmax = np.array([p.max_lin_vel] * 3 + [p.max_ang_vel] * 3)
         self._vmin = -self._vmax
-        start = _vector6(start_pose, "World.start_pose")
+        start = _vector6(self.scenario.start_pose if start_pose is None else start_pose,
+                         "World.start_pose")
         if not np.all(np.isfinite(start)):
             raise ValueError(f"World.start_pose: non-finite value in {start.tolist()}")
         start = np.clip(start, self._lo, self._hi)
@@ -85,7 +88,7 @@ class World:
         self.clipped_commands = 0
         # noise drawn each period into one buffer: the same stream as drawing it in blocks, but
         # without a millisecond's stall once a second to draw the next block
-        self._noise = np.empty((self._ticks, 12))
+        self._noise = np.empty((self._ticks, 13))
         self._out = np.zeros(6)
         self.sensor.sens[ph.R_LAST:ph.R_LAST + 6] = np.rint(
             (st[ph.S_FILT:ph.S_FILT + 6] + self.sensor.sens[ph.R_BIAS:ph.R_BIAS + 6])
