@@ -2,6 +2,7 @@
 real force-torque sensor.
 
     introspect run --driver sim [--anomaly wedged] [--library LIB] [--realtime] [--record DIR] [--json OUT]
+                   [--mcap] [--live PORT]                # trial.mcap in the recording, Foxglove live view
     introspect run --driver jr3-can --emulate ...       # JR3 CAN emulator streaming the simulated world
     introspect run --driver jr3-udp --option host=192.168.1.10 --arm my-arm ...
 
@@ -25,10 +26,12 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
+from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.datasets import trial_recorder
+from introspection.telemetry import TelemetryError
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
-USER_ERRORS = (DriverError, FileExistsError)
+USER_ERRORS = (DriverError, FileExistsError, ImportError, TelemetryError)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,6 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, help="write the run's summary as JSON")
     parser.add_argument("--diagram", type=Path, help="write the task chart (.mmd, .md, .dot, .png, .svg)")
     parser.add_argument("--max-seconds", type=float, default=60.0, help="fail the trial after this long")
+    add_telemetry_options(parser, "with --record: also write DIR/trial.mcap (wrench, pose, skill, "
+                                  "verdicts, events) for Foxglove")
 
 
 def check_path(library, driver: str, rate_hz: float, folder: Path) -> None:
@@ -136,10 +141,15 @@ def run(args) -> int:
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
                                          not args.unwatched_retries))
+    if args.mcap and not args.record:
+        raise ValueError("--mcap writes into the recording: give --record DIR")
+    introspection, telemetry = (plugins[-1] if args.library else None), None
     sensor, arm, world, emulator = _open(args, rate_hz)
     # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began
     truth = world_truth(world, rate_hz) if world is not None and emulator is None else None
     try:
+        telemetry = open_telemetry(args)
+        plugins, probe = with_telemetry(telemetry, plugins, introspection, args.record, args.mcap)
         result = run_trial(sensor, arm, kit.task, plugins=plugins, recoveries=kit.recoveries,
                            controller=kit.controller(rate_hz), rate_hz=rate_hz,
                            scheduler=FixedRate(rate_hz) if args.realtime else None,
@@ -152,6 +162,8 @@ def run(args) -> int:
         arm.close()
         if emulator is not None:
             emulator.stop()
+        if telemetry is not None:
+            telemetry.close()
     summary = result.summary()
     if world is not None:
         summary["world"] = world.ground_truth() if truth is None else truth(result.t0)
@@ -162,4 +174,6 @@ def run(args) -> int:
     print(f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
           f"{result.duration_s:.2f} s, tick p50 {result.tick_percentile_us(50):.0f} us "
           f"p99 {result.tick_percentile_us(99):.0f} us, overruns {result.overruns}")
+    if probe is not None and probe.info and probe.info["mcap"]:
+        print(f"mcap: {probe.info['mcap']} ({probe.info['messages']} messages)")
     return 0 if result.outcome == "success" else 1
