@@ -1,6 +1,7 @@
 """The calibrated anomaly threshold: the statistic, split-conformal quantiles and their
 false-alarm rate on exchangeable data, the library's operating point online and offline."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -187,3 +188,28 @@ def test_overtime_flags_a_skill_that_ran_long_but_not_the_open_ended_last_one(li
     scored = score_trials(library, [middle, last])
     assert scored.nominal_alarms["long-align"]
     assert scored.nominal_alarms["long-mate"] == (scored.nominal_scores["long-mate"] > library.threshold)
+
+
+def test_online_frame_scores_equal_the_offline_ones_with_the_window(library):
+    """Each fresh verdict's score is the offline frame score (cumulative and windowed) to 1e-9."""
+    assert library.window == 5 and library.skills["insert"].expected.window == 5
+    trial = make_trial(80, length=240, name="bump")
+    for seg in trial.skills:            # a brief bump late in each skill: the window's score leads
+        trial.wrench[seg.start + 200:seg.start + 206] += 4.0
+    intro = Introspector(library, spread=False)
+    led = 0
+    for seg in trial.skills:
+        offline = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
+                                      library.skills[seg.name].expected)
+        intro.reset(seg.name)
+        online = {}
+        for i in range(seg.start, seg.end):
+            v = intro.update(np.r_[trial.wrench[i], trial.pose[i]], skill=seg.name)
+            if v.fresh:
+                online[v.t] = v.score
+        ts = sorted(t for t in online if t > library.config.lag)
+        np.testing.assert_allclose([online[t] for t in ts], offline[np.array(ts) - 1], rtol=1e-9, atol=1e-9)
+        cumulative = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
+                                         replace(library.skills[seg.name].expected, window=0))
+        led += int(np.sum(offline > cumulative + 1.0))
+    assert led > 0                      # the windowed score decided some frames

@@ -98,10 +98,18 @@ def _slope(c: np.ndarray) -> float:
 
 @dataclass
 class ExpectedCurve:
+    """mu(t), sigma(t) of held-out cumulative curves and, with `window` W > 0, the mean and spread
+    wmu(t), wsigma(t) of their last-W-frames increments c(t) - c(t - W): a brief event late in a
+    long skill (a collision) barely moves c(t) against a sigma(t) grown over seconds, but stands
+    out against the spread of W-frame increments."""
+
     mu: np.ndarray
     sigma: np.ndarray
     slope: float      # per-frame growth of mu past the stored length
     n_curves: int
+    window: int = 0
+    wmu: np.ndarray | None = None
+    wsigma: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.mu)
@@ -121,20 +129,34 @@ class ExpectedCurve:
         mu, sigma = self.extended(len(self.mu) if length is None else length)
         return mu - k * sigma
 
+    def window_at(self, length: int) -> tuple[np.ndarray, np.ndarray]:
+        """(wmu, wsigma) over ``length`` frames, the last stored values held past the stored length."""
+        n = len(self.wmu)
+        idx = np.minimum(np.arange(length), n - 1)
+        return self.wmu[idx], self.wsigma[idx]
+
     def to_dict(self) -> dict:
-        return {"mu": self.mu.tolist(), "sigma": self.sigma.tolist(), "slope": self.slope,
-                "n_curves": self.n_curves}
+        out = {"mu": self.mu.tolist(), "sigma": self.sigma.tolist(), "slope": self.slope,
+               "n_curves": self.n_curves, "window": self.window}
+        if self.window:
+            out.update(wmu=self.wmu.tolist(), wsigma=self.wsigma.tolist())
+        return out
 
     @classmethod
     def from_dict(cls, d: dict) -> "ExpectedCurve":
         try:
             mu, sigma = np.asarray(d["mu"], float), np.asarray(d["sigma"], float)
             slope, n = float(d["slope"]), int(d["n_curves"])
+            window = int(d.get("window", 0))
+            wmu = np.asarray(d["wmu"], float) if window else None
+            wsigma = np.asarray(d["wsigma"], float) if window else None
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"ExpectedCurve.from_dict: bad or missing field ({exc})") from None
         if mu.ndim != 1 or mu.shape != sigma.shape or not len(mu) or not (sigma > 0).all():
             raise ValueError("ExpectedCurve.from_dict: mu and sigma must be 1-D of one length, sigma > 0")
-        return cls(mu, sigma, slope, n)
+        if window and (wmu.shape != mu.shape or wsigma.shape != mu.shape or not (wsigma > 0).all()):
+            raise ValueError("ExpectedCurve.from_dict: wmu and wsigma must match mu, wsigma > 0")
+        return cls(mu, sigma, slope, n, window, wmu, wsigma)
 
 
 def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: float = 1.0,
@@ -166,12 +188,44 @@ def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: flo
     return ExpectedCurve(mu, np.maximum(spread, sigma_floor), slope, len(cs))
 
 
+def window_increments(curve: np.ndarray, window: int) -> np.ndarray:
+    """c(t) - c(t - W) at every frame (index i holds c after i + 1 frames; before W frames, c(t))."""
+    c = np.asarray(curve, dtype=float)
+    out = c.copy()
+    out[window:] -= c[:-window]
+    return out
+
+
+def window_stats(curves, window: int, length: int, floor: np.ndarray, robust: bool = False):
+    """Per frame, the mean and spread (sd, or median and scaled MAD) of the held-out curves'
+    W-frame increments, over the curves long enough to have that frame (the last frame with two
+    held when fewer remain), the spread floored at `floor` (length,)."""
+    incs = [window_increments(c, window) for c in curves]
+    wmu, wsigma = np.empty(length), np.empty(length)
+    for t in range(length):
+        vals = np.array([x[t] for x in incs if len(x) > t])
+        if len(vals) < 2:
+            wmu[t], wsigma[t] = (wmu[t - 1], wsigma[t - 1]) if t else (vals.mean() if len(vals) else 0.0, 0.0)
+            continue
+        if robust:
+            wmu[t] = np.median(vals)
+            wsigma[t] = 1.4826 * np.median(np.abs(vals - wmu[t]))
+        else:
+            wmu[t], wsigma[t] = vals.mean(), vals.std(ddof=1)
+    return wmu, np.maximum(wsigma, floor)
+
+
 # -- anomaly scores ---------------------------------------------------------------------------
 def anomaly_score_curve(curve, expected: ExpectedCurve) -> np.ndarray:
-    """(mu(t) - c(t)) / sigma(t) at every frame of ``curve``."""
+    """The frame score at every frame of ``curve``: (mu(t) - c(t)) / sigma(t), or, with a window,
+    the larger of that and (wmu(t) - (c(t) - c(t - W))) / wsigma(t)."""
     c = _curve(curve)
     mu, sigma = expected.extended(len(c))
-    return (mu - c) / sigma
+    z = (mu - c) / sigma
+    if expected.window:
+        wmu, wsigma = expected.window_at(len(c))
+        z = np.maximum(z, (wmu - window_increments(c, expected.window)) / wsigma)
+    return z
 
 
 def anomaly_score(curves_and_expected: Iterable[tuple[np.ndarray, ExpectedCurve]]) -> float:

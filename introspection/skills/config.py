@@ -81,7 +81,11 @@ class TrainingSettings:
     per feature)^2, so that differences below the sensor's noise and resolution are no outliers
     (0: the sampler's covariances as they are); outlier_rate: the share eps of frames scored as
     outliers, uniform over the standardised feature box (`SkillScorer`): one frame no state
-    explains costs a bounded number of nats (0: none, the paper's).
+    explains costs a bounded number of nats (0: none, the paper's); window_s: a frame's score is
+    also taken on the log-likelihood of the last window_s seconds of frames against the held-out
+    spread of such windows, so that a brief event late in a long skill (a collision) is not
+    diluted by the spread the cumulative curve has grown over seconds (0: the cumulative score
+    alone, the paper's).
     """
 
     sweeps: int = 500
@@ -101,6 +105,7 @@ class TrainingSettings:
     consecutive: int = 3
     noise_floor: float = 1.0
     outlier_rate: float = 1e-3
+    window_s: float = 0.1
     seed: int = 0
 
     def __post_init__(self):
@@ -123,6 +128,8 @@ class TrainingSettings:
             raise ValueError(f"false_alarm_rate must lie in (0, 1), not {self.false_alarm_rate!r}")
         if int(self.consecutive) != self.consecutive or self.consecutive < 1:
             raise ValueError(f"consecutive must be a whole number >= 1, not {self.consecutive!r}")
+        if not self.window_s >= 0:
+            raise ValueError(f"window_s must be >= 0, not {self.window_s!r}")
         if not 0 <= self.outlier_rate < 1:
             raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
         if not self.noise_floor >= 0:

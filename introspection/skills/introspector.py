@@ -188,9 +188,11 @@ class Introspector:
         self.features = TickFeatures(self.rate_hz, self.q, library.config.with_pose, library.standardizer,
                                      library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
-        # mu(t), sigma(t) as Python floats, read once a frame
+        # mu(t), sigma(t) (and the window's) as Python floats, read once a frame
         self._expected_lists = {n: (e.mu.tolist(), e.sigma.tolist(), float(e.slope))
                                 for n, e in self.expected.items()}
+        self._window_lists = {n: (e.window, e.wmu.tolist(), e.wsigma.tolist()) if e.window else (0, None, None)
+                              for n, e in self.expected.items()}
         factor = library.settings.overtime
         self.max_frames = {n: factor * len(e.mu) if factor > 0 else np.inf for n, e in self.expected.items()}
         self.skill: str | None = None
@@ -206,6 +208,10 @@ class Introspector:
         from the previous segment is dropped; `flush()` first to have its verdict)."""
         self.skill = self._check_skill(skill)
         self._mu, self._sigma, self._slope = self._expected_lists[skill]
+        self._window, self._wmu, self._wsigma = self._window_lists[skill]
+        # the running skill's cumulative log-likelihood of the last `window` frames, by frame t % W
+        self._past = [0.0] * max(self._window, 1)
+        self._wscore = -math.inf
         self.features.reset()
         self._la = np.zeros(self.log_pi0.shape)
         self._cum = np.zeros(self.n_states.shape)
@@ -297,6 +303,12 @@ class Introspector:
         mu, sigma = _expected_at(self._mu, self._sigma, self._slope, t)
         c = loglik[self.skill]
         score = (mu - c) / sigma
+        if self._window and t:
+            if fresh:   # a frame's windowed score, once: its slot then holds this frame's c
+                slot, i = t % self._window, min(t, len(self._wmu)) - 1
+                self._wscore = (self._wmu[i] - (c - self._past[slot])) / self._wsigma[i]
+                self._past[slot] = c
+            score = max(score, self._wscore)
         overtime = t > self.max_frames[self.skill]
         return Verdict(self.skill, t, loglik, identified, confidence, mu, mu - self.k * sigma, score,
                        bool((t > self.order and score > self.k) or overtime), skipped, fresh, overtime)

@@ -92,6 +92,11 @@ class SkillLibrary:
     def consecutive(self) -> int:
         return self.calibration.consecutive
 
+    @property
+    def window(self) -> int:
+        """The window of the windowed frame score, in model frames (0: none)."""
+        return int(round(self.settings.window_s * self.rate_hz / self.q))
+
     # ------------------------------------------------------------------ features
     def raw_segments(self, trials, skill: str, owners: list | None = None) -> list[np.ndarray]:
         """Unstandardised feature rows of every segment of `skill` in `trials` (missing rows
@@ -200,10 +205,11 @@ class SkillLibrary:
                 curves = {i: scorer.cumulative(y) for i, y in enumerate(segs)}
             info = dict(info, in_sample=in_sample)
             expected = expected_from([curves[i] for i in sorted(curves)], settings, scorer.dim,
-                                     self.config.lag)
+                                     self.config.lag, self.window)
             self.skills[name] = SkillModel(scorer, expected, info)
             scores[name] = {} if in_sample else calibration_scores(
-                curves, [trial_names[o] for o in owners[name]], settings, scorer.dim, self.config.lag)
+                curves, [trial_names[o] for o in owners[name]], settings, scorer.dim, self.config.lag,
+                self.window)
         scheme = settings.threshold
         if scheme == "conformal" and not any(scores.values()):
             warnings.warn("fewer than two training trials: no held-out trial to calibrate the "

@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 
-from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve, expected_curve
+from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve, expected_curve, window_stats
 from introspection.hmm import StickyHDPHMM
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import ModelConfig, TrainingSettings
@@ -88,7 +88,7 @@ def feature_noise(raw_segments: list[np.ndarray]) -> np.ndarray:
 
 
 def calibration_scores(curves: dict[int, np.ndarray], owners: list[str], settings, dim: int,
-                       lag: int) -> dict[str, float]:
+                       lag: int, window: int = 0) -> dict[str, float]:
     """Each held-out trial's statistic for one skill: the largest segment statistic of its
     segments, their scores taken against the expected curve of the other trials' curves (the
     trial was held out of the model and is kept out of its own normaliser, as a new trial is)."""
@@ -100,18 +100,23 @@ def calibration_scores(curves: dict[int, np.ndarray], owners: list[str], setting
         return out
     for name, mine in by_trial.items():
         others = [curves[i] for i in sorted(curves) if owners[i] != name]
-        expected = expected_from(others, settings, dim, lag)
+        expected = expected_from(others, settings, dim, lag, window)
         out[name] = max(segment_statistic(anomaly_score_curve(curves[i], expected), lag,
                                           settings.consecutive) for i in mine)
     return out
 
 
-def expected_from(curves, settings, dim: int, lag: int) -> ExpectedCurve:
+def expected_from(curves, settings, dim: int, lag: int, window: int = 0) -> ExpectedCurve:
     """mu(t), sigma(t) of the held-out curves, with sigma no smaller than the spread that the
     frames' own noise gives a cumulative log-likelihood even under a perfect model: each modelled
     frame adds -chi2_d / 2 plus a constant, of variance d / 2, so t frames spread by sqrt(t d / 2).
-    Few training curves otherwise make sigma(t) too small early in a skill (false alarms)."""
+    Few training curves otherwise make sigma(t) too small early in a skill (false alarms). With a
+    window of W frames, the same for the W-frame increments (floored at sqrt(min(t, W) d / 2))."""
     exp = expected_curve(curves, sigma_floor=settings.sigma_floor, robust=settings.robust_expected)
     frames = np.maximum(np.arange(1, len(exp.mu) + 1) - lag, 0)
     exp.sigma = np.maximum(exp.sigma, np.sqrt(frames * dim / 2.0))
+    if window:
+        floor = np.maximum(settings.sigma_floor, np.sqrt(np.minimum(frames, window) * dim / 2.0))
+        exp.window = int(window)
+        exp.wmu, exp.wsigma = window_stats(curves, window, len(exp.mu), floor, settings.robust_expected)
     return exp
