@@ -30,6 +30,7 @@ _BUILTIN = {
     },
     ARM_GROUP: {
         "sim": "sim_drivers.backends:open_sim_arm",
+        "ur-rtde": "drivers.ur_rtde:UrRtdeArm",
     },
 }
 

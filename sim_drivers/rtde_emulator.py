@@ -1,0 +1,316 @@
+"""An emulated Universal Robots controller speaking RTDE (version 2) on loopback TCP, running the
+register program of the `ur-rtde` driver on an `Arm` (the simulated world's, in the task loop).
+
+    robot = RtdeRobot(SimArm(world), faults=RtdeFaultPlan("protective-stop", at=200)).start()
+    arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1])
+
+Once a client has set up its recipes and started the stream, every period (1 / the requested
+frequency) the emulator applies a due fault, advances `step` if given (a standalone world), runs
+one period of the robot program (`drivers/urscript/rtde_register_control.script`: mode 1 pose
+target, mode 2 twist, hold on mode 0, on a counter unchanged for more than `hold_periods`
+periods, or while stopped by a fault) and sends the output package. It serves one client at a
+time and accepts the next when it leaves (a reconnect).
+
+Faults (`FAULT_KINDS`), from output package `at` on: protective-stop (safety status 3),
+emergency-stop (7, robot emergency stop), program-stopped (runtime state 1), connection-closed
+(the socket is closed), silence (no more packages, the connection stays open); `late` package
+indices are sent `late_delay` s late (those after them follow back to back). `inject(kind)`
+applies one at the next period; `clear()` returns to normal, as a user does on the teach pendant.
+"""
+from __future__ import annotations
+
+import ipaddress
+import select
+import socket
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+from drivers import rtde_protocol as rtde
+from drivers.ur_pose import pose_from_ur, pose_to_ur
+
+FAULT_KINDS = ("protective-stop", "emergency-stop", "program-stopped", "connection-closed", "silence")
+PROTECTIVE_STOP, ROBOT_EMERGENCY_STOP = 3, 7
+RUNTIME_STOPPED = 1
+ROBOT_RUNNING = 7
+REGISTERS = 48
+
+OUTPUT_TYPES = {"timestamp": "DOUBLE", "actual_TCP_pose": "VECTOR6D", "actual_TCP_speed": "VECTOR6D",
+                "target_TCP_pose": "VECTOR6D", "robot_mode": "INT32", "safety_status": "INT32",
+                "safety_mode": "INT32", "runtime_state": "UINT32"}
+
+
+def _input_type(name: str) -> str | None:
+    for prefix, kind in (("input_int_register_", "INT32"), ("input_double_register_", "DOUBLE")):
+        if name.startswith(prefix) and name[len(prefix):].isdigit() and int(name[len(prefix):]) < REGISTERS:
+            return kind
+    return None
+
+
+@dataclass(frozen=True)
+class RtdeFaultPlan:
+    kind: str | None = None
+    at: int = 0
+    late: frozenset[int] = field(default_factory=frozenset)
+    late_delay: float = 0.02
+
+    def __post_init__(self):
+        if self.kind is not None and self.kind not in FAULT_KINDS:
+            raise ValueError(f"RtdeFaultPlan.kind {self.kind!r}: choose from {', '.join(FAULT_KINDS)}")
+        if not isinstance(self.at, int) or self.at < 0:
+            raise ValueError(f"RtdeFaultPlan.at must be a package index >= 0, got {self.at!r}")
+        late = frozenset(self.late)
+        if any(not isinstance(k, int) or k < 0 for k in late):
+            raise ValueError(f"RtdeFaultPlan.late must hold package indices >= 0, got {sorted(late)!r}")
+        object.__setattr__(self, "late", late)
+        if not 0 < self.late_delay < 10:
+            raise ValueError(f"RtdeFaultPlan.late_delay must be in (0, 10) s, got {self.late_delay!r}")
+
+
+class RtdeRobot:
+    """Serves on `host` (loopback) and `port` (0: an ephemeral one, see `address`). `in_use`:
+    input variables answered IN_USE (as when a fieldbus holds them); `not_found`: variables
+    answered NOT_FOUND (as by an older controller)."""
+
+    def __init__(self, arm, *, host: str = "127.0.0.1", port: int = 0, faults: RtdeFaultPlan | None = None,
+                 step=None, hold_periods: int = 3, controller_version=(5, 15, 0, 0), in_use=(), not_found=()):
+        try:
+            loopback = ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            loopback = False
+        if not loopback:
+            raise ValueError(f"RtdeRobot: host must be a loopback IPv4 address, got {host!r}")
+        if not isinstance(hold_periods, int) or hold_periods < 1:
+            raise ValueError(f"RtdeRobot: hold_periods must be a positive integer, got {hold_periods!r}")
+        self.arm, self.step, self.hold_periods = arm, step, hold_periods
+        self.faults = faults if faults is not None else RtdeFaultPlan()
+        self.controller_version = tuple(controller_version)
+        self.in_use, self.not_found = frozenset(in_use), frozenset(not_found)
+        self.int_registers = [0] * REGISTERS
+        self.double_registers = [0.0] * REGISTERS
+        self.safety_status, self.runtime_state = rtde.SAFETY_NORMAL, rtde.RUNTIME_PLAYING
+        self.silent = False
+        self.holding = True
+        self.connections = 0
+        self.sent = 0            # output packages sent on the current connection
+        self.applied = 0         # program periods that moved the arm
+        self.frequency: float | None = None
+        self.error: BaseException | None = None
+        self._pending: str | None = None
+        self._fault_spent = False
+        self._offset: int | None = None           # register offset of the client's input recipe
+        self._last_counter: int | None = None
+        self._stale = hold_periods + 1            # periods the counter has not changed
+        self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._server.bind((host, port))
+        self._server.listen(1)
+        self._stop_event = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._server.getsockname()
+
+    # --- control -----------------------------------------------------------------------------
+    def start(self):
+        if self._thread is None:
+            self._stop_event.clear()
+            self._thread = threading.Thread(target=self._run, name="rtde robot", daemon=True)
+            self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop_event.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self._server.close()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def inject(self, kind: str) -> None:
+        """Apply fault `kind` at the next period."""
+        if kind not in FAULT_KINDS:
+            raise ValueError(f"RtdeRobot.inject: {kind!r} is not one of {', '.join(FAULT_KINDS)}")
+        self._pending = kind
+
+    def clear(self) -> None:
+        """Back to normal: safety normal, program playing, talking; the planned fault is spent."""
+        self.safety_status, self.runtime_state, self.silent = rtde.SAFETY_NORMAL, rtde.RUNTIME_PLAYING, False
+        self._pending = None
+
+    @property
+    def mode(self) -> int:
+        return self.int_registers[self._offset] if self._offset is not None else 0
+
+    @property
+    def counter(self) -> int:
+        return self.int_registers[self._offset + 1] if self._offset is not None else 0
+
+    def target(self) -> tuple[float, ...]:
+        """The six target registers as last written."""
+        o = self._offset or 0
+        return tuple(self.double_registers[o:o + 6])
+
+    # --- the connection ----------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            while not self._stop_event.is_set():
+                readable, _, _ = select.select([self._server], [], [], 0.05)
+                if readable:
+                    conn, _ = self._server.accept()
+                    self.connections += 1
+                    with conn:
+                        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                        self._serve(conn)
+                    self._hold()
+        except BaseException as exc:  # kept for the test or user who owns the emulator
+            self.error = exc
+
+    def _serve(self, conn: socket.socket) -> None:
+        reader = rtde.PackageReader()
+        self._outputs = self._inputs = None
+        self._offset = None
+        self._streaming = False
+        self.sent = 0
+        next_due = 0.0
+        while not self._stop_event.is_set():
+            now = time.monotonic()
+            if self._streaming and now >= next_due:
+                if not self._period(conn):
+                    return
+                next_due += 1.0 / self.frequency
+                continue
+            wait = min(max(next_due - now, 0.0), 0.05) if self._streaming else 0.05
+            readable, _, _ = select.select([conn], [], [], wait)
+            if not readable:
+                continue
+            try:
+                data = conn.recv(65536)
+            except OSError:
+                return
+            if not data:
+                return
+            reader.feed(data)
+            while (package := reader.pop()) is not None:
+                if self._answer(conn, *package):
+                    next_due = time.monotonic()
+
+    def _answer(self, conn, kind: int, payload: bytes) -> bool:
+        """Serve one package from the client; True when it starts the stream."""
+        if kind == rtde.REQUEST_PROTOCOL_VERSION:
+            (version,) = struct.unpack(">H", payload)
+            conn.sendall(rtde.encode(kind, bytes([version == rtde.PROTOCOL_VERSION])))
+        elif kind == rtde.GET_URCONTROL_VERSION:
+            conn.sendall(rtde.encode(kind, struct.pack(">IIII", *self.controller_version)))
+        elif kind == rtde.CONTROL_PACKAGE_SETUP_OUTPUTS:
+            frequency, names = rtde.decode_setup_outputs(payload)
+            types = ["NOT_FOUND" if n in self.not_found else OUTPUT_TYPES.get(n, "NOT_FOUND") for n in names]
+            ok = names and "NOT_FOUND" not in types and 0 < frequency <= 500
+            if ok:
+                self.frequency, self._outputs = frequency, rtde.Recipe(1, names, types)
+            conn.sendall(rtde.encode_setup_answer(kind, 1 if ok else 0, types))
+        elif kind == rtde.CONTROL_PACKAGE_SETUP_INPUTS:
+            names = rtde.decode_setup_inputs(payload)
+            types = ["IN_USE" if n in self.in_use else "NOT_FOUND" if n in self.not_found
+                     else (_input_type(n) or "NOT_FOUND") for n in names]
+            ok = names and not set(types) & set(rtde.UNAVAILABLE)
+            if ok:
+                self._inputs = rtde.Recipe(2, names, types)
+                self._offset = int(names[0].rsplit("_", 1)[1])
+            conn.sendall(rtde.encode_setup_answer(kind, 2 if ok else 0, types))
+        elif kind == rtde.CONTROL_PACKAGE_START:
+            ok = self._outputs is not None
+            conn.sendall(rtde.encode(kind, bytes([ok])))
+            if ok and not self._streaming:
+                self._streaming = True
+                return True
+        elif kind == rtde.CONTROL_PACKAGE_PAUSE:
+            self._streaming = False
+            conn.sendall(rtde.encode(kind, b"\x01"))
+        elif kind == rtde.DATA_PACKAGE and self._inputs is not None and rtde.recipe_id(payload) == self._inputs.id:
+            for name, value in self._inputs.unpack(payload).items():
+                index = int(name.rsplit("_", 1)[1])
+                (self.int_registers if "_int_" in name else self.double_registers)[index] = value
+        else:
+            conn.sendall(rtde.encode_text_message(f"unexpected package type {kind}", "rtde robot", 2))
+        return False
+
+    # --- one controller period ---------------------------------------------------------------
+    def _period(self, conn) -> bool:
+        """Faults, the program, the output package; False once the connection is closed."""
+        k = self.sent
+        planned = self.faults.kind if (not self._fault_spent and k >= self.faults.at) else None
+        kind = self._pending or planned
+        if kind is not None:
+            self._pending = None
+            self._fault_spent = self._fault_spent or planned is not None
+            if kind == "connection-closed":
+                return False
+            self._apply(kind)
+        if self.step is not None:
+            self.step()
+        self._program()
+        if self.silent:
+            self.sent += 1
+            return True
+        if k in self.faults.late:
+            time.sleep(self.faults.late_delay)
+        state = self.arm.state()
+        values = {"timestamp": k / self.frequency, "actual_TCP_pose": pose_to_ur(state.pose),
+                  "actual_TCP_speed": tuple(float(v) for v in state.twist),
+                  "target_TCP_pose": pose_to_ur(state.pose), "robot_mode": ROBOT_RUNNING,
+                  "safety_status": self.safety_status, "safety_mode": self.safety_status,
+                  "runtime_state": self.runtime_state}
+        try:
+            conn.sendall(self._outputs.pack([values[n] for n in self._outputs.names]))
+        except OSError:
+            return False
+        self.sent += 1
+        return True
+
+    def _apply(self, kind: str) -> None:
+        if kind == "protective-stop":
+            self.safety_status = PROTECTIVE_STOP
+        elif kind == "emergency-stop":
+            self.safety_status = ROBOT_EMERGENCY_STOP
+        elif kind == "program-stopped":
+            self.runtime_state = RUNTIME_STOPPED
+        elif kind == "silence":
+            self.silent = True
+
+    def _program(self) -> None:
+        """One period of the register program (the URScript shipped with the driver)."""
+        if self._offset is None or self.safety_status != rtde.SAFETY_NORMAL \
+                or self.runtime_state != rtde.RUNTIME_PLAYING:
+            self._hold()
+            return
+        counter = self.counter
+        if counter != self._last_counter:
+            self._last_counter, self._stale = counter, 0
+        elif self._stale <= self.hold_periods:
+            self._stale += 1
+        mode = self.mode
+        if self._stale > self.hold_periods or mode not in (1, 2):
+            self._hold()
+            return
+        target = self.target()
+        if mode == 1:
+            self.arm.command_pose(pose_from_ur(target))
+        else:
+            self.arm.command_twist(target)
+        self.holding = False
+        self.applied += 1
+
+    def _hold(self) -> None:
+        if not self.holding:
+            self.arm.stop()
+            self.holding = True
+        # only a counter written after the hold moves the arm again
+        self._last_counter, self._stale = self.counter, self.hold_periods + 1

@@ -1,0 +1,258 @@
+"""The ur-rtde driver against the RTDE robot emulator on loopback: handshake, pose and twist round
+trips, every fault, the robot-side watchdog and reconnecting."""
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from drivers import DriverError, open_arm
+from drivers.interfaces import Arm, ArmState
+from drivers.ur_pose import rotvec_to_rpy, rpy_to_rotvec
+from drivers.ur_rtde import RtdeFault, input_names, robot_program
+from sim_drivers.rtde_emulator import RtdeFaultPlan, RtdeRobot
+
+
+class KinematicArm(Arm):
+    """Goes where it is told at once; remembers what it was told."""
+
+    def __init__(self, pose=(0.4, -0.1, 0.3, 0.1, -0.2, 0.3)):
+        self.pose, self.twist = np.array(pose, float), np.zeros(6)
+        self.stops = 0
+        self.commands = 0
+
+    def state(self):
+        return ArmState(0.0, self.pose.copy(), self.twist.copy())
+
+    def command_pose(self, pose):
+        self.pose, self.twist = np.array(pose, float), np.zeros(6)
+        self.commands += 1
+
+    def command_twist(self, twist):
+        self.twist = np.array(twist, float)
+        self.commands += 1
+
+    def stop(self):
+        self.twist = np.zeros(6)
+        self.stops += 1
+
+
+def matrix(rpy):
+    return Rotation.from_euler("ZYX", np.asarray(rpy)[::-1]).as_matrix()
+
+
+def wait_for(condition, limit_s=2.0):
+    deadline = time.monotonic() + limit_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not met in time")
+        time.sleep(0.002)
+
+
+def connect(robot, **options):
+    return open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1], **options)
+
+
+@pytest.fixture
+def robot():
+    r = RtdeRobot(KinematicArm()).start()
+    yield r
+    r.stop()
+    assert r.error is None
+
+
+# --- conversions ---------------------------------------------------------------------------------
+
+SINGULAR = [(0.3, np.pi / 2, -0.4), (-1.0, -np.pi / 2, 2.0), (0.2, np.pi / 2 - 1e-7, 0.1),
+            (0.0, -np.pi / 2 + 1e-5, 3.1)]
+
+
+@pytest.mark.parametrize("rpy", list(np.random.default_rng(0).uniform(-3.1, 3.1, (20, 3)) * [1, 0.5, 1])
+                         + [(0, 0, 0), (np.pi, 0, 0), (0, 0, np.pi), (1e-9, -2e-9, 0)] + SINGULAR)
+def test_rotation_vector_agrees_with_scipy_and_round_trips(rpy):
+    rv = np.array(rpy_to_rotvec(*rpy))
+    np.testing.assert_allclose(Rotation.from_rotvec(rv).as_matrix(), matrix(rpy), atol=1e-9)
+    assert np.linalg.norm(rv) <= np.pi + 1e-12
+    back = rotvec_to_rpy(*rv)
+    np.testing.assert_allclose(matrix(back), matrix(rpy), atol=1e-6)
+    assert abs(back[1]) <= np.pi / 2 + 1e-12
+
+
+# --- handshake -----------------------------------------------------------------------------------
+
+def test_handshake_sets_up_the_recipes_and_streams(robot):
+    arm = connect(robot, frequency=250.0, register_offset=30)
+    try:
+        assert arm.controller_version == (5, 15, 0, 0)
+        assert robot.frequency == 250.0
+        assert robot._inputs.names == input_names(30)
+        assert input_names(30) == ["input_int_register_30", "input_int_register_31"] + [
+            f"input_double_register_{i}" for i in range(30, 36)]
+        wait_for(lambda: arm.stats["received"] >= 25)
+        st = arm.state()
+        np.testing.assert_allclose(matrix(st.pose[3:]), matrix(robot.arm.pose[3:]), atol=1e-12)
+        np.testing.assert_allclose(st.pose[:3], robot.arm.pose[:3])
+        assert robot.mode == 0  # the driver holds as soon as it connects
+    finally:
+        arm.close()
+
+
+def test_unavailable_variables_are_named():
+    with RtdeRobot(KinematicArm(), in_use={"input_double_register_27"}) as r:
+        with pytest.raises(DriverError, match="input_double_register_27 is IN_USE"):
+            connect(r)
+    with RtdeRobot(KinematicArm(), not_found={"safety_status"}) as r:
+        with pytest.raises(DriverError, match="output variable safety_status is NOT_FOUND"):
+            connect(r)
+
+
+def test_bad_options_and_no_robot():
+    with pytest.raises(ValueError, match="register_offset"):
+        open_arm("ur-rtde", host="127.0.0.1", register_offset=43)
+    with pytest.raises(ValueError, match="frequency"):
+        open_arm("ur-rtde", host="127.0.0.1", frequency=0)
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(DriverError, match="cannot connect"):
+        open_arm("ur-rtde", host="127.0.0.1", port=port)
+
+
+# --- round trips ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("rpy", [(0.1, -0.2, 0.3), (np.pi - 0.01, 0.4, -2.0), (0.3, np.pi / 2, -0.4),
+                                 (0.5, -np.pi / 2 + 1e-6, 1.0)])
+def test_pose_round_trip(robot, rpy):
+    arm = connect(robot)
+    try:
+        pose = np.array([0.5, 0.2, 0.1, *rpy])
+        counter = arm.stats["counter"]
+        arm.command_pose(pose)
+        assert arm.stats["counter"] == counter + 1
+        wait_for(lambda: robot.counter == counter + 1 and robot.mode == 1)
+        target = np.array(robot.target())
+        np.testing.assert_allclose(target[:3], pose[:3])
+        np.testing.assert_allclose(Rotation.from_rotvec(target[3:]).as_matrix(), matrix(rpy), atol=1e-9)
+        wait_for(lambda: robot.arm.commands > 0)
+        time.sleep(0.01)  # a package sent after the command was applied
+        st = arm.state()
+        np.testing.assert_allclose(st.pose[:3], pose[:3], atol=1e-12)
+        np.testing.assert_allclose(matrix(st.pose[3:]), matrix(rpy), atol=1e-6)
+    finally:
+        arm.close()
+
+
+def test_twist_round_trip_and_the_counter_wraps(robot):
+    arm = connect(robot)
+    try:
+        arm._counter = 2 ** 31 - 2
+        twist = np.array([0.01, -0.02, 0.03, 0.1, -0.2, 0.05])
+        for _ in range(3):
+            arm.command_twist(twist)
+        assert arm.stats["counter"] == -2 ** 31 + 1
+        wait_for(lambda: robot.counter == -2 ** 31 + 1 and robot.mode == 2)
+        np.testing.assert_array_equal(robot.target(), twist)
+        deadline = time.monotonic() + 1.0
+        while not np.array_equal(arm.state().twist, twist):  # a live loop keeps the twist going
+            assert time.monotonic() < deadline, arm.state().twist
+            arm.command_twist(twist)
+            time.sleep(0.001)
+    finally:
+        arm.close()
+
+
+def test_the_robot_holds_when_the_counter_stalls(robot):
+    arm = connect(robot, frequency=100.0)
+    try:
+        deadline = time.monotonic() + 0.1
+        while time.monotonic() < deadline:  # a live loop: the robot follows
+            arm.command_twist([0.01, 0, 0, 0, 0, 0])
+            time.sleep(0.002)
+            assert not robot.holding or robot.applied == 0
+        assert robot.applied >= 5 and not robot.holding
+        stops = robot.arm.stops
+        time.sleep(0.025)  # 2.5 periods: not yet
+        assert not robot.holding
+        wait_for(lambda: robot.holding, 0.05)  # more than 3 periods without a new counter
+        assert robot.arm.stops == stops + 1 and np.all(robot.arm.twist == 0)
+        applied = robot.applied
+        time.sleep(0.05)
+        assert robot.applied == applied  # the stale command is not taken up again
+        arm.command_twist([0.01, 0, 0, 0, 0, 0])
+        wait_for(lambda: not robot.holding)
+    finally:
+        arm.close()
+
+
+# --- faults --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kind, message", [
+    ("protective-stop", r"safety status 3 \(protective stop\)"),
+    ("emergency-stop", r"safety status 7 \(robot emergency stop\)"),
+    ("program-stopped", r"program not running: runtime state 1 \(stopped\)"),
+    ("connection-closed", "connection closed by the robot"),
+    ("silence", r"no data package for 0\.\d+ s \(timeout 0.05 s\)"),
+])
+def test_every_fault_raises_from_the_next_call_naming_it(kind, message):
+    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan(kind, at=20)) as robot:
+        arm = connect(robot, timeout=0.05)
+        try:
+            with pytest.raises(RtdeFault, match=message):
+                deadline = time.monotonic() + 2.0
+                while time.monotonic() < deadline:
+                    arm.state()
+                    arm.command_twist([0.01, 0, 0, 0, 0, 0])
+                    time.sleep(0.002)
+            with pytest.raises(RtdeFault, match=message):  # latched
+                arm.command_pose([0.4, 0, 0.3, 0, 0, 0])
+            arm.stop()  # never raises, not even on a closed connection
+            wait_for(lambda: robot.holding)
+            if kind != "connection-closed":
+                wait_for(lambda: robot.mode == 0)  # stop() reached the robot
+        finally:
+            arm.close()
+        arm.stop()  # closed: still no exception
+
+
+def test_late_packages_are_counted():
+    plan = RtdeFaultPlan(late=frozenset({30, 60}), late_delay=0.06)
+    with RtdeRobot(KinematicArm(), faults=plan) as robot:
+        arm = connect(robot, frequency=100.0, timeout=0.5)
+        try:
+            wait_for(lambda: arm.stats["received"] >= 80, 3.0)
+            stats = arm.stats
+            arm.state()  # late, not silent for the timeout: no fault
+        finally:
+            arm.close()
+    # each delay makes one late arrival; a loaded machine may add a stray one
+    assert 2 <= stats["late"] <= 4
+    assert stats["skipped"] == 0  # the robot's own clock never skipped a period
+
+
+def test_reconnect_after_a_fault():
+    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan("protective-stop", at=10)) as robot:
+        arm = connect(robot)
+        try:
+            wait_for(lambda: arm.fault is not None)
+            with pytest.raises(RtdeFault, match="protective stop"):
+                arm.state()
+            with pytest.raises(RtdeFault, match="protective stop"):
+                arm.start()  # still stopped: the new stream reports it at once
+            robot.clear()  # the operator clears the stop on the teach pendant
+            arm.start()
+            assert arm.stats["connects"] == 2 and robot.connections == 3
+            arm.command_pose([0.45, 0.0, 0.25, 0.0, 0.1, 0.0])
+            wait_for(lambda: robot.arm.commands == 1)
+            np.testing.assert_allclose(robot.arm.pose[:3], [0.45, 0.0, 0.25])
+        finally:
+            arm.close()
+
+
+def test_robot_program_sets_the_offset():
+    text = robot_program(30)
+    assert "REGISTER_OFFSET = 30" in text and "REGISTER_OFFSET = 24" not in text
+    for call in ("read_input_integer_register(REGISTER_OFFSET + 1)", "servoj(", "speedl(", "HOLD_AFTER = 3"):
+        assert call in text
