@@ -82,7 +82,9 @@ class UrRtdeArm(Arm):
         self.timeout, self.connect_timeout = float(timeout), float(connect_timeout)
         self.description = f"ur-rtde {host}:{port}"
         self.controller_version: tuple[int, ...] | None = None
-        self.robot_mode: int | None = None
+        self.robot_mode: int | None = None      # the latest package's codes (rtde_protocol's tables)
+        self.safety_status: int | None = None
+        self.runtime_state: int | None = None
         self.last_message: str | None = None
         self._sock: socket.socket | None = None
         self._thread: threading.Thread | None = None
@@ -240,9 +242,10 @@ class UrRtdeArm(Arm):
         self._counts["received"] += 1
         self._arrival = now
         self.robot_mode = values["robot_mode"]
+        self.safety_status, self.runtime_state = values["safety_status"], values["runtime_state"]
         self._state = ArmState(values["timestamp"], np.array(pose_from_ur(values["actual_TCP_pose"])),
                                np.array(values["actual_TCP_speed"]))
-        safety, runtime = values["safety_status"], values["runtime_state"]
+        safety, runtime = self.safety_status, self.runtime_state
         if safety != rtde.SAFETY_NORMAL:
             self._latch(f"safety status {safety} ({rtde.SAFETY_STATUS.get(safety, 'unknown')})")
         elif runtime != rtde.RUNTIME_PLAYING:

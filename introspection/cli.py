@@ -20,6 +20,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                   "fit the sticky HDP VAR(r) HMM to synthetic switching data and print what it learned"),
     "sensor": ("introspection.commands.sensor",
                "stream a force-torque sensor's readings to the terminal (rate, wrench, drops) for a bench check"),
+    "arm": ("introspection.commands.arm",
+            "connect to an arm (ur-rtde): print its mode, pose and package rate, jog a few millimetres"),
     "simulate": ("introspection.commands.simulate",
                  "record snap-assembly trials by running the executor on the simulated world"),
     "run": ("introspection.commands.run",
