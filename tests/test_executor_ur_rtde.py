@@ -1,0 +1,62 @@
+"""The executor through both protocols: the wrench from the JR3 CAN emulator on a virtual bus,
+the arm through the ur-rtde driver and the RTDE robot emulator, both on the fake spring floor.
+Every RTDE fault ends the trial failed, with the arm stopped and the cause recorded."""
+import itertools
+
+import pytest
+
+from drivers import open_arm, open_sensor
+from fake_world import FakeArm, FakeWorld
+from fsm import run_trial
+from fsm_helpers import floor_task
+from introspection.datasets import read_trial
+from sim_drivers.jr3_can_node import Jr3CanNode
+from sim_drivers.rtde_emulator import RtdeFaultPlan, RtdeRobot
+
+_channels = itertools.count()
+
+
+def run_floor(tmp_path, faults=None):
+    """One floor-press trial over JR3 CAN + RTDE; returns (result, robot emulator, world)."""
+    world = FakeWorld(period_s=0.002, start_pose=(0, 0, 0.004, 0, 0, 0))
+    world.reading()  # compile the numba kernels now, not in an emulator's thread
+    channel = f"ur-e2e-{next(_channels)}"
+    source = lambda t: (world.reading()[:3], world.reading()[3:])
+    with Jr3CanNode(source, channel=channel, node_id=1), \
+            RtdeRobot(FakeArm(world), step=world.advance, faults=faults) as robot:
+        sensor = open_sensor("jr3-can", interface="virtual", channel=channel, node_id=1, period_us=1000)
+        arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1])
+        try:
+            res = run_trial(sensor, arm, floor_task(), recorder_path=tmp_path / "t", read_timeout=0.2)
+        finally:
+            sensor.close()
+            arm.close()
+        assert robot.error is None
+    return res, robot, world
+
+
+def test_floor_press_succeeds_through_both_protocols(tmp_path):
+    res, robot, world = run_floor(tmp_path)
+    assert res.outcome == "success", res.reason
+    assert [s[0] for s in res.skills] == ["approach", "press"]
+    assert abs(world.contact_force_base()[2] - 8.0) < 1.0
+    assert robot.applied > 100 and robot.mode == 0  # the robot moved; close() left it holding
+
+
+@pytest.mark.parametrize("kind, cause", [
+    ("protective-stop", "protective stop"),
+    ("emergency-stop", "robot emergency stop"),
+    ("program-stopped", "program not running"),
+    ("connection-closed", "connection closed by the robot"),
+    ("silence", "no data package for"),
+])
+def test_every_rtde_fault_fails_the_trial_with_the_arm_stopped(tmp_path, kind, cause):
+    res, robot, world = run_floor(tmp_path, RtdeFaultPlan(kind, at=100))
+    assert res.outcome == "failure"
+    assert res.reason.startswith("driver error: ur-rtde") and cause in res.reason
+    assert res.duration_s < 0.5  # the fault came 0.2 s into the stream: seen at once
+    assert robot.holding and world.stopped
+    if kind != "connection-closed":
+        assert robot.mode == 0  # the executor's stop() reached the robot
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "failure" and cause in trial.meta["failure_reason"]
