@@ -299,7 +299,15 @@ class UrRtdeArm(Arm):
             pass
 
     def close(self) -> None:
+        """Hold, then close gracefully: the robot reads the hold before the end of the stream
+        (closing with output packages unread would reset the connection and could lose it)."""
         self.stop()
+        if self._sock is not None and self._thread is not None:
+            try:
+                self._sock.shutdown(socket.SHUT_WR)
+                self._thread.join(timeout=max(0.1, 5.0 / self.frequency))  # until the robot hangs up
+            except OSError:
+                pass
         self._disconnect()
 
     @property

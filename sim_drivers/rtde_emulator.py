@@ -174,6 +174,9 @@ class RtdeRobot:
             self.error = exc
 
     def _serve(self, conn: socket.socket) -> None:
+        """Answer the handshake as packages come; once streaming, read what the client sent
+        once per period (as the controller reads its registers), so a command does not wake
+        this thread and hold up the client's own thread in the same process."""
         reader = rtde.PackageReader()
         self._outputs = self._inputs = None
         self._offset = None
@@ -181,29 +184,37 @@ class RtdeRobot:
         self.sent = 0
         next_due = 0.0
         while not self._stop_event.is_set():
-            now = time.monotonic()
-            if self._streaming and now >= next_due:
-                if not self._period(conn):
+            if self._streaming:
+                delay = next_due - time.monotonic()
+                if delay > 0:
+                    time.sleep(min(delay, 0.05))
+                    continue
+                if not self._receive(conn, reader, 0.0) or not self._period(conn):
                     return
                 next_due += 1.0 / self.frequency
-                continue
-            wait = min(max(next_due - now, 0.0), 0.05) if self._streaming else 0.05
-            readable, _, _ = select.select([conn], [], [], wait)
-            if not readable:
-                continue
+            else:
+                if not self._receive(conn, reader, 0.05):
+                    return
+                if self._streaming:
+                    next_due = time.monotonic()
+
+    def _receive(self, conn, reader, wait: float) -> bool:
+        """Serve every package that arrives within `wait` s; False once the client has gone."""
+        while select.select([conn], [], [], wait)[0]:
             try:
                 data = conn.recv(65536)
             except OSError:
-                return
+                return False
             if not data:
-                return
+                return False
             reader.feed(data)
             while (package := reader.pop()) is not None:
-                if self._answer(conn, *package):
-                    next_due = time.monotonic()
+                self._answer(conn, *package)
+            wait = 0.0
+        return True
 
-    def _answer(self, conn, kind: int, payload: bytes) -> bool:
-        """Serve one package from the client; True when it starts the stream."""
+    def _answer(self, conn, kind: int, payload: bytes) -> None:
+        """Serve one package from the client."""
         if kind == rtde.REQUEST_PROTOCOL_VERSION:
             (version,) = struct.unpack(">H", payload)
             conn.sendall(rtde.encode(kind, bytes([version == rtde.PROTOCOL_VERSION])))
@@ -228,9 +239,7 @@ class RtdeRobot:
         elif kind == rtde.CONTROL_PACKAGE_START:
             ok = self._outputs is not None
             conn.sendall(rtde.encode(kind, bytes([ok])))
-            if ok and not self._streaming:
-                self._streaming = True
-                return True
+            self._streaming = self._streaming or ok
         elif kind == rtde.CONTROL_PACKAGE_PAUSE:
             self._streaming = False
             conn.sendall(rtde.encode(kind, b"\x01"))
@@ -240,7 +249,6 @@ class RtdeRobot:
                 (self.int_registers if "_int_" in name else self.double_registers)[index] = value
         else:
             conn.sendall(rtde.encode_text_message(f"unexpected package type {kind}", "rtde robot", 2))
-        return False
 
     # --- one controller period ---------------------------------------------------------------
     def _period(self, conn) -> bool:
