@@ -112,6 +112,11 @@ class Recipe:
         self.id, self.names, self.types = recipe_id, names, types
         self._struct = struct.Struct(">B" + "".join(TYPE_FORMATS[t] for t in types))
         self._widths = [int(TYPE_FORMATS[t][:-1] or 1) for t in types]
+        # where each variable sits in unpack_flat's tuple: an index, or a slice for a vector
+        self.fields, i = {}, 1
+        for name, width in zip(self.names, self._widths):
+            self.fields[name] = i if width == 1 else slice(i, i + width)
+            i += width
 
     def pack(self, values) -> bytes:
         flat = [self.id]
@@ -119,18 +124,19 @@ class Recipe:
             flat.extend(value if width > 1 else (value,))
         return encode(DATA_PACKAGE, self._struct.pack(*flat))
 
-    def unpack(self, payload: bytes) -> dict:
+    def unpack_flat(self, payload: bytes) -> tuple:
+        """The recipe id and every value in one flat tuple (`fields` says where each is)."""
         if len(payload) != self._struct.size:
             raise ProtocolError(f"data package of {len(payload)} bytes for recipe {self.id} "
                                 f"({self._struct.size} expected)")
         flat = self._struct.unpack(payload)
         if flat[0] != self.id:
             raise ProtocolError(f"data package for recipe {flat[0]}, expected {self.id}")
-        out, i = {}, 1
-        for name, width in zip(self.names, self._widths):
-            out[name] = flat[i] if width == 1 else flat[i:i + width]
-            i += width
-        return out
+        return flat
+
+    def unpack(self, payload: bytes) -> dict:
+        flat = self.unpack_flat(payload)
+        return {name: flat[where] for name, where in self.fields.items()}
 
 
 def recipe_id(payload: bytes) -> int:

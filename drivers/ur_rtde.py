@@ -82,16 +82,15 @@ class UrRtdeArm(Arm):
         self.timeout, self.connect_timeout = float(timeout), float(connect_timeout)
         self.description = f"ur-rtde {host}:{port}"
         self.controller_version: tuple[int, ...] | None = None
-        self.robot_mode: int | None = None      # the latest package's codes (rtde_protocol's tables)
-        self.safety_status: int | None = None
-        self.runtime_state: int | None = None
         self.last_message: str | None = None
         self._sock: socket.socket | None = None
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
         self._send_lock = threading.Lock()
         self._fault: str | None = None
-        self._state: ArmState | None = None
+        self._latest: tuple | None = None      # the latest output package's values
+        self._state: ArmState | None = None    # ... as an ArmState, built by state()
+        self._state_of: tuple | None = None
         self._arrival = 0.0
         self._counter = 0
         self._counts = dict(received=0, late=0, skipped=0, malformed=0, connects=0)
@@ -107,7 +106,7 @@ class UrRtdeArm(Arm):
         if self.connected:
             return
         self._disconnect()
-        self._fault, self._state = None, None
+        self._fault, self._latest = None, None
         try:
             sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
         except OSError as exc:
@@ -130,6 +129,9 @@ class UrRtdeArm(Arm):
         self.controller_version = self._ask(rtde.GET_URCONTROL_VERSION, b"", ">IIII")
         self._outputs = self._setup(rtde.CONTROL_PACKAGE_SETUP_OUTPUTS,
                                     rtde.encode_setup_outputs(self.frequency, OUTPUTS), OUTPUTS, "output")
+        fields = self._outputs.fields
+        self._t_at, self._safety_at = fields["timestamp"], fields["safety_status"]
+        self._runtime_at = fields["runtime_state"]
         names = input_names(self.register_offset)
         self._inputs = self._setup(rtde.CONTROL_PACKAGE_SETUP_INPUTS, rtde.encode_setup_inputs(names),
                                    names, "input")
@@ -150,7 +152,7 @@ class UrRtdeArm(Arm):
 
     def _wait_first_package(self) -> None:
         deadline = time.monotonic() + max(self.connect_timeout, self.timeout)
-        while self._state is None and self._fault is None:
+        while self._latest is None and self._fault is None:
             if time.monotonic() > deadline:
                 raise RtdeFault(f"{self.description}: no data package within "
                                 f"{max(self.connect_timeout, self.timeout):g} s of starting the stream")
@@ -231,26 +233,41 @@ class UrRtdeArm(Arm):
             self._latch(f"reading stopped: {type(exc).__name__}: {exc}")
 
     def _on_data(self, payload: bytes) -> None:
+        """Keep the package's values and check the robot's status; the ArmState is built by the
+        next state() call (in the control thread, once per package), so this thread holds the
+        interpreter as briefly as it can."""
         now = time.monotonic()
-        values = self._outputs.unpack(payload)
-        previous = self._state
+        flat = self._outputs.unpack_flat(payload)
+        previous = self._latest
         if previous is not None:
             if now - self._arrival > LATE_PERIODS / self.frequency:
                 self._counts["late"] += 1
-            if values["timestamp"] - previous.t > 1.5 / self.frequency:
+            if flat[self._t_at] - previous[self._t_at] > 1.5 / self.frequency:
                 self._counts["skipped"] += 1
         self._counts["received"] += 1
-        self._arrival = now
-        self.robot_mode = values["robot_mode"]
-        self.safety_status, self.runtime_state = values["safety_status"], values["runtime_state"]
-        self._state = ArmState(values["timestamp"], np.array(pose_from_ur(values["actual_TCP_pose"])),
-                               np.array(values["actual_TCP_speed"]))
-        safety, runtime = self.safety_status, self.runtime_state
+        self._latest, self._arrival = flat, now
+        safety, runtime = flat[self._safety_at], flat[self._runtime_at]
         if safety != rtde.SAFETY_NORMAL:
             self._latch(f"safety status {safety} ({rtde.SAFETY_STATUS.get(safety, 'unknown')})")
         elif runtime != rtde.RUNTIME_PLAYING:
             self._latch(f"program not running: runtime state {runtime} "
                         f"({rtde.RUNTIME_STATE.get(runtime, 'unknown')})")
+
+    def _value(self, name: str):
+        return None if self._latest is None else self._latest[self._outputs.fields[name]]
+
+    @property
+    def robot_mode(self) -> int | None:
+        """The latest package's codes (the tables in rtde_protocol); None before the first."""
+        return self._value("robot_mode")
+
+    @property
+    def safety_status(self) -> int | None:
+        return self._value("safety_status")
+
+    @property
+    def runtime_state(self) -> int | None:
+        return self._value("runtime_state")
 
     def _latch(self, cause: str) -> None:
         if self._fault is None:
@@ -269,6 +286,12 @@ class UrRtdeArm(Arm):
 
     def state(self) -> ArmState:
         self._check()
+        latest = self._latest
+        if latest is not self._state_of:
+            f = self._outputs.fields
+            self._state = ArmState(latest[f["timestamp"]], np.array(pose_from_ur(latest[f["actual_TCP_pose"]])),
+                                   np.array(latest[f["actual_TCP_speed"]]))
+            self._state_of = latest
         return self._state
 
     def command_pose(self, pose) -> None:
@@ -285,6 +308,9 @@ class UrRtdeArm(Arm):
             package = self._inputs.pack((mode, self._counter, *target))
             try:
                 self._sock.sendall(package)
+            except (BrokenPipeError, ConnectionResetError) as exc:  # before the reader saw the end
+                self._latch(f"connection closed by the robot (sending: {exc})")
+                raise RtdeFault(self._fault) from exc
             except OSError as exc:
                 self._latch(f"sending failed: {exc}")
                 raise RtdeFault(self._fault) from exc

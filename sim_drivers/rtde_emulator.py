@@ -95,6 +95,8 @@ class RtdeRobot:
         self.connections = 0
         self.sent = 0            # output packages sent on the current connection
         self.applied = 0         # program periods that moved the arm
+        self.changed_at = None   # the period (output package index) the counter last changed
+        self.held_at = None      # the period the program last went to a hold
         self.frequency: float | None = None
         self.error: BaseException | None = None
         self._pending: str | None = None
@@ -301,7 +303,7 @@ class RtdeRobot:
             return
         counter = self.counter
         if counter != self._last_counter:
-            self._last_counter, self._stale = counter, 0
+            self._last_counter, self._stale, self.changed_at = counter, 0, self.sent
         elif self._stale <= self.hold_periods:
             self._stale += 1
         mode = self.mode
@@ -319,6 +321,6 @@ class RtdeRobot:
     def _hold(self) -> None:
         if not self.holding:
             self.arm.stop()
-            self.holding = True
+            self.holding, self.held_at = True, self.sent
         # only a counter written after the hold moves the arm again
         self._last_counter, self._stale = self.counter, self.hold_periods + 1

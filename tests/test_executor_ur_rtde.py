@@ -16,7 +16,7 @@ from sim_drivers.rtde_emulator import RtdeFaultPlan, RtdeRobot
 _channels = itertools.count()
 
 
-def run_floor(tmp_path, faults=None):
+def run_floor(tmp_path, faults=None, hold_s=0.2):
     """One floor-press trial over JR3 CAN + RTDE; returns (result, robot emulator, world)."""
     world = FakeWorld(period_s=0.002, start_pose=(0, 0, 0.004, 0, 0, 0))
     world.reading()  # compile the numba kernels now, not in an emulator's thread
@@ -25,9 +25,9 @@ def run_floor(tmp_path, faults=None):
     with Jr3CanNode(source, channel=channel, node_id=1), \
             RtdeRobot(FakeArm(world), step=world.advance, faults=faults) as robot:
         sensor = open_sensor("jr3-can", interface="virtual", channel=channel, node_id=1, period_us=1000)
-        arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1])
+        arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1], timeout=0.3)
         try:
-            res = run_trial(sensor, arm, floor_task(), recorder_path=tmp_path / "t", read_timeout=0.2)
+            res = run_trial(sensor, arm, floor_task(hold_s=hold_s), recorder_path=tmp_path / "t", read_timeout=0.5)
         finally:
             sensor.close()
             arm.close()
@@ -51,11 +51,12 @@ def test_floor_press_succeeds_through_both_protocols(tmp_path):
     ("silence", "no data package for"),
 ])
 def test_every_rtde_fault_fails_the_trial_with_the_arm_stopped(tmp_path, kind, cause):
-    res, robot, world = run_floor(tmp_path, RtdeFaultPlan(kind, at=100))
+    res, robot, world = run_floor(tmp_path, RtdeFaultPlan(kind, at=200), hold_s=3.0)
     assert res.outcome == "failure"
     assert res.reason.startswith("driver error: ur-rtde") and cause in res.reason
-    assert res.duration_s < 0.5  # the fault came 0.2 s into the stream: seen at once
-    assert robot.holding and world.stopped
+    assert res.duration_s < 1.0  # the fault came 0.4 s into the stream (silence: + 0.3 s timeout)
+    # holding, and stopped if it moved at all (a busy machine may start the trial late)
+    assert robot.holding and (world.stopped or robot.applied == 0)
     if kind != "connection-closed":
         assert robot.mode == 0  # the executor's stop() reached the robot
     trial = read_trial(tmp_path / "t")

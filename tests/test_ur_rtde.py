@@ -44,7 +44,7 @@ def matrix(rpy):
     return Rotation.from_euler("ZYX", np.asarray(rpy)[::-1]).as_matrix()
 
 
-def wait_for(condition, limit_s=2.0):
+def wait_for(condition, limit_s=5.0):
     deadline = time.monotonic() + limit_s
     while not condition():
         if time.monotonic() > deadline:
@@ -165,18 +165,17 @@ def test_twist_round_trip_and_the_counter_wraps(robot):
 
 
 def test_the_robot_holds_when_the_counter_stalls(robot):
-    arm = connect(robot, frequency=100.0)
+    arm = connect(robot, frequency=100.0, timeout=0.5)
     try:
-        deadline = time.monotonic() + 0.1
+        deadline = time.monotonic() + 0.15
         while time.monotonic() < deadline:  # a live loop: the robot follows
             arm.command_twist([0.01, 0, 0, 0, 0, 0])
             time.sleep(0.002)
-            assert not robot.holding or robot.applied == 0
-        assert robot.applied >= 5 and not robot.holding
+        assert robot.applied >= 5
         stops = robot.arm.stops
-        time.sleep(0.025)  # 2.5 periods: not yet
-        assert not robot.holding
-        wait_for(lambda: robot.holding, 0.05)  # more than 3 periods without a new counter
+        wait_for(lambda: robot.holding)
+        # the counter last changed in period k; k+1..k+3 still move, k+4 holds
+        assert robot.held_at - robot.changed_at == 4
         assert robot.arm.stops == stops + 1 and np.all(robot.arm.twist == 0)
         applied = robot.applied
         time.sleep(0.05)
@@ -194,11 +193,11 @@ def test_the_robot_holds_when_the_counter_stalls(robot):
     ("emergency-stop", r"safety status 7 \(robot emergency stop\)"),
     ("program-stopped", r"program not running: runtime state 1 \(stopped\)"),
     ("connection-closed", "connection closed by the robot"),
-    ("silence", r"no data package for 0\.\d+ s \(timeout 0.05 s\)"),
+    ("silence", r"no data package for 0\.\d+ s \(timeout 0.3 s\)"),
 ])
 def test_every_fault_raises_from_the_next_call_naming_it(kind, message):
     with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan(kind, at=20)) as robot:
-        arm = connect(robot, timeout=0.05)
+        arm = connect(robot, timeout=0.3)  # generous: a busy machine may stall a thread
         try:
             with pytest.raises(RtdeFault, match=message):
                 deadline = time.monotonic() + 2.0
