@@ -167,6 +167,9 @@ class UrRtdeArm(Arm):
             if typ in rtde.UNAVAILABLE:
                 raise DriverError(f"{self.description}: {what} variable {name} is {typ}"
                                   + (" (another RTDE client or a fieldbus uses it)" if typ == "IN_USE" else ""))
+        if recipe == 0:  # no recipe id: the controller refused the set-up as a whole
+            raise DriverError(f"{self.description}: the controller refused the {what} recipe "
+                              f"{','.join(names)} (answered {','.join(types)})")
         try:
             return rtde.Recipe(recipe, names, types)
         except rtde.ProtocolError as exc:
