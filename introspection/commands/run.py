@@ -3,12 +3,14 @@ real force-torque sensor.
 
     introspect run --driver sim [--anomaly wedged] [--library LIB] [--realtime] [--record DIR] [--json OUT]
     introspect run --driver jr3-can --emulate ...       # JR3 CAN emulator streaming the simulated world
+    introspect run --driver jr3-can --emulate --arm ur-rtde --emulate ...   # and the arm over RTDE
     introspect run --driver jr3-udp --option host=192.168.1.10 --arm my-arm ...
 
 With `--driver sim` the sensor and arm share one simulated world in lockstep (as fast as possible,
 or paced at `--rate` with `--realtime`). With jr3-can or jr3-udp the sensor's stream paces the loop;
 an arm driver is named with `--arm` (see `drivers.registry`), or `--emulate` starts the protocol
-emulator fed by the simulated world at 1 kHz and drives that world's arm. `--library` adds the
+emulator fed by the simulated world at 1 kHz and drives that world's arm (directly, or with
+`--arm ur-rtde --emulate` through the ur-rtde driver and the RTDE robot emulator). `--library` adds the
 learned introspector (its anomalies start the recoveries); the physical guard of the task runs
 unless `--no-guard`. Application code: it may use every robot package.
 """
@@ -23,6 +25,7 @@ import numpy as np
 
 from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
+from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
@@ -37,8 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--arm", help=f"arm driver for jr3-can / jr3-udp ({', '.join(arm_names())})")
     parser.add_argument("--arm-option", action="append", default=[], metavar="KEY=VALUE",
                         help="arm driver option, repeatable")
-    parser.add_argument("--emulate", action="store_true",
-                        help="jr3-can / jr3-udp: stream the simulated world through the protocol emulator")
+    add_emulate_option(parser, "jr3-can / jr3-udp: stream the simulated world through the protocol emulator")
     parser.add_argument("--anomaly", default="none", choices=("none",) + ANOMALY_KINDS,
                         help="simulated world: the anomaly to inject")
     parser.add_argument("--seed", type=int, default=0, help="simulated world: seed")
@@ -58,11 +60,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-seconds", type=float, default=60.0, help="fail the trial after this long")
 
 
-def check_path(library, driver: str, rate_hz: float, folder: Path) -> None:
+def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "sim") -> None:
     """Refuse, before the arm moves, a library trained through another signal path: the models
-    learn the path (rate, sensor driver, its quantisation and timing) as well as the task."""
+    learn the path (rate, sensor driver, its quantisation and timing, the arm's driver and its
+    latency) as well as the task."""
     trained = library.conditions
     drivers = [d for d in trained.get("drivers", []) if d != "unknown"]
+    arms = [a for a in trained.get("arms", []) if a != "unknown"]
     how = (f"record nominal trials through this path (`introspect simulate --driver {driver} "
            f"--rate {rate_hz:g} ...` or `introspect run --driver {driver} ... --record DIR` on the "
            "robot) and train on them")
@@ -72,16 +76,21 @@ def check_path(library, driver: str, rate_hz: float, folder: Path) -> None:
     if drivers and driver not in drivers:
         raise ValueError(f"--library {folder} was trained on recordings through {', '.join(drivers)}, "
                          f"this run reads --driver {driver}: {how}")
+    if arms and arm not in arms:
+        raise ValueError(f"--library {folder} was trained on recordings with the arm through "
+                         f"{', '.join(arms)}, this run's arm is {arm}: record nominal trials with "
+                         f"this arm (`introspect simulate --driver {driver} --rate {rate_hz:g} --arm "
+                         f"{arm} --emulate ...`) and train on them")
 
 
 def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, driver: str,
-                      watch_retries: bool = True) -> IntrospectionPlugin:
+                      watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
     library = SkillLibrary.load(folder)
-    check_path(library, driver, rate_hz, folder)
+    check_path(library, driver, rate_hz, folder, arm)
     return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,
                                watch_retries=watch_retries)
 
@@ -92,16 +101,20 @@ def _open(args, rate_hz: float):
     arm_options = dict(parse_option(t) for t in args.arm_option)
     scenario = Scenario(anomaly=None if args.anomaly == "none" else args.anomaly)
     if args.driver == "sim":
-        if args.emulate or args.arm:
+        if args.emulate or args.emulate_arm or args.arm:
             raise ValueError("--driver sim drives its own simulated arm: drop --emulate and --arm")
         sensor = open_sensor("sim", scenario=scenario, seed=args.seed, rate_hz=rate_hz, **options)
         return sensor, open_arm("sim", world=sensor.world), sensor.world, None
     if args.emulate:
-        if args.arm:
-            raise ValueError("--emulate drives the simulated world's arm: drop --arm")
+        if args.arm and not args.emulate_arm:
+            raise ValueError("--emulate drives the simulated world's arm: drop --arm, or serve that "
+                             "arm through a driver with --arm ur-rtde --emulate")
         if rate_hz != EMULATED_RATE_HZ:
             raise ValueError(f"--emulate streams at 1 kHz: --rate must be 1000, got {rate_hz:g}")
-        return open_emulated(args.driver, options, scenario, args.seed)
+        return open_emulated(args.driver, options, scenario, args.seed, args.arm, arm_options)
+    if args.emulate_arm:
+        raise ValueError(f"--arm {args.arm} --emulate serves the simulated world's arm: the sensor must "
+                         f"read that world too (--driver {args.driver} --emulate --arm {args.arm} --emulate)")
     if not args.arm:
         raise ValueError(f"--driver {args.driver} needs an arm: --arm NAME ({', '.join(arm_names())}) "
                          "or --emulate")
@@ -134,9 +147,10 @@ def run(args) -> int:
     if args.diagram:
         write_diagram(kit.task, args.diagram)
     plugins = [kit.guard]
+    arm_name = args.arm or "sim"
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
-                                         not args.unwatched_retries))
+                                         not args.unwatched_retries, arm_name))
     sensor, arm, world, emulator = _open(args, rate_hz)
     # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began
     truth = world_truth(world, rate_hz) if world is not None and emulator is None else None
@@ -146,7 +160,7 @@ def run(args) -> int:
                            scheduler=FixedRate(rate_hz) if args.realtime else None,
                            recorder_path=args.record, max_duration_s=args.max_seconds,
                            read_timeout=0.5, ground_truth=truth,
-                           meta={"source": "introspect run", "driver": args.driver,
+                           meta={"source": "introspect run", "driver": args.driver, "arm": arm_name,
                                  "seed": args.seed, "library": str(args.library or "")})
     finally:
         sensor.close()

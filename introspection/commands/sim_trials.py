@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from drivers import open_sensor
+from drivers import open_arm, open_sensor
 from fsm import FixedRate, Plugin, SnapAssembly, run_trial
 from sim_drivers.backends import SimArm, open_sim
 from sim_drivers.scenario import ANOMALY_KINDS, RECOVERABLE, Scenario
@@ -76,32 +76,77 @@ def start_emulator(driver: str, options: dict, world):
     raise ValueError(f"--emulate works with the drivers {' and '.join(EMULATED_DRIVERS)}, not {driver!r}")
 
 
-def open_emulated(driver: str, options: dict, scenario: Scenario, seed: int):
-    """(sensor, arm, world, emulator): the simulated world streamed through `driver`'s protocol
-    emulator at 1 kHz, its arm driven directly."""
+EMULATED_ARMS = ("ur-rtde",)
+EMULATED_ARM_TIMEOUT_S = 0.5  # as the sensor's read timeout: a busy machine may stall a thread
+
+
+class Emulators(list):
+    """The emulators of one run, stopped together (the arm's first)."""
+
+    def stop(self) -> None:
+        for emulator in reversed(self):
+            emulator.stop()
+
+
+def start_arm_emulator(arm: str, options: dict, world):
+    """Start the robot emulator of arm driver `arm` serving `world`'s arm; fills in `options`
+    the arm driver needs to reach it."""
+    if arm != "ur-rtde":
+        raise ValueError(f"--arm {arm} --emulate: an emulator exists for {', '.join(EMULATED_ARMS)} only")
+    from sim_drivers.rtde_emulator import RtdeRobot
+    if options.get("host", "127.0.0.1") != "127.0.0.1":
+        raise ValueError(f"--arm ur-rtde --emulate serves on 127.0.0.1, not host={options['host']!r}")
+    # the emulator's thread commands the world: compile (or load) those kernels here, in time
+    world.command_pose(world.pose.copy())
+    world.stop()
+    robot = RtdeRobot(SimArm(world)).start()
+    options.update(host="127.0.0.1", port=robot.address[1])
+    options.setdefault("timeout", EMULATED_ARM_TIMEOUT_S)
+    return robot
+
+
+def open_emulated(driver: str, options: dict, scenario: Scenario, seed: int, arm: str | None = None,
+                  arm_options: dict | None = None):
+    """(sensor, arm, world, emulators): the simulated world streamed through `driver`'s protocol
+    emulator at 1 kHz; its arm driven directly, or with `arm` ("ur-rtde") through that driver
+    and its robot emulator."""
     world = World(scenario, seed=seed, rate_hz=EMULATED_RATE_HZ)
-    emulator = start_emulator(driver, options, world)
+    emulators = Emulators([start_emulator(driver, options, world)])
     try:
-        return open_sensor(driver, **options), SimArm(world), world, emulator
+        if arm is None:
+            return open_sensor(driver, **options), SimArm(world), world, emulators
+        arm_options = dict(arm_options or {})
+        emulators.append(start_arm_emulator(arm, arm_options, world))
+        sensor = open_sensor(driver, **options)
+        try:
+            return sensor, open_arm(arm, **arm_options), world, emulators
+        except BaseException:
+            sensor.close()
+            raise
     except BaseException:
-        emulator.stop()
+        emulators.stop()
         raise
 
 
 def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = None, plugins=(),
                   detect: bool = True, realtime: bool = False, max_duration_s: float = 60.0,
                   meta: dict | None = None, onset_s: float | None = None, driver: str = "sim",
-                  driver_options: dict | None = None):
+                  driver_options: dict | None = None, arm: str | None = None,
+                  arm_options: dict | None = None):
     """One snap-assembly trial on a fresh simulated world; returns (TrialResult, ground truth).
     onset_s: when the anomaly is armed (a collision: when it strikes); the world's default if None.
     driver: "sim" (lockstep with the world at `rate_hz`) or a sensor driver whose protocol
     emulator streams the world (at 1 kHz, which paces the loop), so that a recording sees the
-    signal path the robot will."""
+    signal path the robot will; arm: None (the world's arm driven directly) or an arm driver whose
+    robot emulator serves the world's arm ("ur-rtde")."""
     kit = SnapAssembly(detect=detect)
     scenario = Scenario(anomaly=kind, onset_s=onset_s)
     emulator, clock = None, None
     if driver == "sim":
-        sensor, arm, world = open_sim(scenario, seed=seed, rate_hz=rate_hz)
+        if arm is not None:
+            raise ValueError(f"--arm {arm}: the lockstep simulated world (--driver sim) drives its own "
+                             "arm; choose an emulated sensor driver")
+        sensor, robot, world = open_sim(scenario, seed=seed, rate_hz=rate_hz)
         truth = world_truth(world, rate_hz)
     else:
         if rate_hz != EMULATED_RATE_HZ:
@@ -109,21 +154,22 @@ def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = No
                              f"{EMULATED_RATE_HZ:g}, got {rate_hz:g}")
         if realtime:
             raise ValueError(f"--driver {driver}: the emulator's stream paces the loop already")
-        sensor, arm, world, emulator = open_emulated(driver, dict(driver_options or {}), scenario, seed)
+        sensor, robot, world, emulator = open_emulated(driver, dict(driver_options or {}), scenario, seed,
+                                                         arm, arm_options)
         clock = WorldClock(world)
         truth = world_truth(world, rate_hz, start=lambda: clock.start)
     try:
-        result = run_trial(sensor, arm, kit.task, plugins=[kit.guard, *plugins, *([clock] if clock else [])],
+        result = run_trial(sensor, robot, kit.task, plugins=[kit.guard, *plugins, *([clock] if clock else [])],
                            recoveries=kit.recoveries, controller=kit.controller(rate_hz),
                            scheduler=FixedRate(rate_hz) if realtime else None, rate_hz=rate_hz,
                            recorder_path=out, max_duration_s=max_duration_s,
                            read_timeout=0.5 if emulator else 0.1,
                            meta={"seed": seed, "source": "introspect simulate", "driver": driver,
-                                 **(meta or {})},
+                                 "arm": arm or "sim", **(meta or {})},
                            anomaly=None if kind is None else (kind, None), ground_truth=truth)
     finally:
         sensor.close()
-        arm.close()
+        robot.close()
         if emulator is not None:
             emulator.stop()
     return result, truth(result.t0)

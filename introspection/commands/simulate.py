@@ -8,6 +8,9 @@ recording's anomaly label). OUT/summary.json lists every trial's outcome.
 `--driver jr3-can` or `--driver jr3-udp` records through that sensor's protocol emulator (the
 world streamed at 1 kHz, read by the real driver), so that a library learns the signal path the
 robot will see: `introspect simulate --driver jr3-can --rate 1000 --trials 20 --out trials/`.
+`--arm ur-rtde` (with or without `--emulate` after it) drives the world's arm through the ur-rtde
+driver and the RTDE robot emulator as well: `introspect simulate --driver jr3-can --emulate --arm
+ur-rtde --emulate --rate 1000 ...` records the path of `introspect run` with the same options.
 """
 from __future__ import annotations
 
@@ -19,8 +22,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import CHOICES, EMULATED_DRIVERS, run_sim_trial, trial_kinds
+from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, run_sim_trial,
+                                               trial_kinds)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "its protocol emulator (1 kHz: --rate 1000)")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="sensor driver option, repeatable (e.g. counts_per_force=1000000)")
+    add_emulate_option(parser, "the sensor driver reads its protocol emulator (always so here)")
+    parser.add_argument("--arm", choices=EMULATED_ARMS,
+                        help="drive the world's arm through this driver and its robot emulator "
+                             "(default: directly)")
+    parser.add_argument("--arm-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="arm driver option, repeatable (e.g. frequency=500)")
     parser.add_argument("--no-guard", action="store_true",
                         help="do not let the physical guard raise anomalies (no detection, no recovery)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -48,7 +59,8 @@ def write_json(path: Path, obj) -> None:
 
 def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 200.0,
              detect: bool = True, progress: bool = False, driver: str = "sim",
-             driver_options: dict | None = None) -> list[dict]:
+             driver_options: dict | None = None, arm: str | None = None,
+             arm_options: dict | None = None) -> list[dict]:
     """Record `trials` trials into `out`; returns one summary dict per trial (also in summary.json)."""
     if trials < 1:
         raise ValueError(f"--trials must be >= 1, got {trials}")
@@ -61,19 +73,25 @@ def simulate(trials: int, anomaly: str, seed: int, out: Path, rate_hz: float = 2
     for i, kind in enumerate(tqdm(kinds, desc="trials", unit="trial", disable=not progress)):
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         result, truth = run_sim_trial(kind, seed + i, rate_hz, out=folder, detect=detect,
-                                      driver=driver, driver_options=driver_options)
+                                      driver=driver, driver_options=driver_options, arm=arm,
+                                      arm_options=arm_options)
         rows.append({"trial": folder.name, "seed": seed + i, "kind": kind,
                      "outcome": result.outcome, "reason": result.reason,
                      "assembled": truth["assembled"], "anomalies": result.anomalies,
                      "recoveries": result.recoveries, "duration_s": round(result.duration_s, 3)})
-        write_json(out / "summary.json", {"rate_hz": rate_hz, "driver": driver, "trials": rows})
+        write_json(out / "summary.json", {"rate_hz": rate_hz, "driver": driver, "arm": arm or "sim",
+                                          "trials": rows})
     return rows
 
 
 def run(args) -> int:
+    if args.emulate and args.driver == "sim":
+        raise ValueError("--emulate: the lockstep simulated sensor (--driver sim) has no emulator; "
+                         "choose --driver jr3-can or jr3-udp")
     rows = simulate(args.trials, args.anomaly, args.seed, args.out, args.rate,
                     detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
-                    driver=args.driver, driver_options=dict(parse_option(t) for t in args.option))
+                    driver=args.driver, driver_options=dict(parse_option(t) for t in args.option),
+                    arm=args.arm, arm_options=dict(parse_option(t) for t in args.arm_option))
     done = sum(r["outcome"] == "success" for r in rows)
     print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
     return 0

@@ -51,10 +51,11 @@ def _rate(trials) -> float:
 
 
 def recording_conditions(trials) -> dict:
-    """What the training trials were recorded through: rate and sensor driver(s) (a trial's
-    meta "driver"; "unknown" where a recording does not say, as HIRO's)."""
+    """What the training trials were recorded through: rate, sensor driver(s) and arm driver(s)
+    (a trial's meta "driver" and "arm"; "unknown" where a recording does not say, as HIRO's)."""
     drivers = sorted({str((t.meta or {}).get("driver", "unknown")) for t in trials})
-    return {"rate_hz": _rate(trials), "drivers": drivers}
+    arms = sorted({str((t.meta or {}).get("arm", "unknown")) for t in trials})
+    return {"rate_hz": _rate(trials), "drivers": drivers, "arms": arms}
 
 
 def _trial_names(trials) -> list[str]:

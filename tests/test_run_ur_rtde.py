@@ -1,0 +1,74 @@
+"""`run` and `simulate` through JR3 CAN and ur-rtde on their emulators: the options, the recorded
+arm path, and a library refused when trained with another arm path."""
+import argparse
+import json
+
+import pytest
+
+from introspection.cli import main
+from introspection.commands import run as run_command
+from introspection.commands.sim_trials import run_sim_trial
+from introspection.datasets import read_trial
+
+
+def parse_run(*argv):
+    parser = argparse.ArgumentParser()
+    run_command.add_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_emulate_after_arm_emulates_the_arm():
+    both = parse_run("--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate")
+    assert both.emulate and both.emulate_arm
+    sensor_only = parse_run("--driver", "jr3-can", "--emulate", "--arm", "ur-rtde")
+    assert sensor_only.emulate and not sensor_only.emulate_arm
+    arm_only = parse_run("--driver", "jr3-can", "--arm", "ur-rtde", "--emulate")
+    assert not arm_only.emulate and arm_only.emulate_arm
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--driver", "jr3-can", "--emulate", "--arm", "ur-rtde"], "drop --arm, or serve that arm"),
+    (["--driver", "jr3-can", "--arm", "ur-rtde", "--emulate"], "the sensor must read that world too"),
+    (["--driver", "jr3-can", "--emulate", "--arm", "sim", "--emulate"], "an emulator exists for ur-rtde only"),
+    (["--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate", "--arm-option", "host=10.0.0.1"],
+     "serves on 127.0.0.1"),
+])
+def test_run_arm_emulation_user_errors(capsys, argv, message):
+    assert main(["run", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_run_through_both_emulators_records_the_arm_path(tmp_path, capsys):
+    # a short run: the plumbing, not the whole assembly (that is the benchmark's)
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate",
+                 "--max-seconds", "0.5", "--record", str(tmp_path / "t"), "--json", str(tmp_path / "r.json")]) == 1
+    summary = json.loads((tmp_path / "r.json").read_text())
+    assert summary["reason"] == "trial not done within 0.5 s" and summary["ticks"] >= 450
+    trial = read_trial(tmp_path / "t")
+    assert trial.meta["arm"] == "ur-rtde" and trial.meta["driver"] == "jr3-can"
+    assert trial.pose[-1, 2] < trial.pose[0, 2]  # the approach moved the arm down over RTDE
+    assert "trial not done" in capsys.readouterr().out
+
+
+def test_simulate_records_through_the_rtde_arm(tmp_path):
+    result, truth = run_sim_trial(None, 3, 1000.0, out=tmp_path / "t", driver="jr3-can", arm="ur-rtde",
+                                  max_duration_s=0.3)
+    assert result.outcome == "failure" and "not done" in result.reason
+    trial = read_trial(tmp_path / "t")
+    assert trial.meta["arm"] == "ur-rtde" and truth["anomaly"] is None
+    with pytest.raises(ValueError, match="drives its own arm"):
+        run_sim_trial(None, 3, 200.0, driver="sim", arm="ur-rtde")
+
+
+def test_run_refuses_a_library_trained_with_another_arm_path(tmp_path, capsys):
+    from test_executor_commands import _library_through
+
+    lib = _library_through(tmp_path, 1000.0, ["jr3-can"])
+    doc = json.loads((lib / "library.json").read_text())
+    doc["conditions"]["arms"] = ["sim"]
+    (lib / "library.json").write_text(json.dumps(doc))
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate",
+                 "--library", str(lib)]) == 2
+    err = capsys.readouterr().err
+    assert "with the arm through sim, this run's arm is ur-rtde" in err and "--arm ur-rtde --emulate" in err
