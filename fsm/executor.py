@@ -351,7 +351,7 @@ class Executor:
                     w.update_meta(ground_truth_error=f"{type(exc).__name__}: {exc}")
             w.update_meta(events=self.log.events, failure_reason=reason, ticks=self._index,
                           anomalies=self._anomalies, recoveries=self._recoveries,
-                          sensor_stats=_safe_stats(self.sensor))
+                          sensor_stats=_safe_stats(self.sensor), arm_stats=_safe_stats(self.arm))
             w.finish(outcome)
 
     def _result(self, outcome, reason) -> TrialResult:

@@ -8,7 +8,10 @@ Once a client has set up its recipes and started the stream, every period (1 / t
 frequency) the emulator applies a due fault, advances `step` if given (a standalone world), runs
 one period of the robot program (`drivers/urscript/rtde_register_control.script`: mode 1 pose
 target, mode 2 twist, hold on mode 0, on a counter unchanged for more than `hold_periods`
-periods, or while stopped by a fault) and sends the output package. It serves one client at a
+periods, or while stopped by a fault) and sends the output package. With `external_program`
+the owner calls `program_period()` instead, from the thread that advances the arm's world, so
+the program runs in the world's time as a robot controller runs in its own (an emulator thread
+held up by a busy machine would otherwise apply commands late and jerk the simulated arm). It serves one client at a
 time and accepts the next when it leaves (a reconnect).
 
 Faults (`FAULT_KINDS`), from output package `at` on: protective-stop (safety status 3),
@@ -74,7 +77,8 @@ class RtdeRobot:
     answered NOT_FOUND (as by an older controller)."""
 
     def __init__(self, arm, *, host: str = "127.0.0.1", port: int = 0, faults: RtdeFaultPlan | None = None,
-                 step=None, hold_periods: int = 3, controller_version=(5, 15, 0, 0), in_use=(), not_found=()):
+                 step=None, external_program: bool = False, hold_periods: int = 3,
+                 controller_version=(5, 15, 0, 0), in_use=(), not_found=()):
         try:
             loopback = ipaddress.ip_address(host).is_loopback
         except ValueError:
@@ -83,7 +87,10 @@ class RtdeRobot:
             raise ValueError(f"RtdeRobot: host must be a loopback IPv4 address, got {host!r}")
         if not isinstance(hold_periods, int) or hold_periods < 1:
             raise ValueError(f"RtdeRobot: hold_periods must be a positive integer, got {hold_periods!r}")
+        if external_program and step is not None:
+            raise ValueError("RtdeRobot: with external_program the owner advances the world; drop step")
         self.arm, self.step, self.hold_periods = arm, step, hold_periods
+        self.external_program = bool(external_program)
         self.faults = faults if faults is not None else RtdeFaultPlan()
         self.controller_version = tuple(controller_version)
         self.in_use, self.not_found = frozenset(in_use), frozenset(not_found)
@@ -266,7 +273,8 @@ class RtdeRobot:
             self._apply(kind)
         if self.step is not None:
             self.step()
-        self._program()
+        if not self.external_program:
+            self.program_period()
         if self.silent:
             self.sent += 1
             return True
@@ -295,7 +303,7 @@ class RtdeRobot:
         elif kind == "silence":
             self.silent = True
 
-    def _program(self) -> None:
+    def program_period(self) -> None:
         """One period of the register program (the URScript shipped with the driver)."""
         if self._offset is None or self.safety_status != rtde.SAFETY_NORMAL \
                 or self.runtime_state != rtde.RUNTIME_PLAYING:

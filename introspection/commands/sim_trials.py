@@ -2,6 +2,7 @@
 demo. Application code: it joins the robot packages (fsm, sim_drivers) and the trial format."""
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 from drivers import open_arm, open_sensor
@@ -53,10 +54,13 @@ class WorldClock(Plugin):
         return None
 
 
-def start_emulator(driver: str, options: dict, world):
+def start_emulator(driver: str, options: dict, world, before_step=None):
     """Start the protocol emulator of `driver` streaming `world` (one physics period per sample);
-    fills in `options` the sensor driver needs to reach it."""
+    fills in `options` the sensor driver needs to reach it. before_step: called before each step
+    in the emulator's thread (the robot emulator's program, in the world's time)."""
     def source(t):
+        if before_step is not None:
+            before_step()
         _, wrench, _ = world.step()
         return wrench[:3], wrench[3:]
 
@@ -78,10 +82,11 @@ def start_emulator(driver: str, options: dict, world):
 
 EMULATED_ARMS = ("ur-rtde",)
 EMULATED_ARM_TIMEOUT_S = 0.5  # as the sensor's read timeout: a busy machine may stall a thread
+ROBOT_PERIOD_S = 0.002        # the emulated robot controller's period
 
 
 class Emulators(list):
-    """The emulators of one run, stopped together (the arm's first)."""
+    """The emulators of one run, stopped together (the last started first)."""
 
     def stop(self) -> None:
         for emulator in reversed(self):
@@ -90,34 +95,48 @@ class Emulators(list):
 
 def start_arm_emulator(arm: str, options: dict, world):
     """Start the robot emulator of arm driver `arm` serving `world`'s arm; fills in `options`
-    the arm driver needs to reach it."""
+    the arm driver needs to reach it. Its program runs in the world's time: the caller calls
+    `program_period()` every `program_steps(emulator)` world steps."""
     if arm != "ur-rtde":
         raise ValueError(f"--arm {arm} --emulate: an emulator exists for {', '.join(EMULATED_ARMS)} only")
     from sim_drivers.rtde_emulator import RtdeRobot
     if options.get("host", "127.0.0.1") != "127.0.0.1":
         raise ValueError(f"--arm ur-rtde --emulate serves on 127.0.0.1, not host={options['host']!r}")
-    # the emulator's thread commands the world: compile (or load) those kernels here, in time
+    # the program commands the world from the sensor emulator's thread: compile (or load) those
+    # kernels here, in time
     world.command_pose(world.pose.copy())
     world.stop()
-    robot = RtdeRobot(SimArm(world)).start()
+    robot = RtdeRobot(SimArm(world), external_program=True).start()
     options.update(host="127.0.0.1", port=robot.address[1])
     options.setdefault("timeout", EMULATED_ARM_TIMEOUT_S)
     return robot
+
+
+def every(steps: int, fn):
+    """A callable that calls `fn` on its first call and every `steps` calls after."""
+    count = itertools.count()
+    return lambda: fn() if next(count) % steps == 0 else None
 
 
 def open_emulated(driver: str, options: dict, scenario: Scenario, seed: int, arm: str | None = None,
                   arm_options: dict | None = None):
     """(sensor, arm, world, emulators): the simulated world streamed through `driver`'s protocol
     emulator at 1 kHz; its arm driven directly, or with `arm` ("ur-rtde") through that driver
-    and its robot emulator."""
+    and its robot emulator, whose program runs every 2 ms of the world's time (the e-Series
+    controller's period)."""
     world = World(scenario, seed=seed, rate_hz=EMULATED_RATE_HZ)
-    emulators = Emulators([start_emulator(driver, options, world)])
+    emulators = Emulators()
     try:
-        if arm is None:
-            return open_sensor(driver, **options), SimArm(world), world, emulators
-        arm_options = dict(arm_options or {})
-        emulators.append(start_arm_emulator(arm, arm_options, world))
+        program = None
+        if arm is not None:
+            arm_options = dict(arm_options or {})
+            robot = start_arm_emulator(arm, arm_options, world)
+            emulators.append(robot)
+            program = every(round(EMULATED_RATE_HZ * ROBOT_PERIOD_S), robot.program_period)
+        emulators.insert(0, start_emulator(driver, options, world, program))
         sensor = open_sensor(driver, **options)
+        if arm is None:
+            return sensor, SimArm(world), world, emulators
         try:
             return sensor, open_arm(arm, **arm_options), world, emulators
         except BaseException:
