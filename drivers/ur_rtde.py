@@ -116,6 +116,9 @@ class UrRtdeArm(Arm):
         try:
             self._handshake()
             self._wait_first_package()
+        except OSError as exc:
+            self._disconnect()
+            raise DriverError(f"{self.description}: handshake failed: {exc}") from exc
         except BaseException:
             self._disconnect()
             raise

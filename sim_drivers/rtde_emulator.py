@@ -23,6 +23,7 @@ applies one at the next period; `clear()` returns to normal, as a user does on t
 from __future__ import annotations
 
 import ipaddress
+import math
 import select
 import socket
 import struct
@@ -72,12 +73,15 @@ class RtdeFaultPlan:
 
 
 class RtdeRobot:
-    """Serves on `host` (loopback) and `port` (0: an ephemeral one, see `address`). `in_use`:
+    """Serves on `host` (loopback) and `port` (0: an ephemeral one, see `address`). `period`: the
+    program's period (default: the output period, 1 / the client's frequency); it holds once the
+    counter has not changed for more than `hold_periods` periods of the wall clock. `in_use`:
     input variables answered IN_USE (as when a fieldbus holds them); `not_found`: variables
     answered NOT_FOUND (as by an older controller)."""
 
     def __init__(self, arm, *, host: str = "127.0.0.1", port: int = 0, faults: RtdeFaultPlan | None = None,
-                 step=None, external_program: bool = False, hold_periods: int = 3,
+                 step=None, external_program: bool = False, period: float | None = None,
+                 hold_periods: int = 3,
                  controller_version=(5, 15, 0, 0), in_use=(), not_found=()):
         try:
             loopback = ipaddress.ip_address(host).is_loopback
@@ -91,6 +95,9 @@ class RtdeRobot:
             raise ValueError("RtdeRobot: with external_program the owner advances the world; drop step")
         self.arm, self.step, self.hold_periods = arm, step, hold_periods
         self.external_program = bool(external_program)
+        if period is not None and not 0 < period < 1:
+            raise ValueError(f"RtdeRobot: period must be in (0, 1) s, got {period!r}")
+        self.period = period
         self.faults = faults if faults is not None else RtdeFaultPlan()
         self.controller_version = tuple(controller_version)
         self.in_use, self.not_found = frozenset(in_use), frozenset(not_found)
@@ -102,15 +109,18 @@ class RtdeRobot:
         self.connections = 0
         self.sent = 0            # output packages sent on the current connection
         self.applied = 0         # program periods that moved the arm
-        self.changed_at = None   # the period (output package index) the counter last changed
-        self.held_at = None      # the period the program last went to a hold
+        self.changed_time = -math.inf   # time.monotonic() when the program saw a new counter
+        self._fresh_since = -math.inf   # ... unless it has held since (then: never)
+        self.held_time = None           # ... when it last went to a hold
+        self.holds = 0                  # holds after moving (the watchdog's, a fault's, mode 0's)
         self.frequency: float | None = None
         self.error: BaseException | None = None
         self._pending: str | None = None
         self._fault_spent = False
         self._offset: int | None = None           # register offset of the client's input recipe
         self._last_counter: int | None = None
-        self._stale = hold_periods + 1            # periods the counter has not changed
+        self._link = None                         # (socket, package reader) while streaming
+        self._io_lock = threading.Lock()          # one thread at a time reads or writes the socket
         self._server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._server.bind((host, port))
@@ -185,27 +195,35 @@ class RtdeRobot:
     def _serve(self, conn: socket.socket) -> None:
         """Answer the handshake as packages come; once streaming, read what the client sent
         once per period (as the controller reads its registers), so a command does not wake
-        this thread and hold up the client's own thread in the same process."""
+        this thread and hold up the client's own thread in the same process. With
+        external_program the program's period reads it as well, in the world's time."""
         reader = rtde.PackageReader()
         self._outputs = self._inputs = None
         self._offset = None
         self._streaming = False
         self.sent = 0
         next_due = 0.0
-        while not self._stop_event.is_set():
-            if self._streaming:
-                delay = next_due - time.monotonic()
-                if delay > 0:
-                    time.sleep(min(delay, 0.05))
-                    continue
-                if not self._receive(conn, reader, 0.0) or not self._period(conn):
-                    return
-                next_due += 1.0 / self.frequency
-            else:
-                if not self._receive(conn, reader, 0.05):
-                    return
+        try:
+            while not self._stop_event.is_set():
                 if self._streaming:
-                    next_due = time.monotonic()
+                    delay = next_due - time.monotonic()
+                    if delay > 0:
+                        time.sleep(min(delay, 0.05))
+                        continue
+                    with self._io_lock:
+                        if not self._receive(conn, reader, 0.0):
+                            return
+                    if not self._period(conn):
+                        return
+                    next_due += 1.0 / self.frequency
+                else:
+                    if not self._receive(conn, reader, 0.05):
+                        return
+                    if self._streaming:
+                        next_due = time.monotonic()
+                        self._link = (conn, reader)
+        finally:
+            self._link = None
 
     def _receive(self, conn, reader, wait: float) -> bool:
         """Serve every package that arrives within `wait` s; False once the client has gone."""
@@ -287,7 +305,8 @@ class RtdeRobot:
                   "safety_status": self.safety_status, "safety_mode": self.safety_status,
                   "runtime_state": self.runtime_state}
         try:
-            conn.sendall(self._outputs.pack([values[n] for n in self._outputs.names]))
+            with self._io_lock:
+                conn.sendall(self._outputs.pack([values[n] for n in self._outputs.names]))
         except OSError:
             return False
         self.sent += 1
@@ -305,17 +324,21 @@ class RtdeRobot:
 
     def program_period(self) -> None:
         """One period of the register program (the URScript shipped with the driver)."""
+        link = self._link
+        if self.external_program and link is not None:
+            with self._io_lock:  # the registers as the client has written them by now
+                self._receive(*link, 0.0)
         if self._offset is None or self.safety_status != rtde.SAFETY_NORMAL \
                 or self.runtime_state != rtde.RUNTIME_PLAYING:
             self._hold()
             return
-        counter = self.counter
+        # the counter's age on the wall clock: the host's stall, not a burst of the world's time
+        now, counter = time.monotonic(), self.counter
         if counter != self._last_counter:
-            self._last_counter, self._stale, self.changed_at = counter, 0, self.sent
-        elif self._stale <= self.hold_periods:
-            self._stale += 1
+            self._last_counter, self.changed_time, self._fresh_since = counter, now, now
+        period = self.period if self.period is not None else 1.0 / self.frequency
         mode = self.mode
-        if self._stale > self.hold_periods or mode not in (1, 2):
+        if now - self._fresh_since > self.hold_periods * period or mode not in (1, 2):
             self._hold()
             return
         target = self.target()
@@ -329,6 +352,7 @@ class RtdeRobot:
     def _hold(self) -> None:
         if not self.holding:
             self.arm.stop()
-            self.holding, self.held_at = True, self.sent
+            self.holding, self.held_time = True, time.monotonic()
+            self.holds += 1
         # only a counter written after the hold moves the arm again
-        self._last_counter, self._stale = self.counter, self.hold_periods + 1
+        self._last_counter, self._fresh_since = self.counter, -math.inf

@@ -114,7 +114,7 @@ def test_library_stores_its_operating_point(library, tmp_path):
     # 6 held-out trials and 20%: the ceil(7 x 0.8) = 6th smallest statistic
     assert cal.threshold == pytest.approx(max(cal.trial_statistics().values()))
     assert cal.bound == pytest.approx(0.2)
-    assert library.conditions == {"rate_hz": 100.0, "drivers": ["unknown"]}
+    assert library.conditions == {"rate_hz": 100.0, "drivers": ["unknown"], "arms": ["unknown"]}
     library.save(tmp_path / "lib")
     back = SkillLibrary.load(tmp_path / "lib")
     assert back.calibration == cal and back.conditions == library.conditions

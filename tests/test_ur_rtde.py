@@ -165,20 +165,21 @@ def test_twist_round_trip_and_the_counter_wraps(robot):
 
 
 def test_the_robot_holds_when_the_counter_stalls(robot):
-    arm = connect(robot, frequency=100.0, timeout=0.5)
+    arm = connect(robot, frequency=20.0, timeout=1.0)  # 50 ms periods: room for a busy machine
     try:
-        deadline = time.monotonic() + 0.15
+        deadline = time.monotonic() + 0.4
         while time.monotonic() < deadline:  # a live loop: the robot follows
             arm.command_twist([0.01, 0, 0, 0, 0, 0])
             time.sleep(0.002)
         assert robot.applied >= 5
         stops = robot.arm.stops
         wait_for(lambda: robot.holding)
-        # the counter last changed in period k; k+1..k+3 still move, k+4 holds
-        assert robot.held_at - robot.changed_at == 4
+        # never before the counter is more than 3 periods old; at the first period after that
+        # unless this busy machine delayed the emulator's thread
+        assert 0.15 < robot.held_time - robot.changed_time < 0.15 + 0.2
         assert robot.arm.stops == stops + 1 and np.all(robot.arm.twist == 0)
         applied = robot.applied
-        time.sleep(0.05)
+        time.sleep(0.2)
         assert robot.applied == applied  # the stale command is not taken up again
         arm.command_twist([0.01, 0, 0, 0, 0, 0])
         wait_for(lambda: not robot.holding)

@@ -106,7 +106,7 @@ def start_arm_emulator(arm: str, options: dict, world):
     # kernels here, in time
     world.command_pose(world.pose.copy())
     world.stop()
-    robot = RtdeRobot(SimArm(world), external_program=True).start()
+    robot = RtdeRobot(SimArm(world), external_program=True, period=ROBOT_PERIOD_S).start()
     options.update(host="127.0.0.1", port=robot.address[1])
     options.setdefault("timeout", EMULATED_ARM_TIMEOUT_S)
     return robot
