@@ -7,7 +7,7 @@ import pytest
 
 from drivers import open_arm, open_sensor
 from fake_world import FakeArm, FakeWorld
-from fsm import run_trial
+from fsm import Plugin, run_trial
 from fsm_helpers import floor_task
 from introspection.datasets import read_trial
 from sim_drivers.jr3_can_node import Jr3CanNode
@@ -16,18 +16,30 @@ from sim_drivers.rtde_emulator import RtdeFaultPlan, RtdeRobot
 _channels = itertools.count()
 
 
+class AdvanceWorld(Plugin):
+    """Advances the fake world one period per executor tick, so that a busy machine stalling the
+    loop stalls the world with it (the commands still go through RTDE and its emulator)."""
+
+    def __init__(self, world):
+        self.world = world
+
+    def on_tick(self, obs):
+        self.world.advance()
+
+
 def run_floor(tmp_path, faults=None, hold_s=0.2):
     """One floor-press trial over JR3 CAN + RTDE; returns (result, robot emulator, world)."""
-    world = FakeWorld(period_s=0.002, start_pose=(0, 0, 0.004, 0, 0, 0))
+    world = FakeWorld(start_pose=(0, 0, 0.004, 0, 0, 0))
     world.reading()  # compile the numba kernels now, not in an emulator's thread
     channel = f"ur-e2e-{next(_channels)}"
     source = lambda t: (world.reading()[:3], world.reading()[3:])
     with Jr3CanNode(source, channel=channel, node_id=1), \
-            RtdeRobot(FakeArm(world), step=world.advance, faults=faults) as robot:
+            RtdeRobot(FakeArm(world), faults=faults) as robot:
         sensor = open_sensor("jr3-can", interface="virtual", channel=channel, node_id=1, period_us=1000)
         arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1], timeout=0.3)
         try:
-            res = run_trial(sensor, arm, floor_task(hold_s=hold_s), recorder_path=tmp_path / "t", read_timeout=0.5)
+            res = run_trial(sensor, arm, floor_task(hold_s=hold_s), plugins=[AdvanceWorld(world)],
+                            recorder_path=tmp_path / "t", read_timeout=0.5)
         finally:
             sensor.close()
             arm.close()
