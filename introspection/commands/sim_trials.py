@@ -83,6 +83,11 @@ def start_emulator(driver: str, options: dict, world, before_step=None):
 EMULATED_ARMS = ("ur-rtde",)
 EMULATED_ARM_TIMEOUT_S = 0.5  # as the sensor's read timeout: a busy machine may stall a thread
 ROBOT_PERIOD_S = 0.002        # the emulated robot controller's period
+# The program on a real robot holds once the command counter is 3 periods (6 ms) old. A busy
+# shared machine stalls this Python loop for longer tens of times in a trial (measured: 11 to 36
+# holds a trial, one trial in three failed); the emulated robot allows 50 ms, so that a run
+# times the loop rather than the machine's load. A real host must keep its period.
+EMULATED_HOLD_PERIODS = 25
 
 
 class Emulators(list):
@@ -106,7 +111,8 @@ def start_arm_emulator(arm: str, options: dict, world):
     # kernels here, in time
     world.command_pose(world.pose.copy())
     world.stop()
-    robot = RtdeRobot(SimArm(world), external_program=True, period=ROBOT_PERIOD_S).start()
+    robot = RtdeRobot(SimArm(world), external_program=True, period=ROBOT_PERIOD_S,
+                      hold_periods=EMULATED_HOLD_PERIODS).start()
     options.update(host="127.0.0.1", port=robot.address[1])
     options.setdefault("timeout", EMULATED_ARM_TIMEOUT_S)
     return robot
