@@ -9,7 +9,7 @@ from drivers import open_arm, open_sensor
 from fake_world import FakeArm, FakeWorld
 from fsm import Plugin, run_trial
 from fsm_helpers import floor_task
-from introspection.datasets import read_trial
+from introspection.datasets import read_trial, trial_recorder
 from sim_drivers.jr3_can_node import Jr3CanNode
 from sim_drivers.rtde_emulator import RtdeFaultPlan, RtdeRobot
 
@@ -29,7 +29,8 @@ class AdvanceWorld(Plugin):
 
 def run_floor(tmp_path, faults=None, hold_s=0.2):
     """One floor-press trial over JR3 CAN + RTDE; returns (result, robot emulator, world)."""
-    world = FakeWorld(start_pose=(0, 0, 0.004, 0, 0, 0))
+    # a softer floor than the lockstep tests': the force loop closes through RTDE's delay here
+    world = FakeWorld(stiffness=5000.0, start_pose=(0, 0, 0.004, 0, 0, 0))
     world.reading()  # compile the numba kernels now, not in an emulator's thread
     channel = f"ur-e2e-{next(_channels)}"
     source = lambda t: (world.reading()[:3], world.reading()[3:])
@@ -39,7 +40,7 @@ def run_floor(tmp_path, faults=None, hold_s=0.2):
         arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1], timeout=0.3)
         try:
             res = run_trial(sensor, arm, floor_task(hold_s=hold_s), plugins=[AdvanceWorld(world)],
-                            recorder_path=tmp_path / "t", read_timeout=0.5)
+                            recorder=trial_recorder(tmp_path / "t"), read_timeout=0.5)
         finally:
             sensor.close()
             arm.close()

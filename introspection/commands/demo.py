@@ -19,19 +19,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from atomic_io import write_text
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.trial_options import warnings_on_stderr
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -235,12 +235,9 @@ def run(args) -> int:
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
     settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
                                 consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args))
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
@@ -258,7 +255,5 @@ def run(args) -> int:
         print_summary(summary)
         print(f"recordings, library and plots in {out} ({len(plots)} plots); {summary['seconds']:.0f} s")
     if args.json:
-        tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(summary, indent=1, default=float) + "\n")
-        os.replace(tmp, args.json)
+        write_text(args.json, json.dumps(summary, indent=1, default=float) + "\n")
     return 0

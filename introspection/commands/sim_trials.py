@@ -7,6 +7,7 @@ from pathlib import Path
 
 from drivers import open_arm, open_sensor
 from fsm import FixedRate, Plugin, SnapAssembly, run_trial
+from introspection.datasets import trial_recorder
 from sim_drivers.backends import SimArm, open_sim
 from sim_drivers.scenario import ANOMALY_KINDS, RECOVERABLE, Scenario
 from sim_drivers.world import World
@@ -187,7 +188,7 @@ def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = No
         result = run_trial(sensor, robot, kit.task, plugins=[kit.guard, *plugins, *([clock] if clock else [])],
                            recoveries=kit.recoveries, controller=kit.controller(rate_hz),
                            scheduler=FixedRate(rate_hz) if realtime else None, rate_hz=rate_hz,
-                           recorder_path=out, max_duration_s=max_duration_s,
+                           recorder=trial_recorder(out), max_duration_s=max_duration_s,
                            read_timeout=0.5 if emulator else 0.1,
                            meta={"seed": seed, "source": "introspect simulate", "driver": driver,
                                  "arm": arm or "sim", **(meta or {})},

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import warnings
 import zlib
 from dataclasses import dataclass, field
@@ -13,6 +12,8 @@ import numpy as np
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
+from atomic_io import atomic_write, write_text
+from introspection.datasets.trial import RECOVERY_SEGMENT
 from introspection.evaluation.metrics import ExpectedCurve
 from introspection.features import Standardizer
 from introspection.skills.calibration import Calibration
@@ -23,8 +24,6 @@ from introspection.skills.training import (calibration_scores, expected_from, fe
                                            run_fold)
 
 FORMAT = "introspection-skill-library/1"
-# segments a recording names that are no skill: the executor's recovery phase
-NOT_SKILLS = ("recovering",)
 
 
 @dataclass
@@ -139,8 +138,9 @@ class SkillLibrary:
             raise ValueError("no trials to train on")
         cfg = get_config(config)
         settings = settings or TrainingSettings()
+        # a recovery recorded in a training trial is the executor's state, not a skill to model
         names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills
-                                             if s.name not in NOT_SKILLS))
+                                             if s.name != RECOVERY_SEGMENT))
         lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials),
                   conditions=recording_conditions(trials))
         owners = {name: [] for name in names}
@@ -226,14 +226,15 @@ class SkillLibrary:
         entries = {}
         for i, (name, model) in enumerate(self.skills.items()):
             file = f"skill-{i}.npz"
-            _atomic(folder / file, lambda fh, m=model: np.savez(fh, **m.scorer.to_arrays()))
+            with atomic_write(folder / file, "wb") as fh:
+                np.savez(fh, **model.scorer.to_arrays())
             entries[name] = {"file": file, "expected": model.expected.to_dict(), "info": model.info}
         doc = {"format": FORMAT, "config": self.config.name, "settings": self.settings.to_dict(),
                "rate_hz": self.rate_hz, "conditions": self.conditions,
                "calibration": self.calibration.to_dict(),
                "noise_floor": None if self.noise_floor is None else self.noise_floor.tolist(),
                "standardizer": self.standardizer.to_dict(), "skills": entries}
-        _atomic(folder / "library.json", lambda fh: fh.write(json.dumps(doc, indent=1).encode()))
+        write_text(folder / "library.json", json.dumps(doc, indent=1))
 
     @classmethod
     def load(cls, folder) -> "SkillLibrary":
@@ -269,13 +270,3 @@ class SkillLibrary:
                              f"standardisation's {len(lib.standardizer.mean)} features")
         return lib
 
-
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
