@@ -59,6 +59,9 @@ def main() -> None:
     ap.add_argument("--library", type=Path, help="a library trained through this path: live introspection")
     ap.add_argument("--direct", action="store_true", help="also run the trials with the arm driven directly")
     args = ap.parse_args()
+    if args.direct and args.library:
+        ap.error("--direct times the other arm path, which a library trained through ur-rtde does not "
+                 "serve: give one of --direct and --library")
     paths = [("ur-rtde", "ur-rtde")] + ([("direct", None)] if args.direct else [])
     with tempfile.TemporaryDirectory() as tmp:
         for name, arm in paths:
