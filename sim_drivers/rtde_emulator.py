@@ -8,11 +8,12 @@ Once a client has set up its recipes and started the stream, every period (1 / t
 frequency) the emulator applies a due fault, advances `step` if given (a standalone world), runs
 one period of the robot program (`drivers/urscript/rtde_register_control.script`: mode 1 pose
 target, mode 2 twist, hold on mode 0, on a counter unchanged for more than `hold_periods`
-periods, or while stopped by a fault) and sends the output package. With `external_program`
-the owner calls `program_period()` instead, from the thread that advances the arm's world, so
-the program runs in the world's time as a robot controller runs in its own (an emulator thread
-held up by a busy machine would otherwise apply commands late and jerk the simulated arm). It serves one client at a
-time and accepts the next when it leaves (a reconnect).
+periods of the wall clock, or while stopped by a fault) and sends the output package. With
+`external_program` the owner calls `program_period()` instead, from the thread that advances
+the arm's world, so the program runs in the world's time as a robot controller runs in its own
+(an emulator thread held up by a busy machine would otherwise apply commands late and jerk the
+simulated arm). It serves one client at a time and accepts the next when it leaves (a
+reconnect).
 
 Faults (`FAULT_KINDS`), from output package `at` on: protective-stop (safety status 3),
 emergency-stop (7, robot emergency stop), program-stopped (runtime state 1), connection-closed
