@@ -8,8 +8,8 @@ Drivers are found through the entry-point groups `introspection.sensors` and `in
 
 An entry point names a class or factory called with the user's options as keywords. It is loaded
 only when opened, so a broken or missing plug-in does not affect the others. The registry names no
-driver itself: the built-in ones (jr3-can, jr3-udp and the simulated `sim`) are entry points of
-this project's own pyproject.toml, so drivers never import sim_drivers.
+driver itself: the built-in ones (jr3-can, jr3-udp, ur-rtde and the simulated `sim`) are entry
+points of this project's own pyproject.toml, so drivers never import sim_drivers.
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ ARM_GROUP = "introspection.arms"
 
 def _targets(group: str) -> dict[str, str]:
     """Name -> "module:attribute" of every driver declared in `group`; the project's own (jr3-can,
-    jr3-udp, sim) are declared in its pyproject.toml like any plug-in's."""
+    jr3-udp, ur-rtde, sim) are declared in its pyproject.toml like any plug-in's."""
     return {ep.name: ep.value for ep in entry_points(group=group)}
 
 
