@@ -10,7 +10,8 @@ from fsm.chart import build_chart, chart_class, to_dot, to_mermaid, write_diagra
 from fsm.executor import Executor, TrialLog, TrialResult, UserCodeError, run_trial
 from fsm.observation import Observation
 from fsm.plugins import Event, IntrospectionPlugin, Plugin
-from fsm.recovery import RecoveryContext, RecoveryError, RecoveryRegistry, back_off_and_retry
+from fsm.recovery import (UNKNOWN_KIND, RecoveryContext, RecoveryError, RecoveryRegistry, back_off_and_retry,
+                          stop_safely)
 from fsm.scheduler import FixedRate, Lockstep
 from fsm.snap import SnapAssembly, SnapGuard, diagnose, snap_recoveries
 from fsm.skills import GuardedMove, HoldForce, PushUntilSnap, RotateInContact, Skill
@@ -19,7 +20,8 @@ from fsm.task import Task
 __all__ = [
     "Event", "Executor", "FixedRate", "GuardedMove", "HoldForce", "IntrospectionPlugin", "Lockstep",
     "Observation", "Plugin", "PushUntilSnap", "RecoveryContext", "RecoveryError", "RecoveryRegistry",
-    "RotateInContact", "Skill", "SnapAssembly", "SnapGuard", "Task", "TrialLog", "TrialResult", "UserCodeError",
-    "back_off_and_retry", "build_chart", "chart_class", "diagnose", "run_trial", "snap_recoveries", "to_dot", "to_mermaid",
+    "RotateInContact", "Skill", "SnapAssembly", "SnapGuard", "Task", "TrialLog", "TrialResult", "UNKNOWN_KIND",
+    "UserCodeError",
+    "back_off_and_retry", "build_chart", "chart_class", "diagnose", "run_trial", "snap_recoveries", "stop_safely", "to_dot", "to_mermaid",
     "write_diagram",
 ]

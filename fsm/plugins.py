@@ -61,10 +61,18 @@ class IntrospectionPlugin(Plugin):
     `skills` are given, `loglik_<skill>` for each. `history` keeps (t, skill, verdict) per tick
     when `keep_history` is set. With `watch_retries=False` a skill run again after a recovery is
     still scored and recorded but raises no event (a retry starts where no training trial did,
-    which models with pose features may score as anomalous whatever happens)."""
+    which models with pose features may score as anomalous whatever happens).
+
+    Learned anomaly kinds (`learned_kinds`, where the introspector has kind models: its `kinds`
+    attribute is not None): at the alarm the plugin calls the introspector's `mark_alarm()` and
+    holds the event until a verdict carries the kind (a bounded wait: the introspector decides
+    within its kinds' hold time, or when the skill ends; the skill runs meanwhile), then raises it
+    with that kind, "unknown" included. `alarms` lists (alarm time, decision time, kind) of the
+    trial. With `learned_kinds=False` the event carries no kind (the task's own diagnosis names
+    it)."""
 
     def __init__(self, introspector, consecutive: int | None = None, skills=(), keep_history: bool = False,
-                 watch_retries: bool = True):
+                 watch_retries: bool = True, learned_kinds: bool = True):
         if consecutive is None:
             consecutive = getattr(introspector, "consecutive", 1)
         if int(consecutive) != consecutive or consecutive < 1:
@@ -82,6 +90,10 @@ class IntrospectionPlugin(Plugin):
         self._streak = 0
         self._nan = (math.nan,) * len(self.columns)
         self._values = self._nan
+        self.learned_kinds = bool(learned_kinds) and getattr(introspector, "kinds", None) is not None
+        self.alarms: list = []
+        self._held = None       # (alarm time, skill, reason) of an alarm awaiting its kind
+        self._decided = None    # a kind decided as its skill ended: raised on the next skill tick
 
     def on_skill_start(self, skill, obs):
         # a frame of the previous skill may still be spreading its work over ticks: finish it
@@ -90,6 +102,8 @@ class IntrospectionPlugin(Plugin):
             v = flush()
             if v is not self.verdict and self.keep_history:
                 self.history.append((obs.t, v.skill, v))
+            if self._held is not None and getattr(v, "kind", None) is not None:
+                self._decided = v
         self.introspector.reset(skill)
         self._streak = 0
         self._quiet = not self.watch_retries and skill in self._started
@@ -97,6 +111,7 @@ class IntrospectionPlugin(Plugin):
 
     def on_trial_end(self, result):
         self._started.clear()
+        self._held = self._decided = None
 
     def on_tick(self, obs):
         if obs.phase != "skill":
@@ -114,11 +129,31 @@ class IntrospectionPlugin(Plugin):
         fresh = getattr(v, "fresh", True)
         if fresh:
             self._streak = self._streak + 1 if v.anomaly else 0
+        if self._held is not None:
+            decided, self._decided = self._decided, None
+            if getattr(v, "kind", None) is not None:
+                decided = v
+            return None if decided is None else self._kind_event(obs, decided)
         if fresh and self._streak == self.consecutive and not self._quiet:
-            return Event("anomaly", kind=getattr(v, "kind", None), verdict=v, source=self.name,
-                         reason=f"introspection in {obs.skill}: log-likelihood {ll:.2f} below "
-                                f"threshold {v.threshold:.2f} (identified {v.identified})")
+            reason = (f"introspection in {obs.skill}: log-likelihood {ll:.2f} below threshold "
+                      f"{v.threshold:.2f} (identified {v.identified})")
+            if not self.learned_kinds:
+                self.alarms.append((obs.t, obs.t, None))
+                return Event("anomaly", verdict=v, source=self.name, reason=reason)
+            self._held = (obs.t, obs.skill, reason)
+            now = self.introspector.mark_alarm()
+            if now is not None:
+                return self._kind_event(obs, now)
         return None
+
+    def _kind_event(self, obs, v):
+        t_alarm, skill, reason = self._held
+        self._held = None
+        self.alarms.append((t_alarm, obs.t, v.kind))
+        top = max(v.kind_posterior.values()) if v.kind_posterior else float("nan")
+        return Event("anomaly", kind=v.kind, verdict=v, source=self.name,
+                     reason=f"{reason}; kind {v.kind} (posterior {top:.2f}) decided "
+                            f"{1e3 * (obs.t - t_alarm):.0f} ms after the alarm in {skill}")
 
     def values(self):
         return self._values

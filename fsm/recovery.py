@@ -13,6 +13,10 @@ False -> give up, the trial fails safe (arm stopped).
         return "approach"
 
 Lookup order: (skill, kind), then skill, then kind, then the default (`back_off_and_retry`).
+An anomaly of kind "unknown" (`UNKNOWN_KIND`: the detector knows something is wrong, but no
+learned kind explains it) gets only what is registered for that kind, (skill, "unknown") then
+"unknown", else the registry's `unknown` policy: by default `stop_safely` (give up, the trial fails
+safe with the arm stopped, and the why is logged), never a recovery meant for other anomalies.
 """
 from __future__ import annotations
 
@@ -21,6 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers import Setpoint
+
+
+UNKNOWN_KIND = "unknown"
 
 
 class RecoveryError(RuntimeError):
@@ -66,6 +73,11 @@ class RecoveryContext:
                                     f"{timeout_s} s (at {np.round(self.obs.state.pose[:3], 4).tolist()})")
             yield Setpoint(pose=start + frac * (goal - start), max_speed=2 * speed)
 
+    def give_up(self, why: str) -> bool:
+        """Log why the recovery gives up (a "gave_up" event) and return False (fail safe)."""
+        self.log.add(self.obs.t, "gave_up", self.skill.name, kind=self.kind, reason=why)
+        return False
+
     def hold(self, seconds: float, pose=None):
         """Yield set-points that hold `pose` (default: the current one) for `seconds`."""
         pose = np.array(self.obs.state.pose if pose is None else pose, float)
@@ -87,9 +99,19 @@ def back_off_and_retry(ctx: RecoveryContext, clearance: float = 0.005, speed: fl
     return True
 
 
+def stop_safely(ctx: RecoveryContext) -> bool:
+    """The default policy for an anomaly of unknown kind: no recovery fits, stop and fail safe."""
+    reason = getattr(ctx.event, "reason", "")
+    return ctx.give_up(f"anomaly of unknown kind in {ctx.skill.name}: no recovery fits it"
+                       + (f" ({reason})" if reason else ""))
+
+
 class RecoveryRegistry:
-    def __init__(self, default=back_off_and_retry):
+    def __init__(self, default=back_off_and_retry, unknown=stop_safely):
+        if not callable(unknown):
+            raise TypeError(f"RecoveryRegistry: unknown policy {unknown!r} is not callable")
         self.default = default
+        self.unknown = unknown
         self._table: dict = {}
 
     def register(self, skill: str | None = None, kind: str | None = None):
@@ -108,6 +130,8 @@ class RecoveryRegistry:
             self._table[(skill, kind)] = fn
 
     def lookup(self, skill: str, kind: str | None):
+        if kind == UNKNOWN_KIND:
+            return self._table.get((skill, kind)) or self._table.get((None, kind)) or self.unknown
         for key in ((skill, kind), (skill, None), (None, kind)):
             if key in self._table:
                 return self._table[key]

@@ -13,7 +13,10 @@ down, rotates the pitch to 0 in contact, pushes until the snaps release (peak ab
 and holds the mating force. The rim height is taken from where the first approach of a trial
 starts (`rim_z`), so the task does not depend on absolute coordinates.
 
-Recoveries by kind (what the world needs; `diagnose` names the kind when the detector did not):
+Recoveries by kind (what the world needs). The kind comes with the anomaly event: from the learned
+kind models through the introspection plugin, or from the guard; `diagnose` names it only for an
+event that carries none (`--kinds-from guard`). An event of kind "unknown" gets the registry's
+unknown policy (stop, fail safe, logged why).
 - misaligned: the front snaps sat on the lead-in, off the slots: lift, go back to the start pose
   shifted by the contact height plus the slot clearance along the lateral contact force, and
   approach again;
@@ -182,10 +185,12 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, trave
         return True
 
     for kind in UNRECOVERABLE:
-        reg.add(lambda ctx: False, kind=kind)
+        reg.add(lambda ctx: ctx.give_up(f"{ctx.kind} is not recoverable"), kind=kind)
 
     def by_diagnosis(ctx):
-        return reg.lookup(ctx.skill.name, diagnose(ctx, guard))(ctx)
+        kind = diagnose(ctx, guard)
+        ctx.log.add(ctx.obs.t, "diagnosed", ctx.skill.name, kind=kind)
+        return reg.lookup(ctx.skill.name, kind)(ctx)
 
     reg.default = by_diagnosis
     return reg

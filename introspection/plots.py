@@ -184,3 +184,21 @@ def results_table(result: Mapping, skills: Sequence[str] | None = None,
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
     lines += [_row(name, res, skills) for name, res in configs.items()]
     return "\n".join(lines) + "\n"
+
+
+def confusion_matrix_plot(path, counts, rows: Sequence[str], columns: Sequence[str], title: str) -> Path:
+    """A confusion matrix of counts (true classes as rows, called classes as columns), annotated."""
+    counts = np.asarray(counts, dtype=float)
+    fig, ax = plt.subplots(figsize=(1.2 * len(columns) + 2.5, 0.7 * len(rows) + 2.0))
+    shares = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+    ax.imshow(shares, cmap="Blues", vmin=0, vmax=1)
+    for i in range(len(rows)):
+        for j in range(len(columns)):
+            ax.text(j, i, f"{int(counts[i, j])}", ha="center", va="center",
+                    color="white" if shares[i, j] > 0.6 else "black")
+    ax.set_xticks(range(len(columns)), columns, rotation=30, ha="right")
+    ax.set_yticks(range(len(rows)), rows)
+    ax.set_xlabel("called")
+    ax.set_ylabel("true kind")
+    ax.set_title(title)
+    return _save(fig, path)

@@ -2,14 +2,19 @@
 
 1. record nominal trials by running the executor on the simulated world;
 2. train a skill library on them (one sticky HDP VAR(2) HMM per skill);
+   record labelled anomalous trials of each kind (seeds apart from the test trials') and learn
+   the kinds from them (`demo_kinds`; `--holdout-kind` leaves one out);
 3. run nominal and anomalous trials with live introspection as the only anomaly detector: an
-   anomaly verdict makes the chart run the recovery for the diagnosed kind (back off and retry,
-   re-localise, or fail safe);
+   anomaly's kind comes from the learned kind models (`--kinds-from guard`: from the task's rules)
+   and the chart runs the recovery for it (back off and retry, re-localise, or fail safe; an
+   unknown kind stops safe);
 4. print a summary, write plots and, with --json, the figures below.
 
 JSON: {"nominal": {"trials", "completed", "false_alarms"}, "anomalous": {"trials", "detected",
 "recovered", "by_kind": {KIND: {"trials", "detected", "recovered"}}}, "skill_accuracy",
-"tick_us": {"p50", "p99"}, ...}. An anomalous trial counts as detected when the introspector
+"tick_us": {"p50", "p99"}, ...}; with kinds, per kind `anomalous.by_kind[KIND].classified` (called
+kind or "unknown" -> trials), `anomalous.kind_accuracy`, `anomalous.kind_decision_median_s` (from the
+onset to the kind decision), `anomalous.holdout` and `settings.kinds_from`. An anomalous trial counts as detected when the introspector
 raised an anomaly at or after the true onset, and as recovered when, after that, the assembly
 succeeded; a nominal trial with any introspection anomaly is a false alarm. Skill accuracy is the
 share of nominal skill segments whose own model leads the cumulative log-likelihoods at the
@@ -31,6 +36,7 @@ from tqdm import tqdm
 
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
+from introspection.commands import demo_kinds
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
@@ -49,10 +55,13 @@ class Plan:
     per_kind: int
     sweeps: int
     folds: int
+    kind_train: int = 8           # labelled training trials of each kind ...
+    collisions_per_skill: int = 4  # ... but collisions: this many in each skill
 
 
 PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3)}
+         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6,
+                       collisions_per_skill=3)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,6 +76,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
     parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
                         help="share of nominal trials the calibrated threshold may flag (default 0.05)")
+    parser.add_argument("--kinds-from", choices=demo_kinds.CHOICES, default="learned",
+                        help="who names an anomaly's kind: the learned kind models (default) or "
+                             "the task's rule-based guard")
+    parser.add_argument("--holdout-kind", choices=ANOMALY_KINDS, metavar="KIND",
+                        help="leave this kind out of training: its trials should be called unknown "
+                             "and stop safe")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -86,11 +101,6 @@ def record_training(out: Path, n: int, seed: int, progress: bool) -> list:
         if result.outcome != "success":
             raise RuntimeError(f"nominal training trial {i} (seed {seed + i}) failed: {result.reason}")
     return load_trials(out)
-
-
-def introspection_alarms(result) -> list[float]:
-    return [e["t"] for e in result.events
-            if e.get("event") == "anomaly" and e.get("source") == "IntrospectionPlugin"]
 
 
 def segment_identification(history) -> list:
@@ -122,27 +132,30 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float):
     for i, kind in enumerate(tqdm(kinds, desc="running trials with introspection",
                                   disable=not _progress(args), leave=False)):
         plugin = IntrospectionPlugin(Introspector(library, rate_hz=RATE_HZ), skills=SKILLS,
-                                     keep_history=True, watch_retries=False)
+                                     keep_history=True, watch_retries=False,
+                                     learned_kinds=args.kinds_from == "learned")
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         seed = args.seed + 10_000 + i
         # a collision strikes at a random time while the task runs
         onset = float(np.random.default_rng(seed).uniform(1.0, task_s - 0.5)) if kind == "collision" else None
         result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False,
                                       onset_s=onset)
-        alarms = introspection_alarms(result)
+        alarms = [a for a, _, _ in plugin.alarms]
         onset = truth["anomaly"][1] if truth["anomaly"] else None
         if kind is None:
             segments.extend(segment_identification(plugin.history))
-        detected = bool(kind and onset is not None and any(a >= onset - ONSET_TOLERANCE_S for a in alarms))
+        call = demo_kinds.first_call(plugin, result, onset, ONSET_TOLERANCE_S, args.kinds_from) if kind else None
+        detected = call is not None
         rows.append({"trial": folder.name, "seed": seed, "kind": kind, "outcome": result.outcome,
                      "reason": result.reason, "alarms_s": alarms, "onset_s": onset,
                      "detected": detected, "recovered": bool(detected and result.outcome == "success"),
-                     "recoveries": result.recoveries})
+                     "recoveries": result.recoveries, "called_kind": call[2] if call else None,
+                     "kind_decided_s": call[1] if call else None})
         ticks.append(result.tick_us)
     return library, rows, np.concatenate(ticks), segments
 
 
-def summarise(rows, ticks, segments) -> dict:
+def summarise(rows, ticks, segments, holdout: str | None = None) -> dict:
     nominal = [r for r in rows if r["kind"] is None]
     anomalous = [r for r in rows if r["kind"] is not None]
     by_kind = {}
@@ -151,6 +164,9 @@ def summarise(rows, ticks, segments) -> dict:
         by_kind[kind] = {"trials": len(mine), "detected": sum(r["detected"] for r in mine),
                          "recovered": sum(r["recovered"] for r in mine),
                          "recoverable": kind in RECOVERABLE}
+    kinds = demo_kinds.kind_figures(rows, ANOMALY_KINDS, holdout)
+    for kind in ANOMALY_KINDS:
+        by_kind[kind]["classified"] = kinds["classified"][kind]
     recoverable = [r for r in anomalous if r["kind"] in RECOVERABLE]
     per_skill = {}
     for skill in SKILLS:
@@ -167,7 +183,9 @@ def summarise(rows, ticks, segments) -> dict:
                       "recovered_recoverable": sum(r["recovered"] for r in recoverable),
                       "unrecoverable_failed_safe": sum(r["outcome"] == "failure" for r in anomalous
                                                        if r["kind"] not in RECOVERABLE),
-                      "by_kind": by_kind},
+                      "by_kind": by_kind, "kind_accuracy": kinds["kind_accuracy"],
+                      "kind_decision_median_s": kinds["kind_decision_median_s"],
+                      **({"holdout": kinds["holdout"]} if holdout else {})},
         "skill_accuracy": float(np.mean([i.correct for i, _ in segments])) if segments else None,
         "skills": per_skill,
         "tick_us": {"p50": float(np.percentile(ticks, 50)), "p99": float(np.percentile(ticks, 99))},
@@ -195,11 +213,19 @@ def write_plots(out: Path, library, rows, segments, runs: Path) -> list[Path]:
         curves = [c[skill] for ident, c in segments if ident.skill == skill]
         if curves:
             panels[skill] = {"curves": curves, "mu": exp.mu, "sigma": exp.sigma}
+    classified = {k: v for k, v in summary_classified(rows).items() if any(r["kind"] == k for r in rows)}
+    if classified:
+        written.append(demo_kinds.plot_confusion(out / "kind-confusion.png", classified,
+                                                 "anomaly kinds of the test trials"))
     if panels:
         written.append(plot_loglik_curves(out / "loglik.png", panels, library.settings.k,
                                           rate_hz=library.rate_hz / library.q,
                                           title="nominal test trials against the expected curves"))
     return written
+
+
+def summary_classified(rows) -> dict:
+    return demo_kinds.kind_figures(rows, ANOMALY_KINDS, None)["classified"]
 
 
 def print_summary(summary: dict) -> None:
@@ -212,6 +238,16 @@ def print_summary(summary: dict) -> None:
     for kind, k in a["by_kind"].items():
         rec = str(k["recovered"]) if k["recoverable"] else "-"
         print(f"  {kind:14s} {k['trials']:6d} {k['detected']:8d} {rec:>9s}")
+    if a["kind_accuracy"] is not None:
+        delay = a["kind_decision_median_s"]
+        print(f"anomaly kinds ({summary['settings']['kinds_from']}): {100 * a['kind_accuracy']:.0f}% called right"
+              + ("" if delay is None else f", decided a median {1e3 * delay:.0f} ms after the onset"))
+        for kind, k in a["by_kind"].items():
+            print(f"  {kind:14s} called " + ", ".join(f"{c} {n}" for c, n in sorted(k["classified"].items())))
+    if "holdout" in a:
+        h = a["holdout"]
+        print(f"held-out kind {h['kind']}: {h['unknown']}/{h['trials']} called unknown, "
+              f"{h['unknown_stopped_safe']} of them stopped safe")
     acc = summary["skill_accuracy"]
     print("skill identification on nominal trials: "
           + ("n/a" if acc is None else f"{100 * acc:.1f}%") + "  ("
@@ -239,20 +275,30 @@ def run(args) -> int:
         warnings.simplefilter("always")
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args))
-    for w in caught:
+    kinds = [k for k in ANOMALY_KINDS if k != args.holdout_kind]
+    _say(args, f"recording labelled anomalous trials of {', '.join(kinds)} and learning the kinds ...")
+    spans = demo_kinds.skill_spans(trials, SKILLS)
+    labelled = demo_kinds.record_kind_training(out / "kinds", kinds, plan.kind_train, plan.collisions_per_skill,
+                                               args.seed, spans, RATE_HZ, _progress(args))
+    with warnings.catch_warnings(record=True) as more:
+        warnings.simplefilter("always")
+        for kind in kinds:
+            library.add_anomaly_kind(kind, labelled[kind], n_jobs=args.jobs)
+    for w in caught + more:
         print(f"warning: {w.message}", file=sys.stderr)
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
     task_s = min(len(t.t) for t in trials) / RATE_HZ
     library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s)
-    summary = summarise(rows, ticks, segments)
+    summary = summarise(rows, ticks, segments, args.holdout_kind)
     summary["seconds"] = round(time.perf_counter() - start, 1)
     cal = library.calibration
     summary["settings"] = {"config": args.config, "consecutive": cal.consecutive,
                            "threshold": cal.scheme, "false_alarm_rate": cal.false_alarm_rate,
                            "false_alarm_bound": cal.bound, "threshold_z": cal.threshold,
-                           "calibration_trials": cal.n_trials, **plan.__dict__}
+                           "calibration_trials": cal.n_trials, "kinds_from": args.kinds_from,
+                           "holdout_kind": args.holdout_kind, **plan.__dict__}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")
     if not args.quiet:
         print_summary(summary)

@@ -27,6 +27,10 @@ class Verdict:
     (mu(t) - c(t)) / sigma(t); anomaly: c(t) below the threshold; skipped: this tick held no
     finite signal and was left out; fresh: the models advanced on this tick; overtime: the skill
     has run longer than `overtime` times its longest training segment (also an anomaly).
+    After `mark_alarm()`, with anomaly kinds in the library, the verdict that decides the alarm's
+    kind carries kind (a learned kind or "unknown"), kind_posterior (over the known kinds and
+    "unknown") and kind_t (the frames since the skill start at the decision); kind_pending: an
+    alarm awaits its kind.
     """
 
     skill: str
@@ -41,6 +45,10 @@ class Verdict:
     skipped: bool = False
     fresh: bool = False
     overtime: bool = False
+    kind: str | None = None
+    kind_posterior: dict | None = None
+    kind_t: int | None = None
+    kind_pending: bool = False
 
 
 @njit(cache=True)
@@ -172,6 +180,11 @@ class Introspector:
     work (a model's samples may keep 2 states or 16), so no tick carries them all:
     a frame's verdict then arrives one block later (5 ms at 1 kHz with the default 200 Hz model
     rate), with the same numbers. `flush()` finishes a pending frame at once.
+
+    Anomaly kinds (`library.kinds`, see `skills.anomaly_kinds`): `mark_alarm()` when an anomaly is
+    raised on the latest verdict; the kind is decided from the window of frames around it, the
+    kinds' `hold_s` later (at once with no hold, and at `flush()` or the segment's end if it comes
+    first), and the deciding verdict carries it.
     """
 
     def __init__(self, library: SkillLibrary, k: float | None = None, rate_hz: float | None = None,
@@ -222,6 +235,9 @@ class Introspector:
                                 for n, e in self.expected.items()}
         factor = library.settings.overtime
         self.max_frames = {n: factor * len(e.mu) if factor > 0 else np.inf for n, e in self.expected.items()}
+        self.kinds = library.kinds if library.kinds is not None and library.kinds.models else None
+        width = self.kinds.lead + self.kinds.hold + 1 if self.kinds is not None else 1
+        self._ring = np.zeros((width, len(library.standardizer.mean)))
         self.skill: str | None = None
         self.verdict: Verdict | None = None
 
@@ -248,6 +264,8 @@ class Introspector:
         self._frames = 0        # frames taken in; the verdicts' t counts the finished ones
         self._finished = 0
         self._mix = [0.0] * len(self.names)
+        self._alarm = None      # frame index of an alarm whose kind is not decided yet
+        self._decided = None    # the kind decision of this segment's alarm, on its verdict
         self.verdict = self._idle = self._verdict(fresh=False, skipped=False)
 
     def update(self, row, skill: str | None = None) -> Verdict:
@@ -275,12 +293,40 @@ class Introspector:
         return published or self._idle
 
     def flush(self) -> Verdict:
-        """Finish the pending frame now; returns the latest verdict."""
+        """Finish the pending frame (and the kind of a pending alarm) now; returns the latest verdict."""
         if self._pending is not None:
             self._advance(everything=True)
+        if self._alarm is not None:
+            self._decide_kind()
+            self.verdict = self._verdict(fresh=False, skipped=False)
         return self.verdict
 
+    def mark_alarm(self) -> Verdict | None:
+        """An anomaly was raised on the latest verdict: decide its kind from the window around
+        that frame. Returns the verdict carrying the kind if it is decided at once (no hold), else
+        None (a later verdict carries it; meanwhile verdicts say kind_pending). Without kind
+        models, does nothing and returns None."""
+        if self.kinds is None or self._alarm is not None or self._decided is not None:
+            return None
+        self._alarm = max(self._finished - 1, 0)
+        self._idle.kind_pending = True
+        if self.kinds.hold == 0:
+            self._decide_kind()
+            self.verdict = self._verdict(fresh=False, skipped=False)
+            return self.verdict
+        return None
+
+    def _decide_kind(self) -> None:
+        """Classify the window of the pending alarm: frames alarm + 1 - lead .. the latest finished."""
+        a, last = self._alarm, self._finished - 1
+        first = max(0, a + 1 - self.kinds.lead)
+        n = len(self._ring)
+        window = self._ring[[i % n for i in range(first, last + 1)]] if last >= first else self._ring[:0]
+        self._decided = (self.kinds.classify(window, self.skill), self._finished)
+        self._alarm = None
+
     def _take(self, f: np.ndarray) -> None:
+        self._ring[self._frames % len(self._ring)] = f   # the latest frames, for a kind's window
         self._frames += 1
         x, d, r = self._x, len(f), self.order
         # a new input each frame (the pending one is read while the next block fills): the
@@ -308,9 +354,12 @@ class Introspector:
 
     def _publish(self) -> Verdict:
         self._finished += 1
+        if self._alarm is not None and self._finished - 1 >= self._alarm + self.kinds.hold:
+            self._decide_kind()
         v = self.verdict = self._verdict(fresh=True, skipped=False)
         self._idle = Verdict(v.skill, v.t, v.loglik, v.identified, v.confidence, v.expected,
-                             v.threshold, v.score, v.anomaly, False, False, v.overtime)
+                             v.threshold, v.score, v.anomaly, False, False, v.overtime,
+                             kind_pending=v.kind_pending)
         return v
 
     def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
@@ -326,5 +375,10 @@ class Introspector:
         c = loglik[self.skill]
         score = (mu - c) / sigma
         overtime = t > self.max_frames[self.skill]
-        return Verdict(self.skill, t, loglik, identified, confidence, mu, mu - self.k * sigma, score,
-                       bool((t > self.order and score > self.k) or overtime), skipped, fresh, overtime)
+        v = Verdict(self.skill, t, loglik, identified, confidence, mu, mu - self.k * sigma, score,
+                    bool((t > self.order and score > self.k) or overtime), skipped, fresh, overtime,
+                    kind_pending=self._alarm is not None)
+        if self._decided is not None and self._decided[1] == t:   # the verdict that decides the kind
+            decision = self._decided[0]
+            v.kind, v.kind_posterior, v.kind_t = decision.kind, decision.posterior, t
+        return v

@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 from introspection.evaluation.metrics import ExpectedCurve
 from introspection.features import Standardizer
+from introspection.skills.anomaly_kinds import AnomalyKinds
 from introspection.skills.calibration import Calibration
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
 from introspection.skills.scorer import SkillScorer
@@ -67,13 +68,14 @@ class SkillLibrary:
     One standardisation (fitted on all training segments) serves every skill, so that the
     models' log-likelihoods of the same frames are comparable densities. `calibration` holds the
     operating point (threshold on the frame score, frames in a row, the false-alarm bound);
-    `conditions` what the training trials were recorded through (rate, sensor drivers).
+    `conditions` what the training trials were recorded through (rate, sensor drivers); `kinds`
+    the anomaly kinds learned from labelled anomalous trials (None until one is added).
     """
 
     def __init__(self, config: ModelConfig, settings: TrainingSettings, standardizer: Standardizer,
                  rate_hz: float, skills: dict[str, SkillModel] | None = None,
                  calibration: Calibration | None = None, conditions: dict | None = None,
-                 noise_floor: np.ndarray | None = None):
+                 noise_floor: np.ndarray | None = None, kinds: AnomalyKinds | None = None):
         self.config, self.settings, self.standardizer = config, settings, standardizer
         self.rate_hz = float(rate_hz)
         self.q = decimation(self.rate_hz, settings.model_rate_hz)
@@ -81,6 +83,7 @@ class SkillLibrary:
         self.calibration = calibration or Calibration("paper", settings.k, settings.consecutive)
         self.conditions = dict(conditions or {"rate_hz": self.rate_hz, "drivers": ["unknown"]})
         self.noise_floor = noise_floor
+        self.kinds = kinds
 
     @property
     def threshold(self) -> float:
@@ -163,6 +166,21 @@ class SkillLibrary:
             raise ValueError(f"no usable segment of skill {name!r} in the trials given")
         self._train({name: segs}, {name: owners}, _trial_names(trials), n_jobs, progress)
 
+    def add_anomaly_kind(self, name: str, trials, n_jobs: int = 1, replace: bool = False,
+                         lead_s: float | None = None, hold_s: float | None = None) -> None:
+        """Learn anomaly kind `name` from labelled anomalous trials of it (`anomaly.kind` and
+        `onset_s` in the trial format; see `skills.anomaly_kinds`), leaving the skills and the
+        other kinds as they are. The first kind fixes the window (`lead_s`, `hold_s`)."""
+        if self.kinds is not None and name in self.kinds.models and not replace:
+            raise ValueError(f"anomaly kind {name!r} is already in the library (pass replace=True to retrain it)")
+        if self.kinds is None:
+            window = {k: v for k, v in (("lead_s", lead_s), ("hold_s", hold_s)) if v is not None}
+            self.kinds = AnomalyKinds(self.rate_hz / self.q, **window)
+        elif (lead_s is not None and lead_s != self.kinds.lead_s) or (hold_s is not None and hold_s != self.kinds.hold_s):
+            raise ValueError("the library's kinds already read a window of lead "
+                             f"{self.kinds.lead_s:g} s and hold {self.kinds.hold_s:g} s; retrain all kinds for another")
+        self.kinds.train_kind(self, name, list(trials), n_jobs)
+
     def _train(self, raw: dict[str, list[np.ndarray]], owners: dict[str, list[int]],
                trial_names: list[str], n_jobs: int, progress) -> None:
         """Per skill, the final chain on every segment and one chain per inner fold of the
@@ -229,6 +247,13 @@ class SkillLibrary:
                "calibration": self.calibration.to_dict(),
                "noise_floor": None if self.noise_floor is None else self.noise_floor.tolist(),
                "standardizer": self.standardizer.to_dict(), "skills": entries}
+        if self.kinds is not None:
+            files = {}
+            for name, per_skill in self.kinds.models.items():
+                for skill, model in per_skill.items():
+                    files[(name, skill)] = f"kind-{len(files)}.npz"
+                    _atomic(folder / files[(name, skill)], lambda fh, m=model: np.savez(fh, **m.scorer.to_arrays()))
+            doc["anomaly_kinds"] = self.kinds.to_dict(files)
         _atomic(folder / "library.json", lambda fh: fh.write(json.dumps(doc, indent=1).encode()))
 
     @classmethod
@@ -257,6 +282,11 @@ class SkillLibrary:
                 with np.load(where, allow_pickle=False) as npz:
                     scorer = SkillScorer.from_arrays(config.lag, dict(npz), str(where))
                 lib.skills[name] = SkillModel(scorer, ExpectedCurve.from_dict(entry["expected"]), entry["info"])
+            if doc.get("anomaly_kinds") is not None:
+                def load_scorer(file):
+                    with np.load(folder / file, allow_pickle=False) as npz:
+                        return SkillScorer.from_arrays(config.lag, dict(npz), str(folder / file))
+                lib.kinds = AnomalyKinds.from_dict(doc["anomaly_kinds"], lib.rate_hz / lib.q, load_scorer)
         except KeyError as exc:
             raise ValueError(f"{path}: missing field {exc.args[0]!r}") from None
         dims = {m.scorer.dim for m in lib.skills.values()}

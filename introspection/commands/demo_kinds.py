@@ -1,0 +1,104 @@
+"""The demo's anomaly kinds: labelled anomalous training trials, the learned kinds, and how the
+test trials' kinds were called (JSON figures and the confusion matrix).
+
+Training trials of each kind run on seeds apart from the test trials' with no detector at all, so
+each anomaly runs its course, and the world labels kind and onset (`anomaly` in trial.json).
+Collisions strike in every skill in turn (inside the span that skill takes in every nominal
+training trial), since a kind is learned per skill where it is met.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from introspection.commands.sim_trials import run_sim_trial
+from introspection.datasets import load_trials
+from introspection.skills.anomaly_kinds import UNKNOWN
+
+KIND_SEED_OFFSET = 20_000    # the test trials use seed + 10_000 + i
+CHOICES = ("learned", "guard")
+
+
+def skill_spans(trials, skills) -> dict[str, tuple[float, float]]:
+    """Per skill, the time span [s] it covers in every one of the nominal trials."""
+    spans = {}
+    for skill in skills:
+        starts, ends = [], []
+        for t in trials:
+            seg = next(s for s in t.skills if s.name == skill)
+            starts.append(seg.start / t.rate_hz)
+            ends.append(seg.end / t.rate_hz)
+        lo, hi = max(starts), min(ends)
+        spans[skill] = (lo, hi) if hi > lo else (float(np.median(starts)), float(np.median(ends)))
+    return spans
+
+
+def record_kind_training(out: Path, kinds, per_kind: int, collisions_per_skill: int, seed: int,
+                         spans: dict, rate_hz: float, progress: bool) -> dict[str, list]:
+    """Record `per_kind` labelled trials of each kind (collisions: `collisions_per_skill` in each
+    skill); returns the loaded trials by kind."""
+    plan = []
+    for k, kind in enumerate(kinds):
+        n = collisions_per_skill * len(spans) if kind == "collision" else per_kind
+        plan += [(kind, seed + KIND_SEED_OFFSET + 1000 * k + i, i) for i in range(n)]
+    for kind, s, i in tqdm(plan, desc="recording labelled anomalies", disable=not progress, leave=False):
+        onset = None
+        if kind == "collision":
+            lo, hi = list(spans.values())[i % len(spans)]
+            # strike well inside the skill: its window (lead and hold) stays in the skill
+            onset = float(np.random.default_rng(s).uniform(lo + 0.05, max(lo + 0.06, hi - 0.2)))
+        result, truth = run_sim_trial(kind, s, rate_hz, out=out / kind / f"{i:04d}", detect=False,
+                                      onset_s=onset)
+        if truth["anomaly"] is None or truth["anomaly"][1] is None:
+            raise RuntimeError(f"labelled {kind} trial (seed {s}) never showed its anomaly")
+    return {kind: load_trials(out / kind) for kind in kinds}
+
+
+def first_call(plugin, result, onset, tolerance: float, kinds_from: str):
+    """(alarm time, decision time, called kind) of the first introspection alarm at or after the
+    onset, or None; with kinds from the guard the kind is the task's diagnosis of that anomaly."""
+    if onset is None:
+        return None
+    for t_alarm, t_decided, kind in plugin.alarms:
+        if t_alarm >= onset - tolerance:
+            if kinds_from == "guard":
+                kind = next((e.get("kind") for e in result.events
+                             if e.get("event") == "diagnosed" and e["t"] >= t_decided), None)
+            return t_alarm, t_decided, kind
+    return None
+
+
+def kind_figures(rows, kinds, holdout: str | None) -> dict:
+    """by_kind[KIND].classified, kind_accuracy (over the learned kinds' trials: a trial counts as
+    right when its first alarm after the onset was called its kind), the decision delay from the
+    onset, and for a held-out kind how often it was called unknown and stopped safe."""
+    anomalous = [r for r in rows if r["kind"] is not None]
+    classified = {kind: {} for kind in kinds}
+    for r in anomalous:
+        if r["called_kind"] is not None:
+            c = classified[r["kind"]]
+            c[r["called_kind"]] = c.get(r["called_kind"], 0) + 1
+    known = [r for r in anomalous if r["kind"] != holdout]
+    delays = [r["kind_decided_s"] - r["onset_s"] for r in anomalous if r["kind_decided_s"] is not None]
+    out = {"classified": classified,
+           "kind_accuracy": float(np.mean([r["called_kind"] == r["kind"] for r in known])) if known else None,
+           "kind_decision_median_s": float(np.median(delays)) if delays else None}
+    if holdout is not None:
+        held = [r for r in anomalous if r["kind"] == holdout]
+        out["holdout"] = {"kind": holdout, "trials": len(held),
+                          "unknown": sum(r["called_kind"] == UNKNOWN for r in held),
+                          "unknown_stopped_safe": sum(r["called_kind"] == UNKNOWN and r["outcome"] == "failure"
+                                                      for r in held)}
+    return out
+
+
+def plot_confusion(path: Path, classified: dict, title: str) -> Path:
+    """The confusion matrix: true kinds (rows) against called kinds and "unknown" (columns)."""
+    from introspection.plots import confusion_matrix_plot
+
+    truth = list(classified)
+    called = truth + [UNKNOWN] + sorted({c for v in classified.values() for c in v} - set(truth) - {UNKNOWN})
+    counts = np.array([[classified[t].get(c, 0) for c in called] for t in truth])
+    return confusion_matrix_plot(path, counts, truth, called, title)

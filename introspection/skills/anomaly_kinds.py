@@ -1,0 +1,217 @@
+"""Anomaly kinds learned from labelled anomalous recordings: which kind of anomaly an alarm is.
+
+One model per kind and skill (the library's configuration: a sticky HDP VAR HMM over the
+library's standardised features) is trained on the windows of model frames around the alarms that
+the library's own detector raises in the labelled trials of that kind, in that skill: `lead_s`
+before the alarm frame up to `hold_s` after it. Per skill, since a kind met in several skills (a
+collision) looks different on each skill's own signals, and one model over all of them explains
+too much to call anything else unknown; a kind met fewer than twice in a skill is not learned
+there (an alarm in that skill is then never of that kind), and an alarm is classified by the
+models of its skill. Online the introspector keeps the same window and decides the kind
+`hold_s` after the alarm (earlier if the skill ends), so a kind model sees what it was trained on
+whatever raised the alarm (a frame score, or the overtime of a skill that meets no contact, as with
+a missing part). Where the detector raised nothing at or after the labelled onset, the window is
+taken at the onset as if the alarm had come `consecutive` frames after it.
+
+"unknown": each kind model has a threshold on the per-frame log-likelihood of a window, calibrated
+split-conformally on windows of its kind held out of inner-fold models (as the skill threshold is,
+`skills.calibration`), so that at most `false_unknown_rate` of the windows of a known kind fall
+below it. A window whose best kind model scores it below that model's threshold is no known kind.
+The posterior over the known kinds plus "unknown" is the softmax of the kinds' window
+log-likelihoods and, for "unknown", the window's frame count times the best kind's threshold (the
+density at which a window stops being explained), under a uniform prior.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from introspection.evaluation.metrics import anomaly_score_curve
+from introspection.skills.calibration import conformal_threshold
+from introspection.skills.training import fold_plan, run_fold
+
+UNKNOWN = "unknown"
+
+
+MIN_WINDOWS = 2   # labelled windows of a kind in a skill to learn it there (one to hold out)
+
+
+@dataclass
+class KindModel:
+    """A kind's scorer in one skill, its per-frame log-likelihood threshold and facts about its
+    training (trials, windows taken at the onset for want of an alarm, held-out per-frame values)."""
+
+    scorer: object
+    threshold: float
+    info: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class KindDecision:
+    kind: str                 # a known kind or UNKNOWN
+    posterior: dict           # over the known kinds and UNKNOWN
+    per_frame: dict           # the skill's kind models' log-likelihood of the window per scored frame
+    frames: int               # window frames
+
+
+class AnomalyKinds:
+    """The kind models of a library and the window they read (see the module docstring)."""
+
+    def __init__(self, frame_rate_hz: float, lead_s: float = 0.05, hold_s: float = 0.15,
+                 false_unknown_rate: float = 0.05, models: dict[str, KindModel] | None = None):
+        if not (lead_s >= 0 and hold_s >= 0 and math.isfinite(lead_s + hold_s)):
+            raise ValueError(f"kind window: lead_s and hold_s must be finite and >= 0, got {lead_s!r}, {hold_s!r}")
+        if not 0 < false_unknown_rate < 1:
+            raise ValueError(f"false_unknown_rate must lie in (0, 1), got {false_unknown_rate!r}")
+        self.frame_rate_hz = float(frame_rate_hz)
+        self.lead_s, self.hold_s = float(lead_s), float(hold_s)
+        self.false_unknown_rate = float(false_unknown_rate)
+        self.lead = max(1, int(round(lead_s * self.frame_rate_hz)))  # the alarm frame included
+        self.hold = int(round(hold_s * self.frame_rate_hz))
+        self.models: dict[str, dict[str, KindModel]] = {k: dict(v) for k, v in (models or {}).items()}
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.models)
+
+    def window(self, rows: np.ndarray, alarm: int) -> np.ndarray:
+        """The window of a segment's feature rows for an alarm at frame index `alarm`."""
+        return rows[max(0, alarm + 1 - self.lead): alarm + 1 + self.hold]
+
+    def classify(self, window: np.ndarray, skill: str) -> KindDecision:
+        """The kind of an alarm in `skill` from its window of standardised feature rows."""
+        if not self.models:
+            raise ValueError("no anomaly kind has been learned: add one with SkillLibrary.add_anomaly_kind")
+        window = np.asarray(window, dtype=float)
+        mine = {name: per_skill[skill] for name, per_skill in self.models.items() if skill in per_skill}
+        lls, per_frame = {}, {}
+        for name, m in mine.items():
+            scored = len(window) - m.scorer.order
+            if scored > 0:
+                lls[name] = float(m.scorer.cumulative(window)[-1])
+                per_frame[name] = lls[name] / scored
+        posterior = dict.fromkeys(self.models, 0.0)
+        if not lls:   # no kind known in this skill, or no frame to judge by
+            return KindDecision(UNKNOWN, {**posterior, UNKNOWN: 1.0}, per_frame, len(window))
+        best = max(lls, key=lls.get)
+        lls[UNKNOWN] = (len(window) - mine[best].scorer.order) * mine[best].threshold
+        top = max(lls.values())
+        weights = {n: math.exp(v - top) for n, v in lls.items()}
+        total = sum(weights.values())
+        posterior.update({n: w / total for n, w in weights.items()})
+        kind = best if per_frame[best] >= mine[best].threshold else UNKNOWN
+        return KindDecision(kind, posterior, per_frame, len(window))
+
+    # ------------------------------------------------------------------ training
+    def train_kind(self, library, name: str, trials, n_jobs: int = 1) -> dict[str, KindModel]:
+        """Learn kind `name` from labelled anomalous trials of that kind (see the module
+        docstring): its model in each skill where it was met at least MIN_WINDOWS times."""
+        if not name or name == UNKNOWN:
+            raise ValueError(f"anomaly kind name {name!r}: give a non-empty name other than {UNKNOWN!r}")
+        by_skill: dict[str, list] = {}
+        for trial in trials:
+            label = trial.anomaly or {}
+            if label.get("kind") != name:
+                raise ValueError(f"trial {trial.name!r}: labelled {label.get('kind')!r}, not {name!r} "
+                                 "(label it with `introspect label`)")
+            if label.get("onset_s") is None:
+                raise ValueError(f"trial {trial.name!r}: anomaly {name!r} has no onset_s "
+                                 "(label its onset with `introspect label`)")
+            window, alarmed, skill = alarm_window(library, self, trial)
+            if window is None or len(window) <= library.config.lag + 1:
+                warnings.warn(f"trial {trial.name!r}: no skill segment with frames to read runs at "
+                              f"its onset {label['onset_s']:g} s; left out of kind {name!r}")
+                continue
+            by_skill.setdefault(skill, []).append((window, alarmed))
+        learned = {skill: pairs for skill, pairs in by_skill.items() if len(pairs) >= MIN_WINDOWS}
+        for skill, pairs in by_skill.items():
+            if skill not in learned:
+                warnings.warn(f"anomaly kind {name!r} met {len(pairs)} time(s) in skill {skill!r}, "
+                              f"fewer than {MIN_WINDOWS}: not learned there")
+        if not learned:
+            raise ValueError(f"anomaly kind {name!r}: no skill with {MIN_WINDOWS} or more usable "
+                             "labelled windows; record and label more trials of it")
+        self.models[name] = {skill: self._fit(library, name, skill, pairs, n_jobs)
+                             for skill, pairs in learned.items()}
+        return self.models[name]
+
+    def _fit(self, library, name: str, skill: str, pairs, n_jobs: int) -> KindModel:
+        """The final model on every window, inner-fold models for the held-out per-frame values,
+        and the conformal threshold on them."""
+        from joblib import Parallel, delayed
+
+        windows = [w for w, _ in pairs]
+        settings, lag = library.settings, library.config.lag
+        seed = int(np.random.SeedSequence([settings.seed, 0x6B696E64, zlib.crc32(name.encode()),
+                                           zlib.crc32(skill.encode())]).generate_state(1)[0])
+        floor = None if library.noise_floor is None or settings.noise_floor == 0 else library.noise_floor
+        folds = [held for held in fold_plan(len(windows), settings.folds, seed) if 0 < len(held) < len(windows)]
+        results = Parallel(n_jobs=n_jobs)(delayed(run_fold)(library.config, settings, windows, held,
+                                                            seed + f, floor)
+                                          for f, held in enumerate([()] + folds))
+        held_out = [float(c[-1]) / (len(windows[i]) - lag) for _, _, curves in results[1:]
+                    for i, c in curves.items()]
+        threshold, bound = conformal_threshold([-v for v in held_out], self.false_unknown_rate)
+        return KindModel(results[0][0], -threshold, {
+            "trials": len(windows), "windows_at_onset": sum(not a for _, a in pairs),
+            "held_out_per_frame": held_out, "false_unknown_bound": bound, **results[0][1]})
+
+    # ------------------------------------------------------------------ persistence
+    def to_dict(self, files: dict[tuple[str, str], str]) -> dict:
+        """The JSON entry; files[(kind, skill)] names each model's arrays file."""
+        return {"lead_s": self.lead_s, "hold_s": self.hold_s, "false_unknown_rate": self.false_unknown_rate,
+                "kinds": {n: {skill: {"file": files[(n, skill)], "threshold": m.threshold, "info": m.info}
+                              for skill, m in per_skill.items()}
+                          for n, per_skill in self.models.items()}}
+
+    @classmethod
+    def from_dict(cls, d: dict, frame_rate_hz: float, load_scorer) -> "AnomalyKinds":
+        kinds = cls(frame_rate_hz, d["lead_s"], d["hold_s"], d["false_unknown_rate"])
+        for name, per_skill in d["kinds"].items():
+            kinds.models[name] = {skill: KindModel(load_scorer(e["file"]), float(e["threshold"]), e.get("info", {}))
+                                  for skill, e in per_skill.items()}
+        return kinds
+
+
+def alarm_frame(library, rows: np.ndarray, skill: str, first: int) -> int | None:
+    """The frame index of a segment's feature `rows` of `skill` at which the library's detector
+    raises an alarm at or after frame `first`: `consecutive` anomalous frames in a row (frame
+    score above the threshold, or the skill over its overtime), as the plugin counts them."""
+    model = library.skills.get(skill)
+    if model is None or len(rows) <= library.config.lag:
+        return None
+    z = anomaly_score_curve(model.scorer.cumulative(rows), model.expected)
+    t = np.arange(1, len(rows) + 1)
+    overtime = library.settings.overtime * len(model.expected.mu) if library.settings.overtime > 0 else np.inf
+    flagged = ((t > library.config.lag) & (z > library.threshold)) | (t > overtime)
+    run = 0
+    for i, bad in enumerate(flagged):
+        run = run + 1 if bad else 0
+        if run >= library.consecutive and i >= first:
+            return i
+    return None
+
+
+def alarm_window(library, kinds: AnomalyKinds, trial):
+    """(window, alarmed, skill) of a labelled trial: the window at the first alarm at or after
+    its onset (in the onset's skill segment or a later one), else at its onset (alarmed False);
+    window None when no skill runs at the onset."""
+    onset_tick = int(round(trial.anomaly["onset_s"] * trial.rate_hz))
+    segments = [s for s in trial.skills if s.name in library.skills and s.end > onset_tick]
+    if not segments or segments[0].start > onset_tick + trial.rate_hz:
+        return None, False, None
+    rows = []
+    for j, seg in enumerate(segments):
+        sl = slice(seg.start, seg.end)
+        rows.append(library.segment_features(trial.wrench[sl],
+                                             trial.pose[sl] if library.config.with_pose else None))
+        first = max(0, (onset_tick - seg.start) // library.q) if j == 0 else 0
+        alarm = alarm_frame(library, rows[-1], seg.name, first)
+        if alarm is not None:
+            return kinds.window(rows[-1], alarm), True, seg.name
+    alarm = max(0, (onset_tick - segments[0].start) // library.q) + library.consecutive - 1
+    return kinds.window(rows[0], alarm), False, segments[0].name

@@ -1,0 +1,137 @@
+"""Anomaly kinds learned from labelled synthetic trials: recovery of the known kinds, "unknown"
+for a kind never trained, the online decision equal to the offline one, persistence, bad input."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from introspection import Introspector, SkillLibrary, TrainingSettings
+from introspection.skills.anomaly_kinds import UNKNOWN, alarm_window
+
+from skill_trials import RATE, make_trial
+
+SETTINGS = TrainingSettings(sweeps=40, folds=3, truncation=8, scoring_samples=3, model_rate_hz=50.0)
+LENGTH = 300
+ONSET = 2 * LENGTH + 100          # sample 100 of the insert segment
+
+
+def anomalous(seed: int, kind: str) -> object:
+    """A synthetic trial with an anomaly of `kind` from ONSET in its insert: "jolt" (a 20-sample
+    half-sine push in fx), "creep" (fz ramps away) or "buzz" (fy oscillates, amplitude 6, period 8 samples; never trained)."""
+    trial = make_trial(1000 + seed, length=LENGTH, name=f"{kind}-{seed}")
+    w = trial.wrench.copy()
+    n = np.arange(len(w) - ONSET)
+    if kind == "jolt":
+        w[ONSET:ONSET + 20, 0] += 15.0 * np.sin(np.pi * np.arange(20) / 20)
+    elif kind == "creep":
+        w[ONSET:, 2] += 0.15 * n
+    elif kind == "buzz":
+        w[ONSET:, 1] += 6.0 * np.sin(2 * np.pi * n / 8)
+    return dataclasses.replace(trial, wrench=w, anomaly={"kind": kind, "onset_s": ONSET / RATE})
+
+
+@pytest.fixture(scope="module")
+def library():
+    lib = SkillLibrary.train([make_trial(seed, length=LENGTH) for seed in range(5)], "shdp-var1-wrench",
+                             SETTINGS, progress=False)
+    for kind in ("jolt", "creep"):
+        lib.add_anomaly_kind(kind, [anomalous(s, kind) for s in range(5)], lead_s=0.2, hold_s=0.4)
+    return lib
+
+
+def offline_call(lib, trial):
+    window, alarmed, skill = alarm_window(lib, lib.kinds, trial)
+    return lib.kinds.classify(window, skill), alarmed, skill
+
+
+@pytest.mark.parametrize("kind", ["jolt", "creep"])
+def test_held_out_trials_of_a_learned_kind_are_called_that_kind(library, kind):
+    for seed in range(10, 14):
+        decision, alarmed, skill = offline_call(library, anomalous(seed, kind))
+        assert alarmed and skill == "insert"
+        assert decision.kind == kind
+        assert decision.posterior[kind] > 0.9 and math.isclose(sum(decision.posterior.values()), 1.0)
+
+
+def test_a_kind_never_trained_is_called_unknown(library):
+    for seed in range(10, 14):
+        decision, alarmed, _ = offline_call(library, anomalous(seed, "buzz"))
+        assert alarmed and decision.kind == UNKNOWN
+        best = max(decision.per_frame, key=decision.per_frame.get)
+        assert decision.per_frame[best] < library.kinds.models[best]["insert"].threshold
+        assert decision.posterior[UNKNOWN] == max(decision.posterior.values())
+
+
+def test_kind_models_are_per_skill_and_calibrated_on_held_out_windows(library):
+    assert set(library.kinds.models) == {"jolt", "creep"}
+    for per_skill in library.kinds.models.values():
+        model = per_skill["insert"]
+        assert set(per_skill) == {"insert"}
+        held = model.info["held_out_per_frame"]
+        # five held-out windows cannot bound 5%: the threshold is the lowest held-out value
+        assert len(held) == 5 and model.threshold == pytest.approx(min(held))
+        assert model.info["false_unknown_bound"] == pytest.approx(1 / 6)
+    # an alarm in a skill where no kind was met is of no known kind
+    window = np.zeros((30, len(library.standardizer.mean)))
+    assert library.kinds.classify(window, "mate").kind == UNKNOWN
+
+
+def online_decision(lib, trial):
+    """Feed the trial's insert segment tick by tick, raise the alarm as the plugin does (the
+    library's `consecutive` fresh anomalous verdicts in a row) and return the verdict with the kind."""
+    intro = Introspector(lib)
+    sl = trial.segment("insert")
+    rows = np.hstack([trial.wrench, trial.pose])[sl]
+    intro.reset("insert")
+    streak, alarm_t, decided = 0, None, None
+    for row in rows:
+        v = intro.update(row, skill="insert")
+        if v.kind is not None:
+            decided = v
+            break
+        if alarm_t is not None:
+            assert v.kind_pending
+        elif v.fresh:
+            streak = streak + 1 if v.anomaly else 0
+            if streak == intro.consecutive:
+                alarm_t = v.t
+                assert intro.mark_alarm() is None        # a hold: the kind comes later
+    return alarm_t, decided or intro.flush()
+
+
+def test_the_online_introspector_decides_the_kind_as_offline(library):
+    for kind in ("jolt", "creep", "buzz"):
+        trial = anomalous(20, kind)
+        offline, _, _ = offline_call(library, trial)
+        alarm_t, v = online_decision(library, trial)
+        assert v.kind == offline.kind == (UNKNOWN if kind == "buzz" else kind)
+        assert v.kind_t == alarm_t + library.kinds.hold
+        assert v.kind_posterior == pytest.approx(offline.posterior, rel=1e-9)
+
+
+def test_save_and_load_keep_the_kinds(library, tmp_path):
+    library.save(tmp_path / "lib")
+    loaded = SkillLibrary.load(tmp_path / "lib")
+    assert (loaded.kinds.lead, loaded.kinds.hold) == (library.kinds.lead, library.kinds.hold)
+    trial = anomalous(30, "creep")
+    a, _, _ = offline_call(library, trial)
+    b, _, _ = offline_call(loaded, trial)
+    assert a.kind == b.kind == "creep" and b.per_frame == pytest.approx(a.per_frame, rel=1e-12)
+
+
+def test_bad_labels_are_refused_naming_the_trial(library):
+    with pytest.raises(ValueError, match="creep-0.*labelled 'creep', not 'jolt'"):
+        library.add_anomaly_kind("jolt", [anomalous(0, "creep")], replace=True)
+    no_onset = dataclasses.replace(anomalous(1, "jolt"), anomaly={"kind": "jolt", "onset_s": None})
+    with pytest.raises(ValueError, match="jolt-1.*no onset_s"):
+        library.add_anomaly_kind("jolt", [no_onset], replace=True)
+    with pytest.raises(ValueError, match="already in the library"):
+        library.add_anomaly_kind("jolt", [anomalous(2, "jolt")])
+    with pytest.raises(ValueError, match="other than 'unknown'"):
+        library.add_anomaly_kind(UNKNOWN, [dataclasses.replace(anomalous(3, "jolt"),
+                                                               anomaly={"kind": UNKNOWN, "onset_s": 7.0})])
+    with pytest.raises(ValueError, match="at least|more trials"):
+        library.add_anomaly_kind("buzz", [anomalous(4, "buzz")])
+    with pytest.raises(ValueError, match="window of lead"):
+        library.add_anomaly_kind("buzz", [anomalous(s, "buzz") for s in range(3)], hold_s=1.0)
