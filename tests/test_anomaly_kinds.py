@@ -68,13 +68,28 @@ def test_kind_models_are_per_skill_and_calibrated_on_held_out_windows(library):
     for per_skill in library.kinds.models.values():
         model = per_skill["insert"]
         assert set(per_skill) == {"insert"}
-        held = model.info["held_out_per_frame"]
-        # five held-out windows cannot bound 5%: the threshold is the lowest held-out value
-        assert len(held) == 5 and model.threshold == pytest.approx(min(held))
-        assert model.info["false_unknown_bound"] == pytest.approx(1 / 6)
+        held = np.array(model.info["held_out_per_frame"])
+        # five held-out windows (leave-one-out) cannot give a 5% quantile: mean - k sd
+        assert len(held) == 5 and model.info["threshold_rule"] == "mean - 3 sd"
+        assert model.threshold <= held.mean() - 3 * held.std(ddof=1) + 1e-9
     # an alarm in a skill where no kind was met is of no known kind
     window = np.zeros((30, len(library.standardizer.mean)))
     assert library.kinds.classify(window, "mate").kind == UNKNOWN
+
+
+def test_enough_held_out_windows_give_a_conformal_threshold():
+    from introspection.skills.anomaly_kinds import AnomalyKinds
+
+    kinds = AnomalyKinds(50.0, false_unknown_rate=0.1)
+    values = np.linspace(-10.0, 8.0, 19)
+    threshold, rule = kinds._threshold(values, [30] * 19, 12)
+    # rank ceil(20 * 0.9) = 18 of the negated values: the second lowest value
+    assert rule == "conformal at 0.1" and threshold == pytest.approx(values[1])
+    threshold, rule = kinds._threshold(values[:5], [30] * 5, 12)
+    assert rule == "mean - 3 sd" and threshold == pytest.approx(values[:5].mean() - 3 * values[:5].std(ddof=1))
+    # a spread below the frames' own noise is floored at sqrt(d / 2n)
+    threshold, _ = kinds._threshold(np.full(4, 5.0), [30] * 4, 12)
+    assert threshold == pytest.approx(5.0 - 3 * np.sqrt(12 / 60))
 
 
 def online_decision(lib, trial):

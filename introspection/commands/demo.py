@@ -55,13 +55,12 @@ class Plan:
     per_kind: int
     sweeps: int
     folds: int
-    kind_train: int = 8           # labelled training trials of each kind ...
-    collisions_per_skill: int = 4  # ... but collisions: this many in each skill
+    kind_train: int = 10        # labelled training trials of each kind ...
+    collisions: int = 20        # ... but of collisions, which strike in any skill
 
 
 PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6,
-                       collisions_per_skill=3)}
+         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6, collisions=12)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -137,7 +136,7 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float):
         folder = out / f"{i:04d}-{kind or 'nominal'}"
         seed = args.seed + 10_000 + i
         # a collision strikes at a random time while the task runs
-        onset = float(np.random.default_rng(seed).uniform(1.0, task_s - 0.5)) if kind == "collision" else None
+        onset = demo_kinds.collision_onset(seed, task_s) if kind == "collision" else None
         result, truth = run_sim_trial(kind, seed, RATE_HZ, out=folder, plugins=[plugin], detect=False,
                                       onset_s=onset)
         alarms = [a for a, _, _ in plugin.alarms]
@@ -277,9 +276,9 @@ def run(args) -> int:
                                      progress=_progress(args))
     kinds = [k for k in ANOMALY_KINDS if k != args.holdout_kind]
     _say(args, f"recording labelled anomalous trials of {', '.join(kinds)} and learning the kinds ...")
-    spans = demo_kinds.skill_spans(trials, SKILLS)
-    labelled = demo_kinds.record_kind_training(out / "kinds", kinds, plan.kind_train, plan.collisions_per_skill,
-                                               args.seed, spans, RATE_HZ, _progress(args))
+    task_s = min(len(t.t) for t in trials) / RATE_HZ
+    labelled = demo_kinds.record_kind_training(out / "kinds", kinds, plan.kind_train, plan.collisions,
+                                               args.seed, task_s, RATE_HZ, _progress(args))
     with warnings.catch_warnings(record=True) as more:
         warnings.simplefilter("always")
         for kind in kinds:
@@ -289,7 +288,6 @@ def run(args) -> int:
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
-    task_s = min(len(t.t) for t in trials) / RATE_HZ
     library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s)
     summary = summarise(rows, ticks, segments, args.holdout_kind)
     summary["seconds"] = round(time.perf_counter() - start, 1)

@@ -3,8 +3,10 @@ test trials' kinds were called (JSON figures and the confusion matrix).
 
 Training trials of each kind run on seeds apart from the test trials' with no detector at all, so
 each anomaly runs its course, and the world labels kind and onset (`anomaly` in trial.json).
-Collisions strike in every skill in turn (inside the span that skill takes in every nominal
-training trial), since a kind is learned per skill where it is met.
+Collisions strike as in the test trials, at a random time within the shortest nominal task, so
+the skills meet them in proportion to their durations; a kind is learned in a skill only where
+it was met `MIN_WINDOWS` times (in the short insert and mate, collisions often were not: an alarm
+there is then of no known kind and stops safe).
 """
 from __future__ import annotations
 
@@ -21,35 +23,22 @@ KIND_SEED_OFFSET = 20_000    # the test trials use seed + 10_000 + i
 CHOICES = ("learned", "guard")
 
 
-def skill_spans(trials, skills) -> dict[str, tuple[float, float]]:
-    """Per skill, the time span [s] it covers in every one of the nominal trials."""
-    spans = {}
-    for skill in skills:
-        starts, ends = [], []
-        for t in trials:
-            seg = next(s for s in t.skills if s.name == skill)
-            starts.append(seg.start / t.rate_hz)
-            ends.append(seg.end / t.rate_hz)
-        lo, hi = max(starts), min(ends)
-        spans[skill] = (lo, hi) if hi > lo else (float(np.median(starts)), float(np.median(ends)))
-    return spans
+def collision_onset(seed: int, task_s: float) -> float:
+    """When a collision strikes: a random time while the task runs (within its shortest run)."""
+    return float(np.random.default_rng(seed).uniform(1.0, task_s - 0.5))
 
 
-def record_kind_training(out: Path, kinds, per_kind: int, collisions_per_skill: int, seed: int,
-                         spans: dict, rate_hz: float, progress: bool) -> dict[str, list]:
-    """Record `per_kind` labelled trials of each kind (collisions: `collisions_per_skill` in each
-    skill); returns the loaded trials by kind."""
+def record_kind_training(out: Path, kinds, per_kind: int, collisions: int, seed: int, task_s: float,
+                         rate_hz: float, progress: bool) -> dict[str, list]:
+    """Record `per_kind` labelled trials of each kind (`collisions` of collisions, which strike in
+    any skill); returns the loaded trials by kind."""
     plan = []
     for k, kind in enumerate(kinds):
-        n = collisions_per_skill * len(spans) if kind == "collision" else per_kind
+        n = collisions if kind == "collision" else per_kind
         plan += [(kind, seed + KIND_SEED_OFFSET + 1000 * k + i, i) for i in range(n)]
     for kind, s, i in tqdm(plan, desc="recording labelled anomalies", disable=not progress, leave=False):
-        onset = None
-        if kind == "collision":
-            lo, hi = list(spans.values())[i % len(spans)]
-            # strike well inside the skill: its window (lead and hold) stays in the skill
-            onset = float(np.random.default_rng(s).uniform(lo + 0.05, max(lo + 0.06, hi - 0.2)))
-        result, truth = run_sim_trial(kind, s, rate_hz, out=out / kind / f"{i:04d}", detect=False,
+        onset = collision_onset(s, task_s) if kind == "collision" else None
+        result, truth = run_sim_trial(kind, s, rate_hz, out=out / kind / f"{kind}-{i:04d}", detect=False,
                                       onset_s=onset)
         if truth["anomaly"] is None or truth["anomaly"][1] is None:
             raise RuntimeError(f"labelled {kind} trial (seed {s}) never showed its anomaly")

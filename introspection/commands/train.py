@@ -1,4 +1,6 @@
-"""`introspect train`: train a skill library (one model per skill) on nominal trials and save it."""
+"""`introspect train`: train a skill library (one model per skill) on nominal trials and save it;
+with `--anomalies`, learn the anomaly kinds of labelled anomalous trials too (or add them to an
+existing `--library`)."""
 from __future__ import annotations
 
 import argparse
@@ -12,9 +14,16 @@ from introspection.skills import CONFIGS, SkillLibrary, get_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("data", nargs="+", type=Path, metavar="DATA",
+    parser.add_argument("data", nargs="*", type=Path, metavar="DATA",
                         help="nominal trials: dataset, group or trial folders (own format or HIRO)")
-    parser.add_argument("--out", type=Path, required=True, help="library folder to write")
+    parser.add_argument("--out", type=Path, help="library folder to write (default with --library: that one)")
+    parser.add_argument("--anomalies", nargs="+", type=Path, default=[], metavar="DATA",
+                        help="labelled anomalous trials (trial.json's anomaly kind and onset_s, see "
+                             "`introspect label`): learn their kinds")
+    parser.add_argument("--library", type=Path,
+                        help="add the --anomalies kinds to this trained library instead of training skills")
+    parser.add_argument("--replace-kinds", action="store_true",
+                        help="retrain kinds the library already has")
     parser.add_argument("--config", default="shdp-var2-wrench-pose",
                         help=f"model configuration ({', '.join(CONFIGS)}); default shdp-var2-wrench-pose")
     add_training_options(parser)
@@ -22,21 +31,50 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    if args.library is not None:
+        if args.data or not args.anomalies:
+            raise ValueError("--library adds anomaly kinds: give --anomalies DATA..., and no nominal DATA")
+        lib, out = SkillLibrary.load(args.library), args.out or args.library
+    else:
+        if not args.data:
+            raise ValueError("no nominal DATA to train on (or give --library LIBRARY to add --anomalies to)")
+        if args.out is None:
+            raise ValueError("--out LIBRARY is required")
+        lib, out = None, args.out
     get_config(args.config)
-    settings = settings_from(args)
-    trials = load_all(args.data, args)
+    labelled = labelled_by_kind(load_all(args.anomalies, args, "--anomalies")) if args.anomalies else {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,
-                                 progress=show_progress(args))
+        if lib is None:
+            trials = load_all(args.data, args)
+            lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
+                                     n_jobs=args.jobs, progress=show_progress(args))
+            seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
+            print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
+                  f"({seconds:.1f} s of final-model fitting)")
+            print(describe_operating_point(lib))
+        for kind, trials in labelled.items():
+            lib.add_anomaly_kind(kind, trials, n_jobs=args.jobs, replace=args.replace_kinds)
+            print(f"learned anomaly kind {kind} from {len(trials)} trials, in "
+                  + ", ".join(f"{skill} (unknown below {m.threshold:.3g} per frame, {m.info['threshold_rule']})"
+                              for skill, m in lib.kinds.models[kind].items()))
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
-    lib.save(args.out)
-    seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
-    print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
-          f"({seconds:.1f} s of final-model fitting); saved to {args.out}")
-    print(describe_operating_point(lib))
+    lib.save(out)
+    print(f"saved to {out}")
     return 0
+
+
+def labelled_by_kind(trials) -> dict[str, list]:
+    """Anomalous trials grouped by their labelled kind; an unlabelled one is an error naming it."""
+    out: dict[str, list] = {}
+    for t in trials:
+        kind = (t.anomaly or {}).get("kind")
+        if kind is None or (t.anomaly or {}).get("onset_s") is None:
+            raise ValueError(f"--anomalies: trial {t.name!r} has no anomaly kind and onset_s; "
+                             "label it with `introspect label TRIAL --kind KIND --onset S`")
+        out.setdefault(kind, []).append(t)
+    return out
 
 
 def describe_operating_point(lib) -> str:

@@ -5,7 +5,7 @@ library's standardised features) is trained on the windows of model frames aroun
 the library's own detector raises in the labelled trials of that kind, in that skill: `lead_s`
 before the alarm frame up to `hold_s` after it. Per skill, since a kind met in several skills (a
 collision) looks different on each skill's own signals, and one model over all of them explains
-too much to call anything else unknown; a kind met fewer than twice in a skill is not learned
+too much to call anything else unknown; a kind met fewer than MIN_WINDOWS times in a skill is not learned
 there (an alarm in that skill is then never of that kind), and an alarm is classified by the
 models of its skill. Online the introspector keeps the same window and decides the kind
 `hold_s` after the alarm (earlier if the skill ends), so a kind model sees what it was trained on
@@ -14,12 +14,17 @@ a missing part). Where the detector raised nothing at or after the labelled onse
 taken at the onset as if the alarm had come `consecutive` frames after it.
 
 "unknown": each kind model has a threshold on the per-frame log-likelihood of a window, calibrated
-split-conformally on windows of its kind held out of inner-fold models (as the skill threshold is,
-`skills.calibration`), so that at most `false_unknown_rate` of the windows of a known kind fall
-below it. A window whose best kind model scores it below that model's threshold is no known kind.
-The posterior over the known kinds plus "unknown" is the softmax of the kinds' window
-log-likelihoods and, for "unknown", the window's frame count times the best kind's threshold (the
-density at which a window stops being explained), under a uniform prior.
+on windows of its kind held out of leave-one-out models: split-conformally (as the skill threshold
+is, `skills.calibration`) at `false_unknown_rate` where there are enough held-out windows for that
+order statistic (1 / rate - 1: 19 at 5%), else, as the paper's skill threshold, their mean minus
+`k` standard deviations, the deviation no smaller than the spread that the frames' own noise gives
+a per-frame average under a perfect model, sqrt(d / (2 n)) for n frames of d features. (With a
+handful of windows the conformal rule would take the lowest of them, and a new window of the kind
+falls below that about once in n + 1 times.) A window whose best kind model scores it below that
+model's threshold is no known kind. The posterior over the known kinds plus "unknown" is the
+softmax of the kinds' window log-likelihoods and, for "unknown", the window's scored frame count
+times the best kind's threshold (the density at which a window stops being explained), under a
+uniform prior.
 """
 from __future__ import annotations
 
@@ -37,7 +42,9 @@ from introspection.skills.training import fold_plan, run_fold
 UNKNOWN = "unknown"
 
 
-MIN_WINDOWS = 2   # labelled windows of a kind in a skill to learn it there (one to hold out)
+# labelled windows of a kind in a skill to learn it there: leave-one-out then gives at least two
+# held-out values, each from a model of two windows or more
+MIN_WINDOWS = 3
 
 
 @dataclass
@@ -62,14 +69,16 @@ class AnomalyKinds:
     """The kind models of a library and the window they read (see the module docstring)."""
 
     def __init__(self, frame_rate_hz: float, lead_s: float = 0.05, hold_s: float = 0.15,
-                 false_unknown_rate: float = 0.05, models: dict[str, KindModel] | None = None):
+                 false_unknown_rate: float = 0.05, k: float = 3.0, models: dict | None = None):
         if not (lead_s >= 0 and hold_s >= 0 and math.isfinite(lead_s + hold_s)):
             raise ValueError(f"kind window: lead_s and hold_s must be finite and >= 0, got {lead_s!r}, {hold_s!r}")
         if not 0 < false_unknown_rate < 1:
             raise ValueError(f"false_unknown_rate must lie in (0, 1), got {false_unknown_rate!r}")
         self.frame_rate_hz = float(frame_rate_hz)
         self.lead_s, self.hold_s = float(lead_s), float(hold_s)
-        self.false_unknown_rate = float(false_unknown_rate)
+        if not k > 0:
+            raise ValueError(f"kind threshold k must be positive, got {k!r}")
+        self.false_unknown_rate, self.k = float(false_unknown_rate), float(k)
         self.lead = max(1, int(round(lead_s * self.frame_rate_hz)))  # the alarm frame included
         self.hold = int(round(hold_s * self.frame_rate_hz))
         self.models: dict[str, dict[str, KindModel]] = {k: dict(v) for k, v in (models or {}).items()}
@@ -149,28 +158,41 @@ class AnomalyKinds:
         seed = int(np.random.SeedSequence([settings.seed, 0x6B696E64, zlib.crc32(name.encode()),
                                            zlib.crc32(skill.encode())]).generate_state(1)[0])
         floor = None if library.noise_floor is None or settings.noise_floor == 0 else library.noise_floor
-        folds = [held for held in fold_plan(len(windows), settings.folds, seed) if 0 < len(held) < len(windows)]
+        # leave-one-out: the held-out models are as close to the final one as they can be (a kind
+        # has few windows, and short ones: each fit is cheap)
+        folds = [held for held in fold_plan(len(windows), len(windows), seed) if 0 < len(held) < len(windows)]
         results = Parallel(n_jobs=n_jobs)(delayed(run_fold)(library.config, settings, windows, held,
                                                             seed + f, floor)
                                           for f, held in enumerate([()] + folds))
-        held_out = [float(c[-1]) / (len(windows[i]) - lag) for _, _, curves in results[1:]
-                    for i, c in curves.items()]
-        threshold, bound = conformal_threshold([-v for v in held_out], self.false_unknown_rate)
-        return KindModel(results[0][0], -threshold, {
+        held = [(float(c[-1]) / (len(windows[i]) - lag), len(windows[i]) - lag)
+                for _, _, curves in results[1:] for i, c in curves.items()]
+        threshold, rule = self._threshold([v for v, _ in held], [n for _, n in held], windows[0].shape[1])
+        return KindModel(results[0][0], threshold, {
             "trials": len(windows), "windows_at_onset": sum(not a for _, a in pairs),
-            "held_out_per_frame": held_out, "false_unknown_bound": bound, **results[0][1]})
+            "held_out_per_frame": [v for v, _ in held], "threshold_rule": rule, **results[0][1]})
+
+    def _threshold(self, values, frames, dim: int) -> tuple[float, str]:
+        """The per-frame log-likelihood threshold from held-out values (see the module docstring)."""
+        values = np.asarray(values, dtype=float)
+        if len(values) + 1 >= 1.0 / self.false_unknown_rate:
+            threshold, _ = conformal_threshold(-values, self.false_unknown_rate)
+            return -threshold, f"conformal at {self.false_unknown_rate:g}"
+        noise = math.sqrt(dim / (2.0 * min(frames)))
+        spread = max(float(values.std(ddof=1)) if len(values) > 1 else 0.0, noise)
+        return float(values.mean()) - self.k * spread, f"mean - {self.k:g} sd"
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self, files: dict[tuple[str, str], str]) -> dict:
         """The JSON entry; files[(kind, skill)] names each model's arrays file."""
         return {"lead_s": self.lead_s, "hold_s": self.hold_s, "false_unknown_rate": self.false_unknown_rate,
+                "k": self.k,
                 "kinds": {n: {skill: {"file": files[(n, skill)], "threshold": m.threshold, "info": m.info}
                               for skill, m in per_skill.items()}
                           for n, per_skill in self.models.items()}}
 
     @classmethod
     def from_dict(cls, d: dict, frame_rate_hz: float, load_scorer) -> "AnomalyKinds":
-        kinds = cls(frame_rate_hz, d["lead_s"], d["hold_s"], d["false_unknown_rate"])
+        kinds = cls(frame_rate_hz, d["lead_s"], d["hold_s"], d["false_unknown_rate"], d["k"])
         for name, per_skill in d["kinds"].items():
             kinds.models[name] = {skill: KindModel(load_scorer(e["file"]), float(e["threshold"]), e.get("info", {}))
                                   for skill, e in per_skill.items()}

@@ -1,0 +1,43 @@
+"""Labelling a recorded trial's anomaly: its kind and onset, in the trial's own trial.json.
+
+A failure met in operation is recorded like any trial (outcome "failure", `anomaly` null or with
+the kind a detector guessed); once someone has looked at it, `label_trial` writes what it was, so
+that `introspect train --anomalies` (or `SkillLibrary.add_anomaly_kind`) can learn from it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from introspection.datasets.trial import TrialError
+from introspection.datasets.trial_format import TRIAL_JSON, read_trial
+
+
+def label_trial(folder, kind: str, onset_s: float) -> dict:
+    """Set the anomaly of the trial in `folder` to {"kind", "onset_s"} (seconds from its first
+    sample), keeping the earlier label in meta["previous_anomaly"]; returns the new label."""
+    folder = Path(folder)
+    if not isinstance(kind, str) or not kind.strip() or kind == "unknown":
+        raise ValueError(f"anomaly kind {kind!r}: give a name (not 'unknown', which means no known kind)")
+    trial = read_trial(folder)   # a trial in the project's format, valid before and after
+    duration = len(trial) / trial.rate_hz
+    if not (math.isfinite(onset_s) and 0 <= onset_s < duration):
+        raise TrialError(f"{folder}: onset {onset_s!r} s lies outside the recording (0 to {duration:g} s)")
+    path = folder / TRIAL_JSON
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    if doc.get("anomaly") is not None:
+        doc.setdefault("meta", {})["previous_anomaly"] = doc["anomaly"]
+    doc["anomaly"] = {"kind": kind.strip(), "onset_s": float(onset_s)}
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{TRIAL_JSON}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(doc, fh, indent=1)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    read_trial(folder)
+    return doc["anomaly"]

@@ -1,0 +1,64 @@
+"""`introspect label` and `introspect train --anomalies` on small synthetic trials in folders."""
+import dataclasses
+import json
+
+import pytest
+
+from introspection.cli import main
+from introspection.datasets import read_trial
+
+from skill_trials import make_trial
+from test_anomaly_kinds import ONSET, RATE, anomalous
+from test_cli_evaluation import write
+
+FAST = ["--sweeps", "15", "--inner-folds", "2", "--truncation", "5", "--model-rate", "50", "--quiet",
+        "--config", "shdp-var1-wrench"]
+
+
+@pytest.fixture()
+def data(tmp_path):
+    for s in range(4):
+        write(make_trial(s, length=300), tmp_path / "nominal" / f"n{s}")
+    for s in range(3):   # recorded failures, not labelled yet
+        write(dataclasses.replace(anomalous(s, "jolt"), anomaly=None), tmp_path / "failures" / f"f{s}")
+    return tmp_path
+
+
+def test_label_then_add_the_kind_to_a_library(data, capsys):
+    lib = data / "lib"
+    # unlabelled failures are refused, naming the trial and how to label it
+    assert main(["train", str(data / "nominal"), "--out", str(lib), "--anomalies", str(data / "failures"), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "'f0' has no anomaly kind" in err and "introspect label" in err and len(err.strip().splitlines()) == 1
+    assert main(["train", str(data / "nominal"), "--out", str(lib), *FAST]) == 0
+    assert "anomaly_kinds" not in json.loads((lib / "library.json").read_text())
+    for s in range(3):
+        assert main(["label", str(data / "failures" / f"f{s}"), "--kind", "jolt", "--onset", str(ONSET / RATE)]) == 0
+        assert read_trial(data / "failures" / f"f{s}").anomaly == {"kind": "jolt", "onset_s": ONSET / RATE}
+    capsys.readouterr()
+    assert main(["train", "--library", str(lib), "--anomalies", str(data / "failures"), "--quiet"]) == 0
+    assert "learned anomaly kind jolt from 3 trials, in insert" in capsys.readouterr().out
+    doc = json.loads((lib / "library.json").read_text())
+    entry = doc["anomaly_kinds"]["kinds"]["jolt"]["insert"]
+    assert (lib / entry["file"]).is_file() and entry["info"]["trials"] == 3
+    # once there, a kind is only retrained when asked
+    assert main(["train", "--library", str(lib), "--anomalies", str(data / "failures"), "--quiet"]) == 2
+    assert "already in the library" in capsys.readouterr().err
+    assert main(["train", "--library", str(lib), "--anomalies", str(data / "failures"), "--quiet",
+                 "--replace-kinds"]) == 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--kind", "jolt", "--onset", "99"], "outside the recording"),
+    (["--kind", "unknown", "--onset", "1"], "not 'unknown'"),
+])
+def test_label_refuses_bad_input_in_one_line(data, capsys, args, message):
+    assert main(["label", str(data / "failures" / "f0"), *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert read_trial(data / "failures" / "f0").anomaly is None
+
+
+def test_train_with_library_wants_anomalies_only(data, capsys):
+    assert main(["train", "--library", str(data / "nope"), str(data / "nominal")]) == 2
+    assert "--library adds anomaly kinds" in capsys.readouterr().err
