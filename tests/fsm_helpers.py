@@ -23,17 +23,16 @@ class Verdict:
     confidence: float
     loglik: dict
     threshold: float
-    kind: str | None = None
 
 
 @dataclass
 class FakeIntrospector:
     """Flags an anomaly in `skill` on the ticks listed in `anomalous_calls` (counting update calls
-    made in that skill since the trial began)."""
+    made in that skill since the trial began). It has no kind models: the plugin's events carry
+    no kind (learned kinds are tested with the real Introspector, test_executor_kinds.py)."""
 
     skill: str = "press"
     anomalous_calls: tuple = ()
-    kind: str | None = None
     resets: list = field(default_factory=list)
     rows: list = field(default_factory=list)
     calls: int = 0
@@ -47,8 +46,7 @@ class FakeIntrospector:
         if skill == self.skill:
             hit = self.calls in self.anomalous_calls
             self.calls += 1
-        return Verdict(hit, skill, 0.9, {skill: -1.0 if hit else 1.0, "other": -5.0}, 0.0,
-                       self.kind if hit else None)
+        return Verdict(hit, skill, 0.9, {skill: -1.0 if hit else 1.0, "other": -5.0}, 0.0)
 
 
 class RaisingPlugin(Plugin):

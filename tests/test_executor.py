@@ -51,32 +51,6 @@ def test_anomaly_runs_default_recovery_and_retries_the_skill(tmp_path):
     assert z.max() > trial.pose[rec.start, 2] + 0.004
 
 
-def test_custom_recovery_per_kind_sees_context_and_resumes_at_named_skill():
-    world, sensor, arm = fake_rig(start_pose=START)
-    registry = RecoveryRegistry()
-    seen = {}
-
-    @registry.register(kind="wedged")
-    def lift_and_restart(ctx):
-        seen.update(skill=ctx.skill.name, kind=ctx.kind, attempt=ctx.attempt,
-                    verdict=ctx.verdict, events=list(e["event"] for e in ctx.log.events),
-                    controller=ctx.controller, arm=ctx.arm)
-        goal = ctx.obs.state.pose.copy()
-        goal[2] += 0.004
-        yield from ctx.move_to(goal, speed=0.02)
-        return "approach"
-
-    intro = FakeIntrospector(skill="press", anomalous_calls=(5,), kind="wedged")
-    ctrl = HybridController()
-    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
-                    recoveries=registry, controller=ctrl)
-    assert res.outcome == "success"
-    assert [s[0] for s in res.skills] == ["approach", "press", "recovering", "approach", "press"]
-    assert seen["skill"] == "press" and seen["kind"] == "wedged" and seen["attempt"] == 1
-    assert seen["verdict"].anomaly and seen["controller"] is ctrl and seen["arm"] is arm
-    assert seen["events"] == ["done", "anomaly"]
-
-
 def test_retries_exhausted_fail_safe_with_arm_stopped():
     world, sensor, arm = fake_rig(start_pose=START)
     intro = FakeIntrospector(skill="press", anomalous_calls=tuple(range(0, 100000, 10)))

@@ -6,7 +6,8 @@ import pytest
 
 from controllers import HybridController
 from fsm import (Event, FixedRate, GuardedMove, IntrospectionPlugin, Observation, RecoveryRegistry,
-                 Task, back_off_and_retry, build_chart, to_dot, to_mermaid, write_diagram)
+                 Task, UNKNOWN_KIND, back_off_and_retry, build_chart, stop_safely, to_dot, to_mermaid,
+                 write_diagram)
 from fsm_helpers import FakeIntrospector, floor_task
 from fake_world import fake_rig
 
@@ -97,6 +98,27 @@ def test_recovery_registry_lookup_order():
     assert reg.lookup("mate", None) is back_off_and_retry
     with pytest.raises(TypeError):
         reg.add(3, skill="x")
+
+
+def test_an_unknown_kind_gets_only_the_unknown_policy():
+    reg = RecoveryRegistry()
+    reg.register(skill="insert")(lambda ctx: True)
+    # neither the default nor a recovery for the skill's other anomalies fits an unknown kind
+    assert reg.lookup("insert", UNKNOWN_KIND) is stop_safely
+    assert reg.lookup("mate", UNKNOWN_KIND) is stop_safely
+
+    @reg.register(kind=UNKNOWN_KIND)
+    def ask_an_operator(ctx): return False
+
+    @reg.register(skill="mate", kind=UNKNOWN_KIND)
+    def in_mate(ctx): return False
+
+    assert reg.lookup("insert", UNKNOWN_KIND) is ask_an_operator
+    assert reg.lookup("mate", UNKNOWN_KIND) is in_mate
+    custom = RecoveryRegistry(unknown=in_mate)
+    assert custom.lookup("approach", UNKNOWN_KIND) is in_mate
+    with pytest.raises(TypeError, match="unknown policy"):
+        RecoveryRegistry(unknown="stop")
 
 
 def test_introspection_plugin_resets_feeds_raw_rows_and_debounces():
