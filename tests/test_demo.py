@@ -6,10 +6,24 @@ from introspection.commands import demo
 
 
 def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
-    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2))
+    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2,
+                                                       kind_train=3, collisions=3))
     out, js = tmp_path / "demo", tmp_path / "demo.json"
-    assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1"]) == 0
+    assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1",
+                     "--holdout-kind", "slip"]) == 0
     summary = json.loads(js.read_text())
+    assert summary["settings"]["kinds_from"] == "learned" and summary["settings"]["holdout_kind"] == "slip"
+    kinds = json.loads((out / "library" / "library.json").read_text())["anomaly_kinds"]["kinds"]
+    assert "slip" not in kinds and {"misaligned", "wedged", "missing_part"} <= set(kinds)
+    assert sorted(p.parent.name for p in (out / "kinds").glob("*/*/trial.json")) == sorted(
+        ["misaligned"] * 3 + ["wedged"] * 3 + ["missing_part"] * 3 + ["collision"] * 3)
+    a = summary["anomalous"]
+    assert 0 <= a["kind_accuracy"] <= 1 and a["holdout"]["kind"] == "slip" and a["holdout"]["trials"] == 1
+    for kind, k in a["by_kind"].items():
+        assert sum(k["classified"].values()) == k["detected"]   # a detected anomaly's kind was decided
+    called = [r for r in summary["trials"] if r["called_kind"] is not None]
+    assert all(min(r["alarms_s"]) <= r["kind_decided_s"] and r["onset_s"] - 0.02 <= r["kind_decided_s"]
+               for r in called)
     assert summary["nominal"]["trials"] == 1 and summary["anomalous"]["trials"] == 5
     assert set(summary["nominal"]) >= {"trials", "completed", "false_alarms"}
     assert set(summary["anomalous"]) >= {"trials", "detected", "recovered", "by_kind"}
@@ -22,7 +36,7 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
         if row["kind"] in ("missing_part", "slip"):
             assert row["outcome"] == "failure"
     assert (out / "library" / "library.json").is_file()
-    assert {p.name for p in (out / "plots").iterdir()} >= {"loglik.png", "trial-nominal.png"}
+    assert {p.name for p in (out / "plots").iterdir()} >= {"loglik.png", "trial-nominal.png", "kind-confusion.png"}
 
 
 def test_demo_refuses_a_used_output_folder(tmp_path, capsys):

@@ -282,7 +282,10 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as more:
         warnings.simplefilter("always")
         for kind in kinds:
-            library.add_anomaly_kind(kind, labelled[kind], n_jobs=args.jobs)
+            try:
+                library.add_anomaly_kind(kind, labelled[kind], n_jobs=args.jobs)
+            except ValueError as exc:   # too few windows of it: its alarms will be of no known kind
+                warnings.warn(f"{exc}: not learned")
     for w in caught + more:
         print(f"warning: {w.message}", file=sys.stderr)
     library.save(out / "library")
