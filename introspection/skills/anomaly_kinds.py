@@ -74,18 +74,15 @@ class AnomalyKinds:
             raise ValueError(f"kind window: lead_s and hold_s must be finite and >= 0, got {lead_s!r}, {hold_s!r}")
         if not 0 < false_unknown_rate < 1:
             raise ValueError(f"false_unknown_rate must lie in (0, 1), got {false_unknown_rate!r}")
-        self.frame_rate_hz = float(frame_rate_hz)
-        self.lead_s, self.hold_s = float(lead_s), float(hold_s)
         if not k > 0:
             raise ValueError(f"kind threshold k must be positive, got {k!r}")
+        self.frame_rate_hz = float(frame_rate_hz)
+        self.lead_s, self.hold_s = float(lead_s), float(hold_s)
         self.false_unknown_rate, self.k = float(false_unknown_rate), float(k)
         self.lead = max(1, int(round(lead_s * self.frame_rate_hz)))  # the alarm frame included
         self.hold = int(round(hold_s * self.frame_rate_hz))
-        self.models: dict[str, dict[str, KindModel]] = {k: dict(v) for k, v in (models or {}).items()}
-
-    @property
-    def names(self) -> list[str]:
-        return list(self.models)
+        # kind -> skill -> model
+        self.models: dict[str, dict[str, KindModel]] = {n: dict(m) for n, m in (models or {}).items()}
 
     def window(self, rows: np.ndarray, alarm: int) -> np.ndarray:
         """The window of a segment's feature rows for an alarm at frame index `alarm`."""
