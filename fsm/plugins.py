@@ -14,13 +14,15 @@ EVENTS = ("anomaly", "failed")
 @dataclass(frozen=True)
 class Event:
     """A decision a plugin hands to the chart. kind: the anomaly kind if known (selects a
-    recovery registered for it); reason: free text for the log; verdict: the evidence."""
+    recovery registered for it); reason: free text for the log; verdict: the evidence; skill:
+    the skill the anomaly struck in, when known (it may have ended while the kind was decided)."""
 
     name: str
     kind: str | None = None
     reason: str = ""
     verdict: object = None
     source: str = ""
+    skill: str | None = None
 
     def __post_init__(self):
         if self.name not in EVENTS:
@@ -139,7 +141,7 @@ class IntrospectionPlugin(Plugin):
                       f"{v.threshold:.2f} (identified {v.identified})")
             if not self.learned_kinds:
                 self.alarms.append((obs.t, obs.t, None))
-                return Event("anomaly", verdict=v, source=self.name, reason=reason)
+                return Event("anomaly", verdict=v, source=self.name, reason=reason, skill=obs.skill)
             self._held = (obs.t, obs.skill, reason)
             now = self.introspector.mark_alarm()
             if now is not None:
@@ -151,7 +153,7 @@ class IntrospectionPlugin(Plugin):
         self._held = None
         self.alarms.append((t_alarm, obs.t, v.kind))
         top = max(v.kind_posterior.values()) if v.kind_posterior else float("nan")
-        return Event("anomaly", kind=v.kind, verdict=v, source=self.name,
+        return Event("anomaly", kind=v.kind, verdict=v, source=self.name, skill=skill,
                      reason=f"{reason}; kind {v.kind} (posterior {top:.2f}) decided "
                             f"{1e3 * (obs.t - t_alarm):.0f} ms after the alarm in {skill}")
 

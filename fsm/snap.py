@@ -22,7 +22,9 @@ unknown policy (stop, fail safe, logged why).
   approach again;
 - wedged: back off until the hooks are out of the slots (3 mm above the rim), go back to the start
   pose and approach, align and insert again (the jam does not recur);
-- collision: hold still until the wrench has settled, then resume the interrupted skill;
+- collision: hold still until the wrench has settled, then resume the interrupted skill (the one
+  the anomaly struck in, when the event names it: an impact can end a guarded approach early, as
+  a contact, before the anomaly's kind is decided);
 - missing_part, slip: not recoverable: give up (the trial fails safe, arm stopped).
 """
 from __future__ import annotations
@@ -182,7 +184,7 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, trave
     @reg.register(kind="collision")
     def settle_and_resume(ctx):
         yield from ctx.hold(settle_s)
-        return True
+        return getattr(ctx.event, "skill", None) or True
 
     for kind in UNRECOVERABLE:
         reg.add(lambda ctx: ctx.give_up(f"{ctx.kind} is not recoverable"), kind=kind)

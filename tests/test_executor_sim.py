@@ -76,3 +76,24 @@ def test_anomaly_without_a_kind_is_diagnosed_from_the_signals():
     assert world.assembled
     assert [s[0] for s in res.skills] == ["approach", "align", "insert", "recovering", "approach",
                                           "align", "insert", "mate"]
+
+
+@pytest.mark.parametrize("struck_in, resume", [("approach", "approach"), (None, True)])
+def test_a_collision_resumes_the_skill_it_struck_in(struck_in, resume):
+    """An impact can end a guarded approach early (as a contact) before its kind is decided: the
+    event then names the skill it struck in, and the collision recovery resumes that one."""
+    from types import SimpleNamespace
+
+    from fsm import Event, RecoveryContext
+
+    kit = SnapAssembly(detect=False)
+    fn = kit.recoveries.lookup("align", "collision")
+    obs = SimpleNamespace(t=0.0, state=SimpleNamespace(pose=np.zeros(6)))
+    ctx = RecoveryContext(None, None, None, kit.task.skill("align"),
+                          Event("anomaly", kind="collision", skill=struck_in), 1, None, obs)
+    gen = fn(ctx)
+    with pytest.raises(StopIteration) as stop:
+        for _ in range(1000):
+            next(gen)
+            obs.t += 0.005
+    assert stop.value.value == resume and obs.t >= 0.5
