@@ -166,6 +166,7 @@ def summarise(rows, ticks, segments, holdout: str | None = None) -> dict:
     kinds = demo_kinds.kind_figures(rows, ANOMALY_KINDS, holdout)
     for kind in ANOMALY_KINDS:
         by_kind[kind]["classified"] = kinds["classified"][kind]
+        by_kind[kind]["kind_decision_median_s"] = kinds["kind_decision_median_s_by_kind"][kind]
     recoverable = [r for r in anomalous if r["kind"] in RECOVERABLE]
     per_skill = {}
     for skill in SKILLS:
@@ -242,7 +243,9 @@ def print_summary(summary: dict) -> None:
         print(f"anomaly kinds ({summary['settings']['kinds_from']}): {100 * a['kind_accuracy']:.0f}% called right"
               + ("" if delay is None else f", decided a median {1e3 * delay:.0f} ms after the onset"))
         for kind, k in a["by_kind"].items():
-            print(f"  {kind:14s} called " + ", ".join(f"{c} {n}" for c, n in sorted(k["classified"].items())))
+            delay = k["kind_decision_median_s"]
+            print(f"  {kind:14s} called " + ", ".join(f"{c} {n}" for c, n in sorted(k["classified"].items()))
+                  + ("" if delay is None else f"; decided {1e3 * delay:.0f} ms after the onset (median)"))
     if "holdout" in a:
         h = a["holdout"]
         print(f"held-out kind {h['kind']}: {h['unknown']}/{h['trials']} called unknown, "

@@ -71,9 +71,12 @@ def kind_figures(rows, kinds, holdout: str | None) -> dict:
             c[r["called_kind"]] = c.get(r["called_kind"], 0) + 1
     known = [r for r in anomalous if r["kind"] != holdout]
     delays = [r["kind_decided_s"] - r["onset_s"] for r in anomalous if r["kind_decided_s"] is not None]
-    out = {"classified": classified,
+    by_kind_delay = {kind: _median([r["kind_decided_s"] - r["onset_s"] for r in anomalous
+                                    if r["kind"] == kind and r["kind_decided_s"] is not None])
+                     for kind in kinds}
+    out = {"classified": classified, "kind_decision_median_s_by_kind": by_kind_delay,
            "kind_accuracy": float(np.mean([r["called_kind"] == r["kind"] for r in known])) if known else None,
-           "kind_decision_median_s": float(np.median(delays)) if delays else None}
+           "kind_decision_median_s": _median(delays)}
     if holdout is not None:
         held = [r for r in anomalous if r["kind"] == holdout]
         out["holdout"] = {"kind": holdout, "trials": len(held),
@@ -81,6 +84,10 @@ def kind_figures(rows, kinds, holdout: str | None) -> dict:
                           "unknown_stopped_safe": sum(r["called_kind"] == UNKNOWN and r["outcome"] == "failure"
                                                       for r in held)}
     return out
+
+
+def _median(values):
+    return float(np.median(values)) if values else None
 
 
 def plot_confusion(path: Path, classified: dict, title: str) -> Path:
