@@ -63,33 +63,37 @@ def test_a_kind_never_trained_is_called_unknown(library):
         assert decision.posterior[UNKNOWN] == max(decision.posterior.values())
 
 
-def test_kind_models_are_per_skill_and_calibrated_on_held_out_windows(library):
-    assert set(library.kinds.models) == {"jolt", "creep"}
-    for per_skill in library.kinds.models.values():
-        model = per_skill["insert"]
+def test_kind_models_are_per_skill_and_calibrated_on_pooled_held_out_windows(library):
+    from introspection.skills.anomaly_kinds import robust_centre_scale
+
+    kinds = library.kinds
+    assert set(kinds.models) == {"jolt", "creep"}
+    scores = []
+    for per_skill in kinds.models.values():
         assert set(per_skill) == {"insert"}
-        held = np.array(model.info["held_out_per_frame"])
-        # five held-out windows (leave-one-out) cannot give a 5% quantile: mean - k sd
-        assert len(held) == 5 and model.info["threshold_rule"] == "mean - 3 sd"
-        assert model.threshold <= held.mean() - 3 * held.std(ddof=1) + 1e-9
+        m = per_skill["insert"]
+        held = m.info["held_out_per_frame"]
+        assert len(held) == 5   # leave-one-out over the five labelled trials
+        assert (m.info["centre"], m.info["scale"]) == robust_centre_scale(held, m.info["noise"])
+        assert m.threshold == pytest.approx(m.info["centre"] - kinds.z * m.info["scale"])
+        for i, v in enumerate(held):
+            centre, scale = robust_centre_scale(held[:i] + held[i + 1:], m.info["noise"])
+            scores.append((centre - v) / scale)
+    # ten pooled scores cannot give a 5% quantile: z* is their largest (bounding the rate at 1/11),
+    # or the normal 95% quantile if that is larger
+    assert kinds.z == pytest.approx(max(max(scores), 1.6448536)) and kinds.bound == pytest.approx(1 / 11)
     # an alarm in a skill where no kind was met is of no known kind
     window = np.zeros((30, len(library.standardizer.mean)))
-    assert library.kinds.classify(window, "mate").kind == UNKNOWN
+    assert kinds.classify(window, "mate").kind == UNKNOWN
 
 
-def test_enough_held_out_windows_give_a_conformal_threshold():
-    from introspection.skills.anomaly_kinds import AnomalyKinds
+def test_robust_centre_and_scale_ignore_one_wild_window():
+    from introspection.skills.anomaly_kinds import robust_centre_scale
 
-    kinds = AnomalyKinds(50.0, false_unknown_rate=0.1)
-    values = np.linspace(-10.0, 8.0, 19)
-    threshold, rule = kinds._threshold(values, [30] * 19, 12)
-    # rank ceil(20 * 0.9) = 18 of the negated values: the second lowest value
-    assert rule == "conformal at 0.1" and threshold == pytest.approx(values[1])
-    threshold, rule = kinds._threshold(values[:5], [30] * 5, 12)
-    assert rule == "mean - 3 sd" and threshold == pytest.approx(values[:5].mean() - 3 * values[:5].std(ddof=1))
-    # a spread below the frames' own noise is floored at sqrt(d / 2n)
-    threshold, _ = kinds._threshold(np.full(4, 5.0), [30] * 4, 12)
-    assert threshold == pytest.approx(5.0 - 3 * np.sqrt(12 / 60))
+    centre, scale = robust_centre_scale([50.0, 51.0, 52.0, 53.0, 54.0, -1e5], 0.1)
+    assert centre == pytest.approx(51.5) and scale == pytest.approx(1.4826 * 1.5)
+    # a spread below the frames' own noise is floored at it
+    assert robust_centre_scale([5.0, 5.0, 5.0], 0.4) == (5.0, 0.4)
 
 
 def online_decision(lib, trial):
@@ -128,7 +132,8 @@ def test_the_online_introspector_decides_the_kind_as_offline(library):
 def test_save_and_load_keep_the_kinds(library, tmp_path):
     library.save(tmp_path / "lib")
     loaded = SkillLibrary.load(tmp_path / "lib")
-    assert (loaded.kinds.lead, loaded.kinds.hold) == (library.kinds.lead, library.kinds.hold)
+    assert (loaded.kinds.lead, loaded.kinds.hold, loaded.kinds.z) == (library.kinds.lead, library.kinds.hold,
+                                                                     library.kinds.z)
     trial = anomalous(30, "creep")
     a, _, _ = offline_call(library, trial)
     b, _, _ = offline_call(loaded, trial)

@@ -56,8 +56,12 @@ def run(args) -> int:
         for kind, trials in labelled.items():
             lib.add_anomaly_kind(kind, trials, n_jobs=args.jobs, replace=args.replace_kinds)
             print(f"learned anomaly kind {kind} from {len(trials)} trials, in "
-                  + ", ".join(f"{skill} (unknown below {m.threshold:.3g} per frame, {m.info['threshold_rule']})"
-                              for skill, m in lib.kinds.models[kind].items()))
+                  + ", ".join(lib.kinds.models[kind]))
+        if labelled:
+            print(f"unknown: below each kind model's centre - {lib.kinds.z:.3g} x its scale, calibrated on "
+                  "the held-out windows of all kinds: " + "; ".join(
+                      f"{kind} in {skill} below {m.threshold:.3g} per frame"
+                      for kind, per_skill in lib.kinds.models.items() for skill, m in per_skill.items()))
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     lib.save(out)

@@ -13,27 +13,35 @@ whatever raised the alarm (a frame score, or the overtime of a skill that meets 
 a missing part). Where the detector raised nothing at or after the labelled onset, the window is
 taken at the onset as if the alarm had come `consecutive` frames after it.
 
-"unknown": each kind model has a threshold on the per-frame log-likelihood of a window, calibrated
-on windows of its kind held out of leave-one-out models: split-conformally (as the skill threshold
-is, `skills.calibration`) at `false_unknown_rate` where there are enough held-out windows for that
-order statistic (1 / rate - 1: 19 at 5%), else, as the paper's skill threshold, their mean minus
-`k` standard deviations, the deviation no smaller than the spread that the frames' own noise gives
-a per-frame average under a perfect model, sqrt(d / (2 n)) for n frames of d features. (With a
-handful of windows the conformal rule would take the lowest of them, and a new window of the kind
-falls below that about once in n + 1 times.) A window whose best kind model scores it below that
-model's threshold is no known kind. The posterior over the known kinds plus "unknown" is the
-softmax of the kinds' window log-likelihoods and, for "unknown", the window's scored frame count
-times the best kind's threshold (the density at which a window stops being explained), under a
-uniform prior.
+"unknown": a window whose best kind model scores it below that model's threshold on the
+per-frame log-likelihood is no known kind. The thresholds are calibrated on windows held out of
+leave-one-out models, as the skill threshold is (`skills.calibration`): each model's held-out
+values give it a robust centre and scale (median; 1.4826 x the median absolute deviation, no
+smaller than the spread sqrt(d / 2n) that the frames' own noise gives a per-frame average of n
+frames of d features under a perfect model); each held-out value gets a score z against the
+centre and scale of its model's other held-out values (it is kept out of its own normaliser, as a
+new window is, and only where at least `POOLED_FROM` others make that normaliser: with two, one
+close pair makes any third value a wild score); the scores of every kind and skill are pooled, and their split-conformal
+threshold z* at `false_unknown_rate` (the largest score where there are too few), but never
+below the normal quantile of that rate (the least a window's own frame noise calls for), makes each
+model's threshold centre - z* scale. Pooled, since one kind in one skill has a handful of windows,
+too few for a quantile of its own, and the left tails are heavy (a window a model fits badly can
+score thousands of nats per frame below the rest): a mean and standard deviation follow such a
+window, a plain median and deviation ignore the tail. Adding a kind recalibrates all.
+The posterior over the known kinds plus "unknown" is the softmax of the kinds' window
+log-likelihoods and, for "unknown", the window's scored frame count times the best kind's
+threshold (the density at which a window stops being explained), under a uniform prior.
 """
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.stats import norm
 
 from introspection.evaluation.metrics import anomaly_score_curve
 from introspection.skills.calibration import conformal_threshold
@@ -45,6 +53,8 @@ UNKNOWN = "unknown"
 # labelled windows of a kind in a skill to learn it there: leave-one-out then gives at least two
 # held-out values, each from a model of two windows or more
 MIN_WINDOWS = 3
+# held-out values of a model needed beside each one for its score to join the pooled calibration
+POOLED_FROM = 4
 
 
 @dataclass
@@ -69,16 +79,16 @@ class AnomalyKinds:
     """The kind models of a library and the window they read (see the module docstring)."""
 
     def __init__(self, frame_rate_hz: float, lead_s: float = 0.05, hold_s: float = 0.15,
-                 false_unknown_rate: float = 0.05, k: float = 3.0, models: dict | None = None):
+                 false_unknown_rate: float = 0.05, models: dict | None = None):
         if not (lead_s >= 0 and hold_s >= 0 and math.isfinite(lead_s + hold_s)):
             raise ValueError(f"kind window: lead_s and hold_s must be finite and >= 0, got {lead_s!r}, {hold_s!r}")
         if not 0 < false_unknown_rate < 1:
             raise ValueError(f"false_unknown_rate must lie in (0, 1), got {false_unknown_rate!r}")
-        if not k > 0:
-            raise ValueError(f"kind threshold k must be positive, got {k!r}")
         self.frame_rate_hz = float(frame_rate_hz)
         self.lead_s, self.hold_s = float(lead_s), float(hold_s)
-        self.false_unknown_rate, self.k = float(false_unknown_rate), float(k)
+        self.false_unknown_rate = float(false_unknown_rate)
+        self.z = math.inf       # the pooled calibration's score threshold (see the module docstring)
+        self.bound = None       # the false-unknown rate it guarantees
         self.lead = max(1, int(round(lead_s * self.frame_rate_hz)))  # the alarm frame included
         self.hold = int(round(hold_s * self.frame_rate_hz))
         # kind -> skill -> model
@@ -95,11 +105,14 @@ class AnomalyKinds:
         window = np.asarray(window, dtype=float)
         mine = {name: per_skill[skill] for name, per_skill in self.models.items() if skill in per_skill}
         lls, per_frame = {}, {}
-        for name, m in mine.items():
-            scored = len(window) - m.scorer.order
-            if scored > 0:
-                lls[name] = float(m.scorer.cumulative(window)[-1])
-                per_frame[name] = lls[name] / scored
+        # one BLAS thread: the products are small, and in a control loop more threads only
+        # contend (a decision took 100 to 200 ms with two on a busy 2-core machine, 1.4 ms with one)
+        with _blas().limit(limits=1):
+            for name, m in mine.items():
+                scored = len(window) - m.scorer.order
+                if scored > 0:
+                    lls[name] = float(m.scorer.cumulative(window)[-1])
+                    per_frame[name] = lls[name] / scored
         posterior = dict.fromkeys(self.models, 0.0)
         if not lls:   # no kind known in this skill, or no frame to judge by
             return KindDecision(UNKNOWN, {**posterior, UNKNOWN: 1.0}, per_frame, len(window))
@@ -143,6 +156,7 @@ class AnomalyKinds:
                              "labelled windows; record and label more trials of it")
         self.models[name] = {skill: self._fit(library, name, skill, pairs, n_jobs)
                              for skill, pairs in learned.items()}
+        self.calibrate()
         return self.models[name]
 
     def _fit(self, library, name: str, skill: str, pairs, n_jobs: int) -> KindModel:
@@ -161,39 +175,62 @@ class AnomalyKinds:
         results = Parallel(n_jobs=n_jobs)(delayed(run_fold)(library.config, settings, windows, held,
                                                             seed + f, floor)
                                           for f, held in enumerate([()] + folds))
-        held = [(float(c[-1]) / (len(windows[i]) - lag), len(windows[i]) - lag)
-                for _, _, curves in results[1:] for i, c in curves.items()]
-        threshold, rule = self._threshold([v for v, _ in held], [n for _, n in held], windows[0].shape[1])
-        return KindModel(results[0][0], threshold, {
+        held = [float(c[-1]) / (len(windows[i]) - lag) for _, _, curves in results[1:] for i, c in curves.items()]
+        noise = math.sqrt(windows[0].shape[1] / (2.0 * min(len(w) - lag for w in windows)))
+        centre, scale = robust_centre_scale(held, noise)
+        return KindModel(results[0][0], -math.inf, {
             "trials": len(windows), "windows_at_onset": sum(not a for _, a in pairs),
-            "held_out_per_frame": [v for v, _ in held], "threshold_rule": rule, **results[0][1]})
+            "held_out_per_frame": held, "noise": noise, "centre": centre, "scale": scale, **results[0][1]})
 
-    def _threshold(self, values, frames, dim: int) -> tuple[float, str]:
-        """The per-frame log-likelihood threshold from held-out values (see the module docstring)."""
-        values = np.asarray(values, dtype=float)
-        if len(values) + 1 >= 1.0 / self.false_unknown_rate:
-            threshold, _ = conformal_threshold(-values, self.false_unknown_rate)
-            return -threshold, f"conformal at {self.false_unknown_rate:g}"
-        noise = math.sqrt(dim / (2.0 * min(frames)))
-        spread = max(float(values.std(ddof=1)) if len(values) > 1 else 0.0, noise)
-        return float(values.mean()) - self.k * spread, f"mean - {self.k:g} sd"
+    def calibrate(self) -> None:
+        """Pool the held-out scores of every kind model, set z* and each model's threshold."""
+        scores = []
+        for per_skill in self.models.values():
+            for m in per_skill.values():
+                held = m.info["held_out_per_frame"]
+                if len(held) <= POOLED_FROM:
+                    continue
+                for i, v in enumerate(held):
+                    centre, scale = robust_centre_scale(held[:i] + held[i + 1:], m.info["noise"])
+                    scores.append((centre - v) / scale)
+        if scores:
+            self.z, self.bound = conformal_threshold(scores, self.false_unknown_rate)
+            self.z = max(self.z, float(norm.ppf(1.0 - self.false_unknown_rate)))
+        for per_skill in self.models.values():
+            for m in per_skill.values():
+                m.threshold = m.info["centre"] - self.z * m.info["scale"]
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self, files: dict[tuple[str, str], str]) -> dict:
         """The JSON entry; files[(kind, skill)] names each model's arrays file."""
         return {"lead_s": self.lead_s, "hold_s": self.hold_s, "false_unknown_rate": self.false_unknown_rate,
-                "k": self.k,
+                "z": self.z, "bound": self.bound,
                 "kinds": {n: {skill: {"file": files[(n, skill)], "threshold": m.threshold, "info": m.info}
                               for skill, m in per_skill.items()}
                           for n, per_skill in self.models.items()}}
 
     @classmethod
     def from_dict(cls, d: dict, frame_rate_hz: float, load_scorer) -> "AnomalyKinds":
-        kinds = cls(frame_rate_hz, d["lead_s"], d["hold_s"], d["false_unknown_rate"], d["k"])
+        kinds = cls(frame_rate_hz, d["lead_s"], d["hold_s"], d["false_unknown_rate"])
+        kinds.z, kinds.bound = float(d["z"]), d["bound"]
         for name, per_skill in d["kinds"].items():
             kinds.models[name] = {skill: KindModel(load_scorer(e["file"]), float(e["threshold"]), e.get("info", {}))
                                   for skill, e in per_skill.items()}
         return kinds
+
+
+@functools.cache
+def _blas():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()   # made once: it inspects the loaded libraries
+
+
+def robust_centre_scale(values, noise: float) -> tuple[float, float]:
+    """Median and 1.4826 x the median absolute deviation of `values`, the scale at least `noise`."""
+    v = np.asarray(values, dtype=float)
+    centre = float(np.median(v))
+    return centre, max(1.4826 * float(np.median(np.abs(v - centre))), noise)
 
 
 def alarm_frame(library, rows: np.ndarray, skill: str, first: int) -> int | None:
