@@ -23,7 +23,8 @@ centre and scale of its model's other held-out values (it is kept out of its own
 new window is, and only where at least `POOLED_FROM` others make that normaliser: with two, one
 close pair makes any third value a wild score); the scores of every kind and skill are pooled, and their split-conformal
 threshold z* at `false_unknown_rate` (the largest score where there are too few), but never
-below the normal quantile of that rate (the least a window's own frame noise calls for), makes each
+below the normal quantile of that rate (the least a window's own frame noise calls for; that
+quantile alone where no model has windows enough), makes each
 model's threshold centre - z* scale. Pooled, since one kind in one skill has a handful of windows,
 too few for a quantile of its own, and the left tails are heavy (a window a model fits badly can
 score thousands of nats per frame below the rest): a mean and standard deviation follow such a
@@ -193,9 +194,12 @@ class AnomalyKinds:
                 for i, v in enumerate(held):
                     centre, scale = robust_centre_scale(held[:i] + held[i + 1:], m.info["noise"])
                     scores.append((centre - v) / scale)
+        floor = float(norm.ppf(1.0 - self.false_unknown_rate))
         if scores:
-            self.z, self.bound = conformal_threshold(scores, self.false_unknown_rate)
-            self.z = max(self.z, float(norm.ppf(1.0 - self.false_unknown_rate)))
+            z, self.bound = conformal_threshold(scores, self.false_unknown_rate)
+            self.z = max(z, floor)
+        else:   # no model with windows enough to calibrate on: the noise's quantile alone
+            self.z, self.bound = floor, None
         for per_skill in self.models.values():
             for m in per_skill.values():
                 m.threshold = m.info["centre"] - self.z * m.info["scale"]
