@@ -15,7 +15,7 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     assert summary["settings"]["kinds_from"] == "learned" and summary["settings"]["holdout_kind"] == "slip"
     kinds = json.loads((out / "library" / "library.json").read_text())["anomaly_kinds"]["kinds"]
     assert "slip" not in kinds and {"misaligned", "wedged", "missing_part"} <= set(kinds)
-    assert sorted(p.parent.name for p in (out / "kinds").glob("*/*/trial.json")) == sorted(
+    assert sorted(p.parent.parent.name for p in (out / "kinds").glob("*/*/trial.json")) == sorted(
         ["misaligned"] * 3 + ["wedged"] * 3 + ["missing_part"] * 3 + ["collision"] * 3)
     a = summary["anomalous"]
     assert 0 <= a["kind_accuracy"] <= 1 and a["holdout"]["kind"] == "slip" and a["holdout"]["trials"] == 1
