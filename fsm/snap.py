@@ -21,13 +21,18 @@ down, rotates the pitch to 0 in contact, pushes until the snaps release (peak ab
 and holds the mating force. The rim height is taken from where the first approach of a trial
 starts (`rim_z`), so the task does not depend on absolute coordinates.
 
-Recoveries by kind (what the world needs; `diagnose` names the kind when the detector did not):
+Recoveries by kind (what the world needs). The kind comes with the anomaly event: from the learned
+kind models through the introspection plugin, or from the guard; `diagnose` names it only for an
+event that carries none (`--kinds-from guard`). An event of kind "unknown" gets the registry's
+unknown policy (stop, fail safe, logged why).
 - misaligned: the front snaps sat on the lead-in, off the slots: lift, go back to the start pose
   shifted by the contact height plus the slot clearance along the lateral contact force, and
   approach again;
 - wedged: back off until the hooks are out of the slots (3 mm above the rim), go back to the start
   pose and approach, align and insert again (the jam does not recur);
-- collision: hold still until the wrench has settled, then resume the interrupted skill;
+- collision: hold still until the wrench has settled, then resume the interrupted skill (the one
+  the anomaly struck in, when the event names it: an impact can end a guarded approach early, as
+  a contact, before the anomaly's kind is decided);
 - missing_part, slip: not recoverable: give up (the trial fails safe, arm stopped).
 """
 from __future__ import annotations
@@ -199,13 +204,15 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, trave
     @reg.register(kind="collision")
     def settle_and_resume(ctx):
         yield from ctx.hold(settle_s)
-        return True
+        return getattr(ctx.event, "skill", None) or True
 
     for kind in UNRECOVERABLE:
-        reg.add(lambda ctx: False, kind=kind)
+        reg.add(lambda ctx: ctx.give_up(f"{ctx.kind} is not recoverable"), kind=kind)
 
     def by_diagnosis(ctx):
-        return reg.lookup(ctx.skill.name, diagnose(ctx, guard))(ctx)
+        kind = diagnose(ctx, guard)
+        ctx.log.add(ctx.obs.t, "diagnosed", ctx.skill.name, kind=kind)
+        return reg.lookup(ctx.skill.name, kind)(ctx)
 
     reg.default = by_diagnosis
     return reg
