@@ -11,13 +11,12 @@ topic covers are left out (as the HIRO loader keeps the span both files cover).
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .trial import Segment, Trial, TrialError
+from .trial import Segment, Trial, TrialError, read_json
 
 EXTRA = "ros"
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
@@ -148,12 +147,7 @@ def read_segments_file(path) -> list[dict]:
     """A segments file: a JSON list (or {"segments": [...]}) of {"name", "start", "end"}, in
     seconds from the trial's first row."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise TrialError(f"{path}: no such segments file") from None
-    except json.JSONDecodeError as exc:
-        raise TrialError(f"{path}: not valid JSON ({exc})") from None
+    doc = read_json(path, "no such segments file")
     items = doc.get("segments") if isinstance(doc, dict) else doc
     if not isinstance(items, list) or not items:
         raise TrialError(f"{path}: expected a non-empty list of {{name, start, end}} segments")

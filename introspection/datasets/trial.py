@@ -1,6 +1,7 @@
 """The in-memory trial: signals at a fixed rate, skill segments, outcome, anomaly label, metadata."""
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -13,6 +14,16 @@ RECOVERY_SEGMENT = "recovering"
 
 class TrialError(ValueError):
     """A trial (folder, file or field) that cannot be read or is inconsistent."""
+
+
+def read_json(path: Path, missing: str = "file missing"):
+    """A JSON file's document; a missing or broken file is a TrialError naming it."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TrialError(f"{path}: {missing}") from None
+    except json.JSONDecodeError as exc:
+        raise TrialError(f"{path}: not valid JSON ({exc})") from None
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ import numpy as np
 
 from atomic_io import write_text
 
-from .trial import OUTCOMES, Segment, Trial, TrialError
+from .trial import OUTCOMES, Segment, Trial, TrialError, read_json
 
 FORMAT = "introspection-trial/1"
 TRIAL_JSON = "trial.json"
@@ -288,12 +288,7 @@ def read_trial(path) -> Trial:
     path = Path(path)
     folder = path.parent if path.name == TRIAL_JSON else path
     jpath = folder / TRIAL_JSON
-    try:
-        doc = json.loads(jpath.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise TrialError(f"{jpath}: file missing") from None
-    except json.JSONDecodeError as exc:
-        raise TrialError(f"{jpath}: not valid JSON ({exc})") from None
+    doc = read_json(jpath)
     if not isinstance(doc, dict):
         raise TrialError(f"{jpath}: expected a JSON object")
     fmt = _field(doc, "format", jpath, str)
