@@ -65,7 +65,9 @@ class Plan:
     collisions: int = 20        # ... but of collisions, which strike in any skill
 
 
-PLANS = {"default": Plan(train=30, nominal=20, per_kind=4, sweeps=300, folds=4),
+# 40 training trials: at a 5% false-alarm rate the conformal threshold is the largest held-out
+# statistic below 39 calibration trials, the second largest from 39 on
+PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
          "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6, collisions=12)}
 
 
