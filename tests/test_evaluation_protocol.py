@@ -97,7 +97,8 @@ def test_crossval_parallel_equals_serial_and_holds_every_trial_out(trials, anoma
     kw = dict(folds=2, configs=["shdp-var1-wrench", "hmm-wrench"], settings=SETTINGS, progress=False)
     serial = crossval(trials, anomalous, n_jobs=1, **kw)
     parallel = crossval(trials, anomalous, n_jobs=2, **kw)
-    serial.pop("seconds"), parallel.pop("seconds")
+    for timing in ("seconds", "wall_seconds"):
+        serial.pop(timing), parallel.pop(timing)
     assert serial == parallel
     assert sorted(n for f in serial["folds"] for n in f) == sorted(t.name for t in trials)
     # anomalous trials dealt round robin, each scored once

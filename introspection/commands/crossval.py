@@ -38,7 +38,7 @@ def run(args) -> int:
     nominal = load_all(args.data, args)
     anomalous = load_all(args.anomalous, args, "--anomalous") if args.anomalous else []
     run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
-                        progress=show_progress(args), skills=skills_from(args))
+                        progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler)
     write_json(args.json, run_.result)
     if args.plots:
         panels = {c: curve_panels(run_.first_fold_scored[c], run_.first_fold_expected[c]) for c in configs}

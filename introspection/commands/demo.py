@@ -32,6 +32,7 @@ from tqdm import tqdm
 from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.trial_options import add_scheduler_option
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -68,6 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
                         help="share of nominal trials the calibrated threshold may flag (default 0.05)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
+    add_scheduler_option(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -238,7 +240,7 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
-                                     progress=_progress(args))
+                                     progress=_progress(args), scheduler=args.scheduler)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     library.save(out / "library")

@@ -28,7 +28,7 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         lib = SkillLibrary.train(trials, args.config, settings, skills=skills_from(args), n_jobs=args.jobs,
-                                 progress=show_progress(args))
+                                 progress=show_progress(args), scheduler=args.scheduler)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     lib.save(args.out)

@@ -49,6 +49,14 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
+    add_scheduler_option(parser)
+
+
+def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the training jobs on the Dask scheduler at ADDRESS (tcp://HOST:PORT; "
+                             "needs the cluster extra, workers with this project installed), not in "
+                             "--jobs local processes; the same results")
 
 
 def settings_from(args) -> TrainingSettings:

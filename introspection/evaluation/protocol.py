@@ -20,8 +20,10 @@
   anomalous trial, in name order, is scored by the library of fold j mod k), so each is scored once
   by a library of the same training size as the nominal trials'.
 
-(configuration, fold) jobs run in parallel with joblib; each job's seed is fixed by the settings'
-seed and the fold number, so a parallel run equals a serial one.
+The chains of every (configuration, fold) library, then the scoring of every fold, run as
+independent jobs (`introspection.parallel`: local processes or a Dask cluster); each chain's seed
+is fixed by the settings' seed, the fold, the skill and the inner fold, so a parallel or cluster
+run equals a serial one.
 """
 from __future__ import annotations
 
@@ -33,11 +35,9 @@ from dataclasses import dataclass, field, replace
 from typing import Iterable, Sequence
 
 import numpy as np
-from joblib import Parallel, delayed
-from threadpoolctl import threadpool_limits
-from tqdm import tqdm
 
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
+from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
 from introspection.skills.library import NOT_SKILLS, SkillLibrary
@@ -171,22 +171,15 @@ def fold_settings(settings: TrainingSettings, fold: int) -> TrainingSettings:
     return replace(settings, seed=int(seed))
 
 
-def _fold_job(config: str, fold: int, train, held, anomalous, settings, skills):
-    start = time.perf_counter()
-    # one BLAS and OpenMP thread in every job, as joblib's workers have: otherwise a serial run's
-    # EM (hmmlearn, k-means start) sums in another order and differs from a parallel run's in the
-    # last bits. threadpoolctl limits only loaded libraries, hence the import first.
-    import hmmlearn.hmm  # noqa: F401
-    with threadpool_limits(limits=1), warnings.catch_warnings():
-        # a fold's calibration bound is reported in the JSON, not warned about fold by fold
-        warnings.simplefilter("ignore")
-        lib = SkillLibrary.train(train, config, fold_settings(settings, fold), skills=skills, progress=False)
-        scored = score_trials(lib, held, anomalous)
+def _score_job(lib: SkillLibrary, held, anomalous):
+    """The held-out trials' results under one fold's library, with its operating point and
+    expected curves."""
+    scored = score_trials(lib, held, anomalous)
     expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
     cal = lib.calibration
     scored.calibration = {"scheme": cal.scheme, "threshold": cal.threshold, "bound": cal.bound,
                           "n_trials": cal.n_trials}
-    return scored, expected, list(lib.skills), lib.rate_hz / lib.q, time.perf_counter() - start
+    return scored, expected
 
 
 @dataclass
@@ -203,16 +196,21 @@ class CrossvalRun:
 
 def crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
              settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
-             skills: Sequence[str] | None = None) -> dict:
+             skills: Sequence[str] | None = None, scheduler: str | None = None) -> dict:
     """The crossval JSON: ``{"configs": {name: evaluate JSON}, "folds", "anomalous_folds",
-    "settings", "seconds"}``; see the module docstring."""
-    return run_crossval(trials, anomalous, folds, configs, settings, n_jobs, progress, skills).result
+    "settings", "seconds" (per configuration, the chains' fitting time summed), "wall_seconds"}``;
+    see the module docstring."""
+    return run_crossval(trials, anomalous, folds, configs, settings, n_jobs, progress, skills,
+                        scheduler).result
 
 
 def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
                  settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
-                 skills: Sequence[str] | None = None) -> CrossvalRun:
-    """``crossval`` keeping the curves and the first fold's expected curves for plots."""
+                 skills: Sequence[str] | None = None, scheduler: str | None = None) -> CrossvalRun:
+    """``crossval`` keeping the curves and the first fold's expected curves for plots.
+
+    Two rounds of jobs, in `n_jobs` local processes or on the Dask scheduler at `scheduler`: every
+    chain of every (configuration, fold) library, then the scoring of each fold's held-out trials."""
     trials, anomalous = list(trials), sorted(anomalous, key=lambda t: t.name)
     settings = settings or TrainingSettings()
     configs = list(dict.fromkeys(configs))
@@ -224,26 +222,39 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
     k = len(plan)
     names = list(skills) if skills else list(dict.fromkeys(
         s.name for t in trials for s in t.skills if s.name not in NOT_SKILLS))
-    jobs = []
-    for c in configs:
-        for f, held in enumerate(plan):
-            held_set = set(held.tolist())
-            jobs.append((c, f, [t for i, t in enumerate(trials) if i not in held_set],
-                         [trials[i] for i in held], anomalous[f::k]))
+    folds_ = [(c, f, held) for c in configs for f, held in enumerate(plan)]
     show = os.isatty(2) if progress is None else progress
-    tasks = (delayed(_fold_job)(c, f, train, held, anom, settings, names)
-             for c, f, train, held, anom in jobs)
-    results = list(tqdm(Parallel(n_jobs=n_jobs, return_as="generator")(tasks), total=len(jobs),
-                        desc="crossval", unit="fold", disable=not show))
+    start = time.perf_counter()
+    libraries, chain_jobs = [], []
+    for c, f, held in folds_:
+        held_set = set(held.tolist())
+        train = [t for i, t in enumerate(trials) if i not in held_set]
+        lib, chains = SkillLibrary.plan_training(train, c, fold_settings(settings, f), skills=names)
+        libraries.append((lib, chains, len(chain_jobs)))
+        chain_jobs += chains.jobs
+    chain_results = run_jobs(chain_jobs, n_jobs, scheduler, show, "crossval chains")
+    with warnings.catch_warnings():
+        # a fold's calibration bound is reported in the JSON, not warned about fold by fold
+        warnings.simplefilter("ignore")
+        for lib, chains, first in libraries:
+            lib.finish_training(chains, chain_results[first:first + len(chains.jobs)])
+    score_jobs = [(_score_job, (lib, [trials[i] for i in held], anomalous[f::k]))
+                  for (lib, _, _), (_, f, held) in zip(libraries, folds_)]
+    results = run_jobs(score_jobs, n_jobs, scheduler, show, "crossval scoring")
+    elapsed = time.perf_counter() - start
+    fit_seconds = {c: 0.0 for c in configs}
+    for (_, chains, first), (c, _, _) in zip(libraries, folds_):
+        fit_seconds[c] += sum(r[1]["seconds"] for r in chain_results[first:first + len(chains.jobs)])
     out = {"configs": {}, "folds": [[trials[i].name for i in held] for held in plan],
            "anomalous_folds": [[t.name for t in anomalous[f::k]] for f in range(k)],
            "settings": settings.to_dict(), "seconds": {}}
     scored_all, first_expected, first_scored, rate = {}, {}, {}, None
     for c in configs:
-        total, secs, calibrations = Scored(), 0.0, []
-        for (jc, f, *_), (scored, expected, lib_skills, rate, sec) in zip(jobs, results):
+        total, calibrations = Scored(), []
+        for (lib, _, _), (jc, f, _), (scored, expected) in zip(libraries, folds_, results):
             if jc != c:
                 continue
+            lib_skills, rate = list(lib.skills), lib.rate_hz / lib.q
             if f == 0:
                 first_expected[c], first_scored[c] = expected, scored
             total.identifications += scored.identifications
@@ -259,9 +270,9 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
             total.skipped_segments += scored.skipped_segments
             total.no_pose_segments += scored.no_pose_segments
             total.unscored_trials += scored.unscored_trials
-            secs += sec
         scored_all[c] = total
         out["configs"][c] = result_json(total, lib_skills)
         out["configs"][c]["calibration"] = calibrations
-        out["seconds"][c] = round(secs, 1)
+        out["seconds"][c] = round(fit_seconds[c], 1)
+    out["wall_seconds"] = round(elapsed, 1)
     return CrossvalRun(out, scored_all, first_expected, first_scored, rate)

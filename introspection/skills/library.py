@@ -10,11 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from joblib import Parallel, delayed
-from tqdm import tqdm
 
 from introspection.evaluation.metrics import ExpectedCurve
 from introspection.features import Standardizer
+from introspection.parallel import Job, run_jobs
 from introspection.skills.calibration import Calibration
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
 from introspection.skills.scorer import SkillScorer
@@ -25,6 +24,18 @@ from introspection.skills.training import (calibration_scores, expected_from, fe
 FORMAT = "introspection-skill-library/1"
 # segments a recording names that are no skill: the executor's recovery phase
 NOT_SKILLS = ("recovering",)
+
+
+@dataclass
+class ChainPlan:
+    """The chains a library's training runs: per skill the final chain and its inner-fold chains
+    as (skill, held-out segment indices, seed), and the jobs that run them."""
+
+    segments: dict[str, list[np.ndarray]]   # standardised, per skill
+    owners: dict[str, list[int]]            # per skill, the trial index of each segment
+    trial_names: list[str]
+    chains: list[tuple[str, tuple[int, ...], int]]
+    jobs: list[Job]
 
 
 @dataclass
@@ -131,8 +142,19 @@ class SkillLibrary:
     # ------------------------------------------------------------------ training
     @classmethod
     def train(cls, trials, config: str = "shdp-var2-wrench-pose", settings: TrainingSettings | None = None,
-              skills=None, n_jobs: int = 1, progress: bool | None = None) -> "SkillLibrary":
-        """Train one model per skill on the skill segments of nominal `trials`."""
+              skills=None, n_jobs: int = 1, progress: bool | None = None,
+              scheduler: str | None = None) -> "SkillLibrary":
+        """Train one model per skill on the skill segments of nominal `trials`; the chains run in
+        `n_jobs` local processes or on the Dask scheduler at `scheduler` (same results)."""
+        lib, plan = cls.plan_training(trials, config, settings, skills)
+        lib.finish_training(plan, lib._run(plan, n_jobs, scheduler, progress))
+        return lib
+
+    @classmethod
+    def plan_training(cls, trials, config: str = "shdp-var2-wrench-pose",
+                      settings: TrainingSettings | None = None, skills=None) -> tuple["SkillLibrary", "ChainPlan"]:
+        """The library before its chains (features, standardisation, noise floor) and the chains
+        to run: `finish_training(plan, run_jobs(plan.jobs))` completes it."""
         trials = list(trials)
         if not trials:
             raise ValueError("no trials to train on")
@@ -150,11 +172,10 @@ class SkillLibrary:
         every = [y for segs in raw.values() for y in segs]
         lib.standardizer = Standardizer.fit(every)
         lib.noise_floor = settings.noise_floor * feature_noise(every) / lib.standardizer.std
-        lib._train(raw, owners, _trial_names(trials), n_jobs, progress)
-        return lib
+        return lib, lib._plan(raw, owners, _trial_names(trials))
 
     def add_skill(self, name: str, trials, n_jobs: int = 1, progress: bool | None = None,
-                  replace: bool = False) -> None:
+                  replace: bool = False, scheduler: str | None = None) -> None:
         """Train a model for a new skill with the library's features, leaving the others as they
         are; its held-out trials join the calibration of the threshold."""
         if name in self.skills and not replace:
@@ -164,33 +185,41 @@ class SkillLibrary:
         segs = self.raw_segments(trials, name, owners)
         if not segs:
             raise ValueError(f"no usable segment of skill {name!r} in the trials given")
-        self._train({name: segs}, {name: owners}, _trial_names(trials), n_jobs, progress)
+        plan = self._plan({name: segs}, {name: owners}, _trial_names(trials))
+        self.finish_training(plan, self._run(plan, n_jobs, scheduler, progress))
 
-    def _train(self, raw: dict[str, list[np.ndarray]], owners: dict[str, list[int]],
-               trial_names: list[str], n_jobs: int, progress) -> None:
+    def _plan(self, raw: dict[str, list[np.ndarray]], owners: dict[str, list[int]],
+              trial_names: list[str]) -> "ChainPlan":
         """Per skill, the final chain on every segment and one chain per inner fold of the
         trials (the same folds for every skill, so each held-out trial has a held-out curve of
-        each of its skills); then expected curves and the calibration."""
+        each of its skills)."""
         settings, base = self.settings, self.settings.seed
         floor = None if self.noise_floor is None or settings.noise_floor == 0 else self.noise_floor
         segments = {name: [self.standardizer.transform(y) for y in segs] for name, segs in raw.items()}
         trial_folds = fold_plan(len(trial_names), settings.folds, _seed(base, "", -1))
-        jobs = []
+        chains = []
         for name, segs in segments.items():
-            jobs.append((name, (), _seed(base, name, 0)))
+            chains.append((name, (), _seed(base, name, 0)))
             for f, held_trials in enumerate(trial_folds):
                 held = [i for i, owner in enumerate(owners[name]) if owner in set(held_trials.tolist())]
                 if held and len(held) < len(segs):
-                    jobs.append((name, held, _seed(base, name, f + 1)))
-        show = (os.isatty(2) if progress is None else progress)
-        tasks = (delayed(run_fold)(self.config, settings, segments[name], held, seed, floor)
-                 for name, held, seed in jobs)
-        results = Parallel(n_jobs=n_jobs, return_as="generator")(tasks)
-        results = list(tqdm(results, total=len(jobs), desc=f"training {self.config.name}",
-                            disable=not show, leave=False))
+                    chains.append((name, tuple(held), _seed(base, name, f + 1)))
+        jobs = [(run_fold, (self.config, settings, segments[name], held, seed, floor))
+                for name, held, seed in chains]
+        return ChainPlan(segments, owners, trial_names, chains, jobs)
+
+    def _run(self, plan: "ChainPlan", n_jobs: int, scheduler: str | None, progress) -> list:
+        show = os.isatty(2) if progress is None else progress
+        return run_jobs(plan.jobs, n_jobs, scheduler, show, f"training {self.config.name}")
+
+    def finish_training(self, plan: "ChainPlan", results: list) -> None:
+        """Scorers, expected curves and the calibration from the results of `plan.jobs`."""
+        settings, owners, trial_names = self.settings, plan.owners, plan.trial_names
+        if len(results) != len(plan.chains):
+            raise ValueError(f"finish_training: {len(results)} results for {len(plan.chains)} chains")
         scores = dict(self.calibration.scores)
-        for name, segs in segments.items():
-            mine = [r for (n, _, _), r in zip(jobs, results) if n == name]
+        for name, segs in plan.segments.items():
+            mine = [r for (n, _, _), r in zip(plan.chains, results) if n == name]
             # the final chain alone scores online: the very scorer the held-out curves of the
             # inner-fold chains (one chain each, the same settings) stand in for
             scorer, info, _ = mine[0]

@@ -1,0 +1,84 @@
+"""Running independent jobs: here, in a local process pool, or on a Dask distributed cluster.
+
+A job is a function and its arguments. Every job runs with one BLAS and OpenMP thread, wherever
+it runs, so that its result does not depend on where (hmmlearn's EM and k-means start sum in
+another order with more threads and differ in the last bits). Each job's randomness comes from a
+seed among its arguments, so a run on a cluster, in a pool or in this process gives the same
+results, returned in the order of the jobs.
+
+`scheduler` is the address of a running Dask scheduler (``tcp://host:8786``); its workers must have
+this project installed (``pip install -e '.[cluster]'``) and should run one thread each (the
+sampler holds the interpreter lock): ``dask worker ADDRESS --nthreads 1 --nworkers N``.
+"""
+from __future__ import annotations
+
+from concurrent.futures import CancelledError
+from typing import Callable, Sequence
+
+from joblib import Parallel, delayed
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
+
+Job = tuple[Callable, tuple]
+
+CONNECT_TIMEOUT_S = 10.0   # to reach the scheduler
+WORKER_TIMEOUT_S = 30.0    # for a first worker to join it
+
+
+class SchedulerError(ValueError):
+    """The Dask scheduler cannot be reached, has no workers, or was lost during the run."""
+
+
+def single_threaded(fn: Callable, *args):
+    """fn(*args) with one BLAS and OpenMP thread (threadpoolctl limits only the libraries loaded,
+    hence hmmlearn's, and so scikit-learn's OpenMP, first)."""
+    import hmmlearn.hmm  # noqa: F401
+    with threadpool_limits(limits=1):
+        return fn(*args)
+
+
+def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
+             progress: bool = False, desc: str = "jobs") -> list:
+    """The results of `jobs`, in their order: on the Dask scheduler at `scheduler` if given, else
+    in `n_jobs` local worker processes (1: in this process)."""
+    jobs = list(jobs)
+    if scheduler:
+        return _on_cluster(jobs, scheduler, progress, desc)
+    if int(n_jobs) != n_jobs or n_jobs < 1:
+        raise ValueError(f"jobs must be a whole number >= 1, not {n_jobs!r}")
+    tasks = (delayed(single_threaded)(fn, *args) for fn, args in jobs)
+    results = Parallel(n_jobs=int(n_jobs), return_as="generator")(tasks)
+    return list(tqdm(results, total=len(jobs), desc=desc, disable=not progress, leave=False))
+
+
+def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> list:
+    try:
+        from distributed import Client, KilledWorker, as_completed
+    except ImportError:
+        raise ValueError("--scheduler needs Dask's distributed scheduler: "
+                         "pip install 'introspection[cluster]'") from None
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+    except (OSError, ValueError) as exc:   # TimeoutError is an OSError
+        raise SchedulerError(f"Dask scheduler {address}: cannot connect ({_reason(exc)})") from None
+    with client:
+        try:
+            client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+        except (OSError, TimeoutError):
+            raise SchedulerError(f"Dask scheduler {address}: no worker joined within "
+                                 f"{WORKER_TIMEOUT_S:g} s") from None
+        futures = [client.submit(single_threaded, fn, *args, pure=False) for fn, args in jobs]
+        try:
+            with client.as_current(), tqdm(total=len(futures), desc=desc, disable=not progress,
+                                           leave=False) as bar:
+                for _ in as_completed(futures):
+                    bar.update()
+            return client.gather(futures)
+        except (OSError, CancelledError, KilledWorker) as exc:
+            raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
+                                 f"({_reason(exc)})") from None
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__

@@ -1,0 +1,104 @@
+"""Training and crossval on a Dask cluster of two local worker processes equal the serial runs;
+an unreachable scheduler, or one without workers, is one line and exit 2."""
+import json
+import socket
+
+import numpy as np
+import pytest
+
+from introspection import SkillLibrary, TrainingSettings, parallel
+from introspection.cli import main
+from introspection.evaluation.protocol import crossval
+
+from skill_trials import SKILLS, make_trial
+from test_cli_evaluation import write
+
+distributed = pytest.importorskip("distributed", reason="the cluster extra (dask distributed) is not installed")
+
+SETTINGS = TrainingSettings(sweeps=20, folds=2, truncation=5, scoring_samples=2, model_rate_hz=50.0,
+                            hmm_states=3)
+FAST = ["--sweeps", "15", "--inner-folds", "2", "--truncation", "5", "--model-rate", "50", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def trials():
+    return [make_trial(seed, length=160) for seed in range(4)]
+
+
+def without_timings(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k not in ("seconds", "wall_seconds")}
+
+
+def test_library_trained_on_the_cluster_equals_the_serial_one(scheduler, trials):
+    serial = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False)
+    remote = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False, scheduler=scheduler)
+    for name in SKILLS:
+        np.testing.assert_array_equal(serial.skills[name].scorer.W, remote.skills[name].scorer.W)
+        np.testing.assert_array_equal(serial.skills[name].expected.mu, remote.skills[name].expected.mu)
+    assert serial.calibration == remote.calibration
+
+
+def test_crossval_on_the_cluster_equals_the_serial_run(scheduler, trials):
+    anomalous = [make_trial(100 + s, length=160, gain=3.0, name=f"anomalous-{s}") for s in range(2)]
+    kw = dict(folds=2, configs=["shdp-var1-wrench", "hmm-wrench"], settings=SETTINGS, progress=False)
+    serial = crossval(trials, anomalous, n_jobs=1, **kw)
+    remote = crossval(trials, anomalous, scheduler=scheduler, **kw)
+    assert without_timings(serial) == without_timings(remote)
+    assert serial["configs"]["shdp-var1-wrench"]["anomaly"]["n_anomalous"] == 2
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cluster-trials")
+    for s in range(3):
+        write(make_trial(s, length=150), root / f"n{s}")
+    return root
+
+
+def test_crossval_command_with_scheduler_writes_the_serial_json(scheduler, folders, tmp_path):
+    common = ["crossval", str(folders), "--folds", "3", "--configs", "shdp-hmm-wrench", *FAST]
+    assert main([*common, "--json", str(tmp_path / "serial.json"), "--jobs", "1"]) == 0
+    assert main([*common, "--json", str(tmp_path / "cluster.json"), "--scheduler", scheduler]) == 0
+    serial, remote = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("serial", "cluster"))
+    assert without_timings(serial) == without_timings(remote)
+
+
+def _one_line_error(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_nothing_behind_the_address_is_exit_2(folders, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT_S", 2.0)
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    for command in (["crossval", str(folders), "--folds", "3", "--configs", "shdp-hmm-wrench",
+                     "--json", str(tmp_path / "x.json")],
+                    ["train", str(folders), "--out", str(tmp_path / "lib")]):
+        err = _one_line_error(capsys, [*command, *FAST, "--scheduler", address])
+        assert address in err and "cannot connect" in err
+    assert not (tmp_path / "x.json").exists() and not (tmp_path / "lib").exists()
+    assert "cannot connect" in _one_line_error(capsys, ["train", str(folders), "--out", str(tmp_path / "l"),
+                                                        *FAST, "--scheduler", "not an address"])
+
+
+def test_a_scheduler_without_workers_is_exit_2(folders, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(parallel, "WORKER_TIMEOUT_S", 1.0)
+    with distributed.LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=None) as empty:
+        err = _one_line_error(capsys, ["train", str(folders), "--out", str(tmp_path / "lib"), *FAST,
+                                       "--scheduler", empty.scheduler_address])
+    assert "no worker" in err
