@@ -37,7 +37,7 @@ def median_sweep_ms(sequences, sweeps, seed=0):
     floor = []
     for _ in range(sweeps):
         t0 = time.perf_counter()
-        state.X32 @ state.Wt
+        state.X_lik @ state.Wt
         floor.append(time.perf_counter() - t0)
     return 1e3 * np.median(times), 1e3 * np.median(floor), state, X
 
@@ -55,8 +55,8 @@ def parts_ms(state, X, repeats=100):
             ts.append(time.perf_counter() - t0)
         out[name] = 1e3 * np.median(ts)
 
-    P = state.X32 @ state.Wt
-    timeit("likelihood product (float32)", lambda: state.X32 @ state.Wt)
+    P = state.X_lik @ state.Wt
+    timeit("likelihood product (float32)", lambda: state.X_lik @ state.Wt)
     timeit("row sums of squares", lambda: state_loglik(P, state.lognorm, state.d))
     ll = state_loglik(P, state.lognorm, state.d)
     u = rng.random(X.shape[0])

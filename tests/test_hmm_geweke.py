@@ -116,7 +116,7 @@ def state_from(model, prior, params, zs, seqs, rng):
 
 def set_data(st, model, seqs):
     st.X = np.ascontiguousarray(np.vstack([design(y[0], model.lag) for y in seqs]))
-    st.X32 = st.X.astype(np.float32)
+    st.X_lik = st.X.astype(st.dtype)
 
 
 def params_of(st):

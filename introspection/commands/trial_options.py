@@ -48,6 +48,9 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robust-expected", action="store_true",
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
+    parser.add_argument("--max-segment-seconds", type=float, default=d.max_segment_s, metavar="S",
+                        help="model at most the first S seconds of each training segment; held-out "
+                             f"curves and the threshold use them whole (0: all; default {d.max_segment_s:g})")
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
     add_scheduler_option(parser)
 
@@ -65,7 +68,7 @@ def settings_from(args) -> TrainingSettings:
                             robust_expected=args.robust_expected,
                             threshold="paper" if args.paper_threshold else "conformal",
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
-                            noise_floor=args.noise_floor)
+                            noise_floor=args.noise_floor, max_segment_s=args.max_segment_seconds)
 
 
 def skills_from(args) -> list[str] | None:

@@ -14,6 +14,7 @@ from introspection.hmm.kernels import ffbs, mniw_draws, scatter_by_state, state_
 from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
 
 EMISSIONS = ("ar", "gaussian")
+PRECISIONS = {"single": np.float32, "double": np.float64}
 _TINY = 1e-300
 _CONCENTRATION_ITERS = 3  # inner auxiliary-variable iterations per sweep
 
@@ -52,6 +53,10 @@ class StickyHDPHMM:
 
     Of `sweeps` Gibbs sweeps the first `burn_in` (half by default) are discarded and every `thin`-th
     of the rest is kept for posterior predictive scoring.
+
+    `precision`: of the frame likelihoods that steer the state sampler ("single", the default, or
+    "double"); sufficient statistics and scoring are in double precision either way
+    (`benchmarks/precision.py` compares the two).
     """
 
     def __init__(self, emission: str = "ar", order: int = 2, truncation: int = 20, seed=0, *,
@@ -59,7 +64,8 @@ class StickyHDPHMM:
                  rho: float | None = None, gamma_prior=(1.0, 0.01), alpha_kappa_prior=(1.0, 0.01),
                  rho_prior=(10.0, 1.0), K=10.0, M=None, nu0: float | None = None, S0=None,
                  S0_scale: float = 0.75, S0_source: str = "data", kappa0: float = 0.01, mu0=None,
-                 burn_in: int | None = None, thin: int = 10, progress: bool | None = None):
+                 burn_in: int | None = None, thin: int = 10, progress: bool | None = None,
+                 precision: str = "single"):
         if emission not in EMISSIONS:
             raise ValueError(f"emission must be one of {EMISSIONS}, not {emission!r}")
         if emission == "ar" and (int(order) != order or order < 1):
@@ -77,6 +83,9 @@ class StickyHDPHMM:
                 raise ValueError(f"{name} parameters must be positive, not {(a, b)!r}")
         if thin < 1:
             raise ValueError(f"thin must be >= 1, not {thin!r}")
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {tuple(PRECISIONS)}, not {precision!r}")
+        self.precision = precision
         self.emission = emission
         self.order = int(order) if emission == "ar" else 0
         self.truncation = int(truncation)
@@ -227,10 +236,10 @@ class _GibbsState:
         self.L = model.truncation
         self.d, self.m = prior.d, prior.m
         self.prior_block = np.ascontiguousarray(prior.block())
-        # The sweep's likelihood product runs in single precision: it only steers the state
-        # sampler, and whitened residuals of O(1) lose nothing that matters there. Sufficient
-        # statistics and scoring stay in double precision.
-        self.X32 = X.astype(np.float32)
+        # The sweep's likelihood product runs in the model's `precision` (single by default): it
+        # only steers the state sampler. Sufficient statistics and scoring stay in double precision.
+        self.dtype = PRECISIONS[model.precision]
+        self.X_lik = X.astype(self.dtype)
 
     @classmethod
     def initial(cls, model, rng, prior, X, offsets) -> "_GibbsState":
@@ -272,11 +281,11 @@ class _GibbsState:
         tril = rng.standard_normal((L, d, d))
         Z = rng.standard_normal((L, d, m))
         self.W, self.lognorm = mniw_draws(S, self.prior_block, m, chi2, tril, Z)
-        self.Wt = np.ascontiguousarray(self.W.reshape(L * d, m + d).T, dtype=np.float32)
+        self.Wt = np.ascontiguousarray(self.W.reshape(L * d, m + d).T, dtype=self.dtype)
 
     def sweep(self, rng) -> float:
         # 1. states, by forward filtering and backward sampling
-        ll = state_loglik(self.X32 @ self.Wt, self.lognorm, self.d)
+        ll = state_loglik(self.X_lik @ self.Wt, self.lognorm, self.d)
         self.z, n, n0, loglik = ffbs(ll, self.offsets, self.pi0, self.Pi, rng.random(self.X.shape[0]))
         # 7. emission parameters given the states
         self._draw_emissions(rng)

@@ -79,7 +79,11 @@ class TrainingSettings:
     row that raise an anomaly (the operating point the calibration is made for); noise_floor:
     every state's residual covariance is widened by (noise_floor x the recordings' own noise sd
     per feature)^2, so that differences below the sensor's noise and resolution are no outliers
-    (0: the sampler's covariances as they are).
+    (0: the sampler's covariances as they are); max_segment_s: the chains model at most the
+    first this many seconds of each training segment (0: all of it), while held-out curves,
+    expected curves and the calibration score the segments whole: HIRO 2016's mates hold a
+    steady contact for 31 to 112 s, 90% of the frames and of the training time, and the expected
+    curve's growth over such a hold is the held-out curves' own.
     """
 
     sweeps: int = 500
@@ -98,6 +102,7 @@ class TrainingSettings:
     false_alarm_rate: float = 0.05
     consecutive: int = 3
     noise_floor: float = 1.0
+    max_segment_s: float = 10.0
     seed: int = 0
 
     def __post_init__(self):
@@ -122,6 +127,8 @@ class TrainingSettings:
             raise ValueError(f"consecutive must be a whole number >= 1, not {self.consecutive!r}")
         if not self.noise_floor >= 0:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
+        if not self.max_segment_s >= 0:
+            raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -204,7 +204,9 @@ class SkillLibrary:
                 held = [i for i, owner in enumerate(owners[name]) if owner in set(held_trials.tolist())]
                 if held and len(held) < len(segs):
                     chains.append((name, tuple(held), _seed(base, name, f + 1)))
-        jobs = [(run_fold, (self.config, settings, segments[name], held, seed, floor))
+        cap = (max(int(round(settings.max_segment_s * self.rate_hz / self.q)), self.config.lag + 2)
+               if settings.max_segment_s else None)
+        jobs = [(run_fold, (self.config, settings, segments[name], held, seed, floor, cap))
                 for name, held, seed in chains]
         return ChainPlan(segments, owners, trial_names, chains, jobs)
 

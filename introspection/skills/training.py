@@ -66,10 +66,11 @@ def fold_plan(n: int, folds: int, seed: int) -> list[np.ndarray]:
     return np.array_split(np.random.default_rng(seed).permutation(n), min(folds, n))
 
 
-def run_fold(config, settings, segments, held, seed, noise_floor=None):
-    """Train on the segments not in `held`; return the scorer, its facts and the held-out curves."""
+def run_fold(config, settings, segments, held, seed, noise_floor=None, max_frames=None):
+    """Train on the segments not in `held`, on at most the first `max_frames` frames of each (None:
+    all); return the scorer, its facts and the curves of the whole held-out segments."""
     held = set(int(i) for i in held)
-    train = [y for i, y in enumerate(segments) if i not in held]
+    train = [y[:max_frames] for i, y in enumerate(segments) if i not in held]
     scorer, info = fit_scorer(config, settings, train, seed, noise_floor)
     return scorer, info, {i: scorer.cumulative(segments[i]) for i in sorted(held)}
 

@@ -1,0 +1,106 @@
+"""Single against double precision in the state sampler, on the synthetic reference problems.
+
+Each problem is a seeded switching VAR(2) (d = 12, 4 modes, 10 training sequences of 400 frames,
+`switching_var`) with 5 held-out sequences of the same modes. Per problem, chain seed and
+precision of the frame likelihoods that steer the state sampler, one fit; it prints
+
+- the segmentation error: the share of training frames whose final state, after the best
+  one-to-one matching of states to true modes, is not their true mode;
+- the held-out gap: the oracle's log-likelihood (true parameters and transitions, forward
+  algorithm) minus the model's posterior predictive one, in nats per modelled frame.
+
+and, for each measure, the mean over problems and chains per precision, the mean paired
+difference single - double (same problem, same chain seed) with its standard error, and the
+seed-to-seed noise: the standard deviation of the difference between two chain seeds of one
+precision on the same problem.
+
+    python benchmarks/precision.py [--problems 4] [--chains 2] [--sweeps 300]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.special import logsumexp
+
+from introspection import StickyHDPHMM
+from introspection.hmm.emissions import design
+from introspection.hmm.synthetic import switching_var
+
+TRAIN, HELD_OUT, ORDER, DWELL = 10, 5, 2, 60
+
+
+def segmentation_error(estimated, truth) -> float:
+    z, zt = np.concatenate(estimated), np.concatenate(truth)
+    C = np.zeros((z.max() + 1, zt.max() + 1))
+    np.add.at(C, (z, zt), 1)
+    rows, cols = linear_sum_assignment(-C)
+    return 1.0 - C[rows, cols].sum() / len(z)
+
+
+def oracle_log_likelihood(y, data) -> float:
+    """log p(y) under the generating model (uniform start, stay 1 - 1/DWELL, else a uniform
+    switch), the first ORDER frames conditioned on, as the model's."""
+    K = len(data.A)
+    X = design(y, ORDER)
+    psi, target = X[:, :-y.shape[1]], X[:, -y.shape[1]:]
+    ll = np.empty((len(X), K))
+    for k in range(K):
+        chol = np.linalg.cholesky(data.Sigma[k])
+        r = np.linalg.solve(chol, (target - psi @ data.A[k].T).T)
+        ll[:, k] = -0.5 * (r ** 2).sum(axis=0) - np.log(np.diag(chol)).sum() - 0.5 * y.shape[1] * np.log(2 * np.pi)
+    P = np.full((K, K), (1.0 / DWELL) / (K - 1))
+    np.fill_diagonal(P, 1.0 - 1.0 / DWELL)
+    log_alpha = ll[0] - np.log(K)
+    for t in range(1, len(ll)):
+        log_alpha = ll[t] + logsumexp(log_alpha[:, None] + np.log(P), axis=0)
+    return float(logsumexp(log_alpha))
+
+
+def run(problem: int, chain: int, precision: str, sweeps: int) -> tuple[float, float, float]:
+    data = switching_var(seed=problem, d=12, order=ORDER, n_modes=4, n_sequences=TRAIN + HELD_OUT,
+                         length=400, mean_dwell=DWELL)
+    train, held = data.sequences[:TRAIN], data.sequences[TRAIN:]
+    start = time.perf_counter()
+    model = StickyHDPHMM("ar", order=ORDER, truncation=20, seed=chain, progress=False,
+                         precision=precision).fit(train, sweeps=sweeps)
+    seconds = time.perf_counter() - start
+    error = segmentation_error(model.state_sequences_, data.states[:TRAIN])
+    gap = sum(oracle_log_likelihood(y, data) - model.log_likelihood(y) for y in held)
+    return error, gap / sum(len(y) - ORDER for y in held), seconds
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--problems", type=int, default=4, help="seeds of the synthetic problem")
+    parser.add_argument("--chains", type=int, default=2, help="sampler seeds per problem (>= 2)")
+    parser.add_argument("--sweeps", type=int, default=300)
+    args = parser.parse_args()
+    if args.chains < 2:
+        parser.error("--chains must be at least 2 (the seed-to-seed noise needs two)")
+    precisions = ("single", "double")
+    res = np.empty((2, args.problems, args.chains, 3))   # precision, problem, chain, measure
+    print(f"{args.problems} problems x {args.chains} chains, {args.sweeps} sweeps each")
+    print("problem chain precision  seg.error  held-out gap (nats/frame)  seconds")
+    for p in range(args.problems):
+        for c in range(args.chains):
+            for i, precision in enumerate(precisions):
+                res[i, p, c] = run(p, c, precision, args.sweeps)
+                print(f"{p:7d} {c:5d} {precision:9s}  {res[i, p, c, 0]:9.4f}  {res[i, p, c, 1]:25.4f}"
+                      f"  {res[i, p, c, 2]:7.1f}", flush=True)
+    for j, measure in enumerate(("segmentation error", "held-out gap (nats/frame)")):
+        single, double = res[0, ..., j], res[1, ..., j]
+        diff = (single - double).ravel()
+        # seed-to-seed: chain 0 against chain 1 of the same problem and precision, both precisions
+        noise = np.concatenate([(res[i, :, 0, j] - res[i, :, 1, j]) for i in range(2)])
+        print(f"{measure}: single {single.mean():.4f}, double {double.mean():.4f}; "
+              f"single - double {diff.mean():+.4f} +- {diff.std(ddof=1) / np.sqrt(len(diff)):.4f} (se); "
+              f"seed-to-seed sd of a difference {noise.std(ddof=1):.4f}")
+    print(f"median seconds per fit: single {np.median(res[0, ..., 2]):.1f}, "
+          f"double {np.median(res[1, ..., 2]):.1f} (same run, same load)")
+
+
+if __name__ == "__main__":
+    main()
