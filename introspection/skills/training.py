@@ -68,11 +68,14 @@ def fold_plan(n: int, folds: int, seed: int) -> list[np.ndarray]:
 
 def run_fold(config, settings, segments, held, seed, noise_floor=None, max_frames=None):
     """Train on the segments not in `held`, on at most the first `max_frames` frames of each (None:
-    all); return the scorer, its facts and the curves of the whole held-out segments."""
+    all); return the scorer, its facts (with the job's CPU time) and the curves of the whole
+    held-out segments."""
+    cpu = time.process_time()
     held = set(int(i) for i in held)
     train = [y[:max_frames] for i, y in enumerate(segments) if i not in held]
     scorer, info = fit_scorer(config, settings, train, seed, noise_floor)
-    return scorer, info, {i: scorer.cumulative(segments[i]) for i in sorted(held)}
+    curves = {i: scorer.cumulative(segments[i]) for i in sorted(held)}
+    return scorer, dict(info, cpu_seconds=round(time.process_time() - cpu, 3)), curves
 
 
 def feature_noise(raw_segments: list[np.ndarray]) -> np.ndarray:
