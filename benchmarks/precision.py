@@ -15,6 +15,12 @@ seed-to-seed noise: the standard deviation of the difference between two chain s
 precision on the same problem.
 
     python benchmarks/precision.py [--problems 4] [--chains 2] [--sweeps 300]
+
+With `--hiro FOLDER` (e.g. ../shared/data/hiro/success_2016) it compares the two on recordings
+instead: per skill, a model (shdp-var2-wrench-pose features, segments modelled up to the default
+10 s) on every trial but the last, per chain seed and precision; it prints the share of training
+frames whose final state differs between the precisions and the held-out log-likelihood of the
+last trial's segment, per frame, against the spread between chain seeds.
 """
 from __future__ import annotations
 
@@ -72,14 +78,43 @@ def run(problem: int, chain: int, precision: str, sweeps: int) -> tuple[float, f
     return error, gap / sum(len(y) - ORDER for y in held), seconds
 
 
+def hiro(folder, chains: int, sweeps: int) -> None:
+    import warnings
+
+    from introspection import SkillLibrary, TrainingSettings
+    from introspection.datasets import load_trials
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # the loader's notes on the recordings' known quirks
+        trials = load_trials(folder, skip_bad=True, min_skill_samples=2)
+    lib, plan = SkillLibrary.plan_training(trials, "shdp-var2-wrench-pose", TrainingSettings())
+    cap = int(TrainingSettings().max_segment_s * lib.rate_hz / lib.q)
+    print(f"{len(trials)} trials of {folder}, {chains} chains, {sweeps} sweeps; held out: the last trial")
+    for skill, segs in plan.segments.items():
+        train, held = [y[:cap] for y in segs[:-1]], segs[-1]
+        per = {}
+        for precision in ("single", "double"):
+            for c in range(chains):
+                m = StickyHDPHMM("ar", order=2, truncation=20, seed=c, progress=False,
+                                 precision=precision).fit(train, sweeps=sweeps)
+                per[precision, c] = (np.concatenate(m.state_sequences_), m.log_likelihood(held) / len(held))
+        moved = np.mean([np.mean(per["single", c][0] != per["double", c][0]) for c in range(chains)])
+        diff = [per["single", c][1] - per["double", c][1] for c in range(chains)]
+        seeds = [per[p, 0][1] - per[p, 1][1] for p in ("single", "double")]
+        print(f"  {skill:9s} frames whose state differs {moved:.4f}; held-out nats/frame single - double "
+              f"{np.mean(diff):+.4f} (chain 0 to 1: {np.mean(np.abs(seeds)):.4f})", flush=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problems", type=int, default=4, help="seeds of the synthetic problem")
     parser.add_argument("--chains", type=int, default=2, help="sampler seeds per problem (>= 2)")
     parser.add_argument("--sweeps", type=int, default=300)
+    parser.add_argument("--hiro", help="a folder of recordings: compare on them instead")
     args = parser.parse_args()
     if args.chains < 2:
         parser.error("--chains must be at least 2 (the seed-to-seed noise needs two)")
+    if args.hiro:
+        return hiro(args.hiro, args.chains, args.sweeps)
     precisions = ("single", "double")
     res = np.empty((2, args.problems, args.chains, 3))   # precision, problem, chain, measure
     print(f"{args.problems} problems x {args.chains} chains, {args.sweeps} sweeps each")
