@@ -1,5 +1,4 @@
 """The state sampler's likelihoods in single or double precision."""
-import numpy as np
 import pytest
 
 from introspection import StickyHDPHMM

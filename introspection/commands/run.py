@@ -16,15 +16,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from atomic_io import write_text
 from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
+from introspection.datasets import trial_recorder
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
 USER_ERRORS = (DriverError, FileExistsError)
@@ -109,9 +110,7 @@ def _open(args, rate_hz: float):
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=_plain) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_text(path, json.dumps(obj, indent=1, default=_plain) + "\n")
 
 
 def _plain(value):
@@ -144,7 +143,7 @@ def run(args) -> int:
         result = run_trial(sensor, arm, kit.task, plugins=plugins, recoveries=kit.recoveries,
                            controller=kit.controller(rate_hz), rate_hz=rate_hz,
                            scheduler=FixedRate(rate_hz) if args.realtime else None,
-                           recorder_path=args.record, max_duration_s=args.max_seconds,
+                           recorder=trial_recorder(args.record), max_duration_s=args.max_seconds,
                            read_timeout=0.5, ground_truth=truth,
                            meta={"source": "introspect run", "driver": args.driver,
                                  "seed": args.seed, "library": str(args.library or "")})

@@ -40,7 +40,8 @@ from introspection.evaluation.metrics import Identification, anomaly_score_curve
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
-from introspection.skills.library import NOT_SKILLS, SkillLibrary
+from introspection.datasets.trial import RECOVERY_SEGMENT
+from introspection.skills.library import SkillLibrary
 
 
 @dataclass
@@ -122,7 +123,8 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
 
 
 def result_json(scored: Scored, skills: Sequence[str]) -> dict:
-    """The evaluate JSON of DESIGN.md, with counts of what was skipped and the trial scores."""
+    """The evaluate JSON (docs/architecture.md, files on disk), with counts of what was skipped
+    and the trial scores."""
     have = scored.nominal_scores and scored.anomalous_scores
     out = summary(scored.identifications,
                   list(scored.nominal_scores.values()) if have else None,
@@ -221,7 +223,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
     plan = outer_folds(len(trials), folds, settings.seed)
     k = len(plan)
     names = list(skills) if skills else list(dict.fromkeys(
-        s.name for t in trials for s in t.skills if s.name not in NOT_SKILLS))
+        s.name for t in trials for s in t.skills if s.name != RECOVERY_SEGMENT))
     folds_ = [(c, f, held) for c in configs for f, held in enumerate(plan)]
     show = os.isatty(2) if progress is None else progress
     start = time.perf_counter()
