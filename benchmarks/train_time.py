@@ -6,10 +6,10 @@ per skill over its final and inner-fold chains: on a loaded machine the wall tim
 and the CPU time much less so), an estimate of the wall time on idle cores (the larger of the
 CPU time per worker and the longest chain, plus this process's own: features, expected curves,
 calibration) and the frames each final chain modelled.
-`--max-segment-seconds 0` models every segment whole (the training before that setting).
+`--max-segment-seconds S` models at most the first S seconds of each segment (default 0: whole).
 
     python benchmarks/train_time.py [--data FOLDER...] [--jobs 2] [--sweeps 500]
-        [--max-segment-seconds 10] [--config shdp-var2-wrench-pose] [--scheduler ADDRESS]
+        [--max-segment-seconds 0] [--config shdp-var2-wrench-pose] [--scheduler ADDRESS]
 
 (--data defaults to ../shared/data/hiro/success_2016 beside the checkout.)
 """

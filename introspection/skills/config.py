@@ -80,10 +80,11 @@ class TrainingSettings:
     every state's residual covariance is widened by (noise_floor x the recordings' own noise sd
     per feature)^2, so that differences below the sensor's noise and resolution are no outliers
     (0: the sampler's covariances as they are); max_segment_s: the chains model at most the
-    first this many seconds of each training segment (0: all of it), while held-out curves,
-    expected curves and the calibration score the segments whole: HIRO 2016's mates hold a
-    steady contact for 31 to 112 s, 90% of the frames and of the training time, and the expected
-    curve's growth over such a hold is the held-out curves' own.
+    first this many seconds of each training segment (0, the default: all of it), while held-out
+    curves, expected curves and the calibration score the segments whole: HIRO 2016's mates hold
+    a steady contact for 31 to 112 s, 90% of the frames and of the training time; a 10 s cap
+    trains that library on a sixth of the CPU time, but in a leave-one-out run one of the 7 mates,
+    whose late frames the capped mate model had not seen, was then identified as an insert.
     """
 
     sweeps: int = 500
@@ -102,7 +103,7 @@ class TrainingSettings:
     false_alarm_rate: float = 0.05
     consecutive: int = 3
     noise_floor: float = 1.0
-    max_segment_s: float = 10.0
+    max_segment_s: float = 0.0
     seed: int = 0
 
     def __post_init__(self):
