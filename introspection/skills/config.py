@@ -79,12 +79,15 @@ class TrainingSettings:
     row that raise an anomaly (the operating point the calibration is made for); noise_floor:
     every state's residual covariance is widened by (noise_floor x the recordings' own noise sd
     per feature)^2, so that differences below the sensor's noise and resolution are no outliers
-    (0: the sampler's covariances as they are); max_segment_s: the chains model at most the
-    first this many seconds of each training segment (0, the default: all of it), while held-out
-    curves, expected curves and the calibration score the segments whole: HIRO 2016's mates hold
-    a steady contact for 31 to 112 s, 90% of the frames and of the training time; a 10 s cap
-    trains that library on a sixth of the CPU time, but in a leave-one-out run one of the 7 mates,
-    whose late frames the capped mate model had not seen, was then identified as an insert.
+    (0: the sampler's covariances as they are); outlier_rate: the share eps of frames scored as
+    outliers, uniform over the standardised feature box (`SkillScorer`): one frame no state
+    explains costs a bounded number of nats (0: none, the paper's); max_segment_s: the chains
+    model at most the first this many seconds of each training segment (0, the default: all of
+    it), while held-out curves, expected curves and the calibration score the segments whole:
+    HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames and of the
+    training time; a 10 s cap trains that library on a sixth of the CPU time, but in a
+    leave-one-out run one of the 7 mates, whose late frames the capped mate model had not seen,
+    was then identified as an insert.
     """
 
     sweeps: int = 500
@@ -103,6 +106,7 @@ class TrainingSettings:
     false_alarm_rate: float = 0.05
     consecutive: int = 3
     noise_floor: float = 1.0
+    outlier_rate: float = 1e-3
     max_segment_s: float = 0.0
     seed: int = 0
 
@@ -126,6 +130,8 @@ class TrainingSettings:
             raise ValueError(f"false_alarm_rate must lie in (0, 1), not {self.false_alarm_rate!r}")
         if int(self.consecutive) != self.consecutive or self.consecutive < 1:
             raise ValueError(f"consecutive must be a whole number >= 1, not {self.consecutive!r}")
+        if not 0 <= self.outlier_rate < 1:
+            raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
         if not self.noise_floor >= 0:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
         if not self.max_segment_s >= 0:
