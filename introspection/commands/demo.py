@@ -40,7 +40,7 @@ from introspection.commands import demo_kinds
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.commands.telemetry_options import (add_telemetry_options, check_telemetry_options,
                                                      open_telemetry, with_telemetry)
-from introspection.commands.trial_options import warnings_on_stderr
+from introspection.commands.trial_options import add_scheduler_option, warnings_on_stderr
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -90,6 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="leave this kind out of training: its trials should be called unknown "
                              "and stop safe")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
+    add_scheduler_option(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     add_telemetry_options(parser, "also write trial.mcap into each test run's recording folder")
 
@@ -287,7 +288,7 @@ def run(args) -> int:
                                 consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate)
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
-                                     progress=_progress(args))
+                                     progress=_progress(args), scheduler=args.scheduler)
     kinds = [k for k in ANOMALY_KINDS if k != args.holdout_kind]
     _say(args, f"recording labelled anomalous trials of {', '.join(kinds)} and learning the kinds ...")
     task_s = min(len(t.t) for t in trials) / RATE_HZ

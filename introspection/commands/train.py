@@ -46,7 +46,7 @@ def run(args) -> int:
         if lib is None:
             trials = load_all(args.data, args)
             lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
-                                     n_jobs=args.jobs, progress=show_progress(args))
+                                     n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler)
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
             print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
                   f"({seconds:.1f} s of final-model fitting)")

@@ -55,7 +55,18 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robust-expected", action="store_true",
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
+    parser.add_argument("--max-segment-seconds", type=float, default=d.max_segment_s, metavar="S",
+                        help="model at most the first S seconds of each training segment; held-out "
+                             f"curves and the threshold use them whole (0: all; default {d.max_segment_s:g})")
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
+    add_scheduler_option(parser)
+
+
+def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the training jobs on the Dask scheduler at ADDRESS (tcp://HOST:PORT; "
+                             "needs the cluster extra, workers with this project installed), not in "
+                             "--jobs local processes; the same results")
 
 
 def settings_from(args) -> TrainingSettings:
@@ -65,7 +76,7 @@ def settings_from(args) -> TrainingSettings:
                             threshold="paper" if args.paper_threshold else "conformal",
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
                             noise_floor=args.noise_floor, outlier_rate=args.outlier_rate,
-                            window_s=args.window)
+                            window_s=args.window, max_segment_s=args.max_segment_seconds)
 
 
 def skills_from(args) -> list[str] | None:

@@ -85,7 +85,13 @@ class TrainingSettings:
     also taken on the log-likelihood of the last window_s seconds of frames against the held-out
     spread of such windows, so that a brief event late in a long skill (a collision) is not
     diluted by the spread the cumulative curve has grown over seconds (0: the cumulative score
-    alone, the paper's).
+    alone, the paper's); max_segment_s: the chains
+    model at most the first this many seconds of each training segment (0, the default: all of
+    it), while held-out curves, expected curves and the calibration score the segments whole:
+    HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames and of the
+    training time; a 10 s cap trains that library on a sixth of the CPU time, but in a
+    leave-one-out run one of the 7 mates, whose late frames the capped mate model had not seen,
+    was then identified as an insert.
     """
 
     sweeps: int = 500
@@ -106,6 +112,7 @@ class TrainingSettings:
     noise_floor: float = 1.0
     outlier_rate: float = 1e-3
     window_s: float = 0.1
+    max_segment_s: float = 0.0
     seed: int = 0
 
     def __post_init__(self):
@@ -134,6 +141,8 @@ class TrainingSettings:
             raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
         if not self.noise_floor >= 0:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
+        if not self.max_segment_s >= 0:
+            raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
