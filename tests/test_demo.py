@@ -1,4 +1,5 @@
-"""`introspect demo` end to end on a tiny plan: the schema of its JSON and its plots."""
+"""`introspect demo` end to end on a tiny plan: its figures on a fixed seed, the schema of its JSON
+and its plots."""
 import json
 
 from introspection import cli
@@ -29,7 +30,15 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     assert set(summary["anomalous"]) >= {"trials", "detected", "recovered", "by_kind"}
     for kind in ("misaligned", "wedged", "missing_part", "collision", "slip"):
         assert set(summary["anomalous"]["by_kind"][kind]) >= {"trials", "detected", "recovered"}
-    assert 0 <= summary["skill_accuracy"] <= 1
+    # the figures of this fixed seed and plan (a regression: each fails on a broken detector,
+    # identifier or kind model): no false alarm, every segment identified, the misaligned, wedged,
+    # missing part and slip trials detected (the tiny plan's 3 labelled collisions are too few to
+    # learn their kind, and its collision goes unnoticed), each learned kind called right
+    assert summary["nominal"]["false_alarms"] == 0 and summary["nominal"]["completed"] == 1
+    assert summary["skill_accuracy"] == 1.0
+    assert a["detected"] >= 4
+    for kind in ("misaligned", "wedged", "missing_part"):
+        assert a["by_kind"][kind]["classified"] == {kind: 1}, kind
     assert summary["tick_us"]["p50"] > 0 and summary["tick_us"]["p99"] >= summary["tick_us"]["p50"]
     # unrecoverable kinds never end as a success
     for row in summary["trials"]:
