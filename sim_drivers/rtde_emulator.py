@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 from drivers import rtde_protocol as rtde
 from drivers.ur_pose import pose_from_ur, pose_to_ur
+from sim_drivers.service_thread import ServiceThread
 
 FAULT_KINDS = ("protective-stop", "emergency-stop", "program-stopped", "connection-closed", "silence")
 PROTECTIVE_STOP, ROBOT_EMERGENCY_STOP = 3, 7
@@ -73,12 +74,14 @@ class RtdeFaultPlan:
             raise ValueError(f"RtdeFaultPlan.late_delay must be in (0, 10) s, got {self.late_delay!r}")
 
 
-class RtdeRobot:
+class RtdeRobot(ServiceThread):
     """Serves on `host` (loopback) and `port` (0: an ephemeral one, see `address`). `period`: the
     program's period (default: the output period, 1 / the client's frequency); it holds once the
     counter has not changed for more than `hold_periods` periods of the wall clock. `in_use`:
     input variables answered IN_USE (as when a fieldbus holds them); `not_found`: variables
     answered NOT_FOUND (as by an older controller)."""
+
+    name = "rtde robot"
 
     def __init__(self, arm, *, host: str = "127.0.0.1", port: int = 0, faults: RtdeFaultPlan | None = None,
                  step=None, external_program: bool = False, period: float | None = None,
@@ -126,33 +129,15 @@ class RtdeRobot:
         self._server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._server.bind((host, port))
         self._server.listen(1)
-        self._stop_event = threading.Event()
-        self._thread: threading.Thread | None = None
+        ServiceThread.__init__(self)
 
     @property
     def address(self) -> tuple[str, int]:
         return self._server.getsockname()
 
     # --- control -----------------------------------------------------------------------------
-    def start(self):
-        if self._thread is None:
-            self._stop_event.clear()
-            self._thread = threading.Thread(target=self._run, name="rtde robot", daemon=True)
-            self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop_event.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+    def _close(self) -> None:
         self._server.close()
-
-    def __enter__(self):
-        return self.start()
-
-    def __exit__(self, *exc):
-        self.stop()
 
     def inject(self, kind: str) -> None:
         """Apply fault `kind` at the next period."""

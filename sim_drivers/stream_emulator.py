@@ -3,16 +3,16 @@ wrench source, applies a FaultPlan, and between samples serves the host's reques
 from __future__ import annotations
 
 import abc
-import threading
 import time
 
 import numpy as np
 
 from sim_drivers.emulator_faults import FaultPlan
+from sim_drivers.service_thread import ServiceThread
 from sim_drivers.wrench_source import as_wrench_source
 
 
-class StreamEmulator(abc.ABC):
+class StreamEmulator(ServiceThread, abc.ABC):
     """Sample k has source time k * period. A late thread catches up by sending back to back, so
     every sample index is accounted for (sent, or withheld by a fault).
 
@@ -35,8 +35,7 @@ class StreamEmulator(abc.ABC):
         self.send_times: dict[int, float] | None = {} if log_times else None
         self._held = None
         self._next_due = 0.0
-        self._stop_event = threading.Event()
-        self._thread: threading.Thread | None = None
+        ServiceThread.__init__(self)
         self.error: BaseException | None = None
 
     # subclass hooks --------------------------------------------------------------------------
@@ -52,31 +51,6 @@ class StreamEmulator(abc.ABC):
     @abc.abstractmethod
     def _transmit(self, packets: list) -> None: ...
 
-    def _close(self) -> None:
-        """Release the transport after the thread ended."""
-
-    # control ---------------------------------------------------------------------------------
-
-    def start(self):
-        if self._thread is not None:
-            return self
-        self._stop_event.clear()
-        self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop_event.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
-        self._close()
-
-    def __enter__(self):
-        return self.start()
-
-    def __exit__(self, *exc):
-        self.stop()
 
     def set_silent(self, flag: bool) -> None:
         """Fall silent (send nothing, answer nothing) or resume; sample indices keep advancing."""
