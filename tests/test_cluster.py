@@ -36,39 +36,8 @@ def without_timings(result: dict) -> dict:
     return {k: v for k, v in result.items() if k not in ("seconds", "wall_seconds")}
 
 
-def test_library_trained_on_the_cluster_equals_the_serial_one(scheduler, trials):
-    serial = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False)
-    remote = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False, scheduler=scheduler)
-    for name in SKILLS:
-        np.testing.assert_array_equal(serial.skills[name].scorer.W, remote.skills[name].scorer.W)
-        np.testing.assert_array_equal(serial.skills[name].expected.mu, remote.skills[name].expected.mu)
-    assert serial.calibration == remote.calibration
-
-
-def test_crossval_on_the_cluster_equals_the_serial_run(scheduler, trials):
-    anomalous = [make_trial(100 + s, length=160, gain=3.0, name=f"anomalous-{s}") for s in range(2)]
-    kw = dict(folds=2, configs=["shdp-var1-wrench", "hmm-wrench"], settings=SETTINGS, progress=False)
-    serial = crossval(trials, anomalous, n_jobs=1, **kw)
-    remote = crossval(trials, anomalous, scheduler=scheduler, **kw)
-    assert without_timings(serial) == without_timings(remote)
-    assert serial["configs"]["shdp-var1-wrench"]["anomaly"]["n_anomalous"] == 2
-
-
-@pytest.fixture(scope="module")
-def folders(tmp_path_factory):
-    root = tmp_path_factory.mktemp("cluster-trials")
-    for s in range(3):
-        write(make_trial(s, length=150), root / f"n{s}")
-    return root
-
-
-def test_crossval_command_with_scheduler_writes_the_serial_json(scheduler, folders, tmp_path):
-    common = ["crossval", str(folders), "--folds", "3", "--configs", "shdp-hmm-wrench", *FAST]
-    assert main([*common, "--json", str(tmp_path / "serial.json"), "--jobs", "1"]) == 0
-    assert main([*common, "--json", str(tmp_path / "cluster.json"), "--scheduler", scheduler]) == 0
-    serial, remote = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("serial", "cluster"))
-    assert without_timings(serial) == without_timings(remote)
-
+# the error tests first, before the module's cluster starts (it lives to the module's end): with it
+# running, the workerless cluster's IO loop twice failed to start within distributed's 10 s
 
 def _one_line_error(capsys, argv) -> str:
     assert main(argv) == 2
@@ -102,3 +71,38 @@ def test_a_scheduler_without_workers_is_exit_2(folders, tmp_path, capsys, monkey
         err = _one_line_error(capsys, ["train", str(folders), "--out", str(tmp_path / "lib"), *FAST,
                                        "--scheduler", empty.scheduler_address])
     assert "no worker" in err
+
+
+
+def test_library_trained_on_the_cluster_equals_the_serial_one(scheduler, trials):
+    serial = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False)
+    remote = SkillLibrary.train(trials[:3], "shdp-var1-wrench", SETTINGS, progress=False, scheduler=scheduler)
+    for name in SKILLS:
+        np.testing.assert_array_equal(serial.skills[name].scorer.W, remote.skills[name].scorer.W)
+        np.testing.assert_array_equal(serial.skills[name].expected.mu, remote.skills[name].expected.mu)
+    assert serial.calibration == remote.calibration
+
+
+def test_crossval_on_the_cluster_equals_the_serial_run(scheduler, trials):
+    anomalous = [make_trial(100 + s, length=160, gain=3.0, name=f"anomalous-{s}") for s in range(2)]
+    kw = dict(folds=2, configs=["shdp-var1-wrench", "hmm-wrench"], settings=SETTINGS, progress=False)
+    serial = crossval(trials, anomalous, n_jobs=1, **kw)
+    remote = crossval(trials, anomalous, scheduler=scheduler, **kw)
+    assert without_timings(serial) == without_timings(remote)
+    assert serial["configs"]["shdp-var1-wrench"]["anomaly"]["n_anomalous"] == 2
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cluster-trials")
+    for s in range(3):
+        write(make_trial(s, length=150), root / f"n{s}")
+    return root
+
+
+def test_crossval_command_with_scheduler_writes_the_serial_json(scheduler, folders, tmp_path):
+    common = ["crossval", str(folders), "--folds", "3", "--configs", "shdp-hmm-wrench", *FAST]
+    assert main([*common, "--json", str(tmp_path / "serial.json"), "--jobs", "1"]) == 0
+    assert main([*common, "--json", str(tmp_path / "cluster.json"), "--scheduler", scheduler]) == 0
+    serial, remote = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("serial", "cluster"))
+    assert without_timings(serial) == without_timings(remote)
