@@ -19,7 +19,10 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     assert sorted(p.parent.parent.name for p in (out / "kinds").glob("*/*/trial.json")) == sorted(
         ["misaligned"] * 3 + ["wedged"] * 3 + ["missing_part"] * 3 + ["collision"] * 3)
     a = summary["anomalous"]
-    assert 0 <= a["kind_accuracy"] <= 1 and a["holdout"]["kind"] == "slip" and a["holdout"]["trials"] == 1
+    assert a["holdout"]["kind"] == "slip" and a["holdout"]["trials"] == 1
+    # over the four trials of learned kinds: right calls / trials (the undetected collision counts wrong)
+    right = sum(a["by_kind"][k]["classified"].get(k, 0) for k in ("misaligned", "wedged", "missing_part", "collision"))
+    assert a["kind_accuracy"] == right / 4 and right >= 3
     for kind, k in a["by_kind"].items():
         assert sum(k["classified"].values()) == k["detected"]   # a detected anomaly's kind was decided
     called = [r for r in summary["trials"] if r["called_kind"] is not None]
