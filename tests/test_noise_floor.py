@@ -3,8 +3,10 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
+from introspection import SkillLibrary, TrainingSettings
 from introspection.skills.scorer import SkillScorer
 from introspection.skills.training import feature_noise
+from skill_trials import make_trial
 
 
 def var_scorer(A, S, order):
@@ -82,3 +84,31 @@ def test_outlier_contamination_is_the_exact_mixture_and_bounds_a_frame():
     assert np.diff(sc.cumulative(y))[1] >= np.log(eps * u) - 1e-9   # contaminated: at most -log(eps u)
     with pytest.raises(ValueError, match="outlier_rate"):
         SkillScorer.from_arrays(0, {**sc.to_arrays(), "outlier_rate": np.asarray(1.5)}, "here")
+
+
+def test_resolution_keeps_the_sharpest_model_from_winning_on_a_noiseless_channel():
+    """Channel 0 is noiseless (both models predict it exactly, one with a far smaller variance);
+    channel 1 carries the skill: the data follow model `right`. Scored raw, the sharper model wins
+    on channel 0 alone; with the resolution floor on both models the skill's channel decides."""
+    rng = np.random.default_rng(6)
+    T = 200
+    y = np.c_[np.zeros(T), rng.normal(0.5, 0.3, T)]
+    A_right, A_wrong = np.array([[0.0], [1.0]]), np.array([[0.0], [0.0]])
+    right = var_scorer(A_right, np.diag([1e-4, 0.09]), 0)
+    sharp_wrong = var_scorer(A_wrong, np.diag([1e-8, 0.09]), 0)
+    assert sharp_wrong.cumulative(y)[-1] > right.cumulative(y)[-1]
+    floor = np.maximum(np.zeros(2), 0.05)
+    assert right.with_noise_floor(floor).cumulative(y)[-1] > sharp_wrong.with_noise_floor(floor).cumulative(y)[-1]
+
+
+def test_library_floor_is_the_noise_floor_raised_to_the_resolution():
+    trials = [make_trial(seed) for seed in range(3)]
+    noise, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(resolution=0))
+    assert (noise.noise_floor > 0).all()
+    r = float(np.median(noise.noise_floor))
+    lib, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(resolution=r))
+    np.testing.assert_allclose(lib.noise_floor, np.maximum(noise.noise_floor, r))
+    assert (lib.noise_floor == r).any() and (lib.noise_floor > r).any()
+    assert lib.scoring_floor is lib.noise_floor
+    off, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(noise_floor=0, resolution=0))
+    assert off.scoring_floor is None

@@ -78,11 +78,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default demo-output/run-DATE-TIME)")
     parser.add_argument("--json", type=Path, metavar="OUT", help="write the summary as JSON")
     parser.add_argument("--config", default="shdp-var2-wrench-pose", help="model configuration")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seeds the chains and the worlds: each seed draws its own training, labelled "
+                             "and test trials, disjoint from every other seed's (default 0)")
     parser.add_argument("--consecutive", type=int, default=3,
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
     parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
                         help="share of nominal trials the calibrated threshold may flag (default 0.05)")
+    parser.add_argument("--resolution", type=float, default=TrainingSettings.resolution, metavar="R",
+                        help="every feature's scoring floor is at least R of its training spread "
+                             f"(0: the noise floor alone; default {TrainingSettings.resolution:g})")
     parser.add_argument("--kinds-from", choices=demo_kinds.CHOICES, default="learned",
                         help="who names an anomaly's kind: the learned kind models (default) or "
                              "the task's rule-based guard")
@@ -102,6 +107,13 @@ def _progress(args) -> bool:
 def _say(args, text: str) -> None:
     if not args.quiet:
         print(text, flush=True)
+
+
+def world_seeds(seed: int) -> int:
+    """The first world seed of a demo seed's trials: training trials from it on, test trials from
+    it + 10,000, labelled anomalies from it + 20,000 (`demo_kinds`). Demo seeds lie 100,000 world
+    seeds apart, so two demo seeds never share a trial."""
+    return seed * 100_000
 
 
 def record_training(out: Path, n: int, seed: int, progress: bool) -> list:
@@ -145,7 +157,7 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float, te
                                      keep_history=True, watch_retries=False,
                                      learned_kinds=args.kinds_from == "learned")
         folder = out / f"{i:04d}-{kind or 'nominal'}"
-        seed = args.seed + 10_000 + i
+        seed = world_seeds(args.seed) + 10_000 + i
         # a collision strikes at a random time while the task runs
         onset = demo_kinds.collision_onset(seed, task_s) if kind == "collision" else None
         plugins, _ = with_telemetry(telemetry, [plugin], plugin, folder, args.mcap)
@@ -282,10 +294,11 @@ def run(args) -> int:
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
-    trials = record_training(out / "train", plan.train, args.seed, _progress(args))
+    trials = record_training(out / "train", plan.train, world_seeds(args.seed), _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
     settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
-                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate)
+                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
+                                resolution=args.resolution)
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args), scheduler=args.scheduler)
@@ -293,7 +306,7 @@ def run(args) -> int:
     _say(args, f"recording labelled anomalous trials of {', '.join(kinds)} and learning the kinds ...")
     task_s = min(len(t.t) for t in trials) / RATE_HZ
     labelled = demo_kinds.record_kind_training(out / "kinds", kinds, plan.kind_train, plan.collisions,
-                                               args.seed, task_s, RATE_HZ, _progress(args))
+                                               world_seeds(args.seed), task_s, RATE_HZ, _progress(args))
     with warnings_on_stderr():
         for kind in kinds:
             try:
@@ -317,7 +330,8 @@ def run(args) -> int:
                            "threshold": cal.scheme, "false_alarm_rate": cal.false_alarm_rate,
                            "false_alarm_bound": cal.bound, "threshold_z": cal.threshold,
                            "calibration_trials": cal.n_trials, "kinds_from": args.kinds_from,
-                           "holdout_kind": args.holdout_kind, **plan.__dict__}
+                           "holdout_kind": args.holdout_kind, "seed": args.seed,
+                           "resolution": args.resolution, **plan.__dict__}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")
     if not args.quiet:
         print_summary(summary)

@@ -46,6 +46,9 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-floor", type=float, default=d.noise_floor, metavar="F",
                         help="widen every state's covariance by F x the recordings' own noise "
                              f"(0: off; default {d.noise_floor:g})")
+    parser.add_argument("--resolution", type=float, default=d.resolution, metavar="R",
+                        help="every feature's floor is at least R of its training spread, so no model "
+                             f"wins a frame by resolving finer (0: the noise floor alone; default {d.resolution:g})")
     parser.add_argument("--window", type=float, default=d.window_s, metavar="SECONDS",
                         help="also score the log-likelihood of the last SECONDS of frames against the "
                              f"held-out spread of such windows (0: the cumulative score alone; default {d.window_s:g})")
@@ -75,7 +78,7 @@ def settings_from(args) -> TrainingSettings:
                             robust_expected=args.robust_expected,
                             threshold="paper" if args.paper_threshold else "conformal",
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
-                            noise_floor=args.noise_floor, outlier_rate=args.outlier_rate,
+                            noise_floor=args.noise_floor, resolution=args.resolution, outlier_rate=args.outlier_rate,
                             window_s=args.window, max_segment_s=args.max_segment_seconds)
 
 

@@ -79,7 +79,11 @@ class TrainingSettings:
     row that raise an anomaly (the operating point the calibration is made for); noise_floor:
     every state's residual covariance is widened by (noise_floor x the recordings' own noise sd
     per feature)^2, so that differences below the sensor's noise and resolution are no outliers
-    (0: the sampler's covariances as they are); outlier_rate: the share eps of frames scored as
+    (0: the sampler's covariances as they are); resolution: every feature's floor is at least this
+    share of its spread over the training frames (standardised units), so that no model wins or
+    loses a frame by resolving a feature finer than that: a noiseless channel (a simulated pose, a
+    held rotation) otherwise lets the sharpest model win on every frame that all models predict
+    alike, whatever the skill (0: the noise floor alone); outlier_rate: the share eps of frames scored as
     outliers, uniform over the standardised feature box (`SkillScorer`): one frame no state
     explains costs a bounded number of nats (0: none, the paper's); window_s: a frame's score is
     also taken on the log-likelihood of the last window_s seconds of frames against the held-out
@@ -110,6 +114,7 @@ class TrainingSettings:
     false_alarm_rate: float = 0.05
     consecutive: int = 3
     noise_floor: float = 1.0
+    resolution: float = 0.05
     outlier_rate: float = 1e-3
     window_s: float = 0.1
     max_segment_s: float = 0.0
@@ -141,6 +146,8 @@ class TrainingSettings:
             raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
         if not self.noise_floor >= 0:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
+        if not self.resolution >= 0:
+            raise ValueError(f"resolution must be >= 0, not {self.resolution!r}")
         if not self.max_segment_s >= 0:
             raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
 

@@ -99,6 +99,14 @@ class SkillLibrary:
         self.kinds = kinds
 
     @property
+    def scoring_floor(self) -> np.ndarray | None:
+        """Per standardised feature, the sd every state's residual covariance is widened by when
+        scoring (noise floor and resolution, `TrainingSettings`); None when there is none."""
+        if self.noise_floor is None or not (self.noise_floor > 0).any():
+            return None
+        return self.noise_floor
+
+    @property
     def threshold(self) -> float:
         """The frame score z(t) above which a frame is anomalous, at the library's operating point."""
         return self.calibration.threshold
@@ -180,7 +188,8 @@ class SkillLibrary:
             raise ValueError(f"no usable segment of skill(s) {', '.join(empty)} in the training trials")
         every = [y for segs in raw.values() for y in segs]
         lib.standardizer = Standardizer.fit(every)
-        lib.noise_floor = settings.noise_floor * feature_noise(every) / lib.standardizer.std
+        lib.noise_floor = np.maximum(settings.noise_floor * feature_noise(every) / lib.standardizer.std,
+                                     settings.resolution)
         return lib, lib._plan(raw, owners, _trial_names(trials))
 
     def add_skill(self, name: str, trials, n_jobs: int = 1, progress: bool | None = None,
@@ -218,7 +227,7 @@ class SkillLibrary:
         trials (the same folds for every skill, so each held-out trial has a held-out curve of
         each of its skills)."""
         settings, base = self.settings, self.settings.seed
-        floor = None if self.noise_floor is None or settings.noise_floor == 0 else self.noise_floor
+        floor = self.scoring_floor
         segments = {name: [self.standardizer.transform(y) for y in segs] for name, segs in raw.items()}
         trial_folds = fold_plan(len(trial_names), settings.folds, _seed(base, "", -1))
         chains = []
