@@ -84,10 +84,12 @@ def test_expected_curve_extends_short_curves_at_their_slope():
     ext = -30 - 3.0 * np.arange(1, 11)
     np.testing.assert_allclose(e.mu[10:], (long[10:] + ext) / 2)
     assert e.sigma[0] == pytest.approx(np.std([-1, -3], ddof=1))
-    # past the longest: mean slope -2, sigma held
+    # past the longest: mean slope -2; the variance grows with the frames and the slopes' spread
     mu, sigma = e.extended(25)
-    np.testing.assert_allclose(mu[20:], e.mu[-1] - 2.0 * np.arange(1, 6))
-    assert (sigma[20:] == e.sigma[-1]).all()
+    x = np.arange(1, 6)
+    np.testing.assert_allclose(mu[20:], e.mu[-1] - 2.0 * x)
+    assert e.slope_sd == pytest.approx(np.std([-1, -3], ddof=1))
+    np.testing.assert_allclose(sigma[20:], np.sqrt(e.sigma[-1] ** 2 * (20 + x) / 20 + 2.0 * x ** 2))
     np.testing.assert_allclose(e.threshold(2.0), e.mu - 2 * e.sigma)
 
 
@@ -111,6 +113,27 @@ def test_anomaly_score_and_first_alarm():
     assert anomaly_score([(c, e), (np.full(4, -9.0), e)]) == pytest.approx(4.5)
     assert first_alarm(c, e, k=1.0) == 7
     assert first_alarm(c, e, k=5.0) is None
+
+
+def test_sigma_past_the_stored_length_grows_with_the_curves_spread():
+    """Curves with their own drift (per-frame mean m_i ~ N(0, 0.3), unit noise): from 8 curves of
+    100 frames, a new curve 10 times as long must score as an ordinary one at its end, not by
+    the drift accumulated past the stored length against a sigma held at its last value."""
+    rng = np.random.default_rng(11)
+
+    def curve(n):
+        return np.cumsum(rng.normal(rng.normal(0, 0.3), 1.0, n))
+
+    z_end = []
+    for _ in range(200):
+        e = expected_curve([curve(100) for _ in range(8)])
+        z_end.append(anomaly_score_curve(curve(1000), e)[-1])
+    z_end = np.abs(z_end)
+    assert np.mean(z_end > 3) < 0.05
+    e = expected_curve([curve(100) for _ in range(8)])
+    assert ExpectedCurve.from_dict(e.to_dict()).slope_sd == e.slope_sd > 0
+    mu, sigma = e.extended(100)
+    np.testing.assert_array_equal(sigma, e.sigma)             # unchanged within the stored length
 
 
 def _mann_whitney(neg, pos):

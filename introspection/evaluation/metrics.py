@@ -110,6 +110,7 @@ class ExpectedCurve:
     window: int = 0
     wmu: np.ndarray | None = None
     wsigma: np.ndarray | None = None
+    slope_sd: float = 0.0  # spread of the curves' own slopes, for sigma past the stored length
 
     def __len__(self) -> int:
         return len(self.mu)
@@ -121,7 +122,7 @@ class ExpectedCurve:
             return self.mu[:length], self.sigma[:length]
         extra = np.arange(1, length - n + 1)
         mu = np.concatenate([self.mu, self.mu[-1] + self.slope * extra])
-        sigma = np.concatenate([self.sigma, np.full(length - n, self.sigma[-1])])
+        sigma = np.concatenate([self.sigma, sigma_past_end(self.sigma[-1], n, self.slope_sd, extra)])
         return mu, sigma
 
     def threshold(self, k: float, length: int | None = None) -> np.ndarray:
@@ -137,7 +138,7 @@ class ExpectedCurve:
 
     def to_dict(self) -> dict:
         out = {"mu": self.mu.tolist(), "sigma": self.sigma.tolist(), "slope": self.slope,
-               "n_curves": self.n_curves, "window": self.window}
+               "slope_sd": self.slope_sd, "n_curves": self.n_curves, "window": self.window}
         if self.window:
             out.update(wmu=self.wmu.tolist(), wsigma=self.wsigma.tolist())
         return out
@@ -147,6 +148,7 @@ class ExpectedCurve:
         try:
             mu, sigma = np.asarray(d["mu"], float), np.asarray(d["sigma"], float)
             slope, n = float(d["slope"]), int(d["n_curves"])
+            slope_sd = float(d.get("slope_sd", 0.0))
             window = int(d.get("window", 0))
             wmu = np.asarray(d["wmu"], float) if window else None
             wsigma = np.asarray(d["wsigma"], float) if window else None
@@ -156,7 +158,17 @@ class ExpectedCurve:
             raise ValueError("ExpectedCurve.from_dict: mu and sigma must be 1-D of one length, sigma > 0")
         if window and (wmu.shape != mu.shape or wsigma.shape != mu.shape or not (wsigma > 0).all()):
             raise ValueError("ExpectedCurve.from_dict: wmu and wsigma must match mu, wsigma > 0")
-        return cls(mu, sigma, slope, n, window, wmu, wsigma)
+        if not slope_sd >= 0:
+            raise ValueError(f"ExpectedCurve.from_dict: slope_sd must be >= 0, not {slope_sd!r}")
+        return cls(mu, sigma, slope, n, window, wmu, wsigma, slope_sd)
+
+
+def sigma_past_end(sigma_end, n: int, slope_sd: float, extra):
+    """sigma(t) ``extra`` frames past a stored length n: the variance of a cumulative curve grows at
+    least in proportion to its frames (independent frame terms), and curves that part at their
+    own slopes part further by extra x their slopes' spread. Held constant instead, a skill that
+    runs longer than every training one would score an ever larger z for ordinary drift."""
+    return np.sqrt(sigma_end ** 2 * (n + extra) / n + (slope_sd * extra) ** 2)
 
 
 def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: float = 1.0,
@@ -181,11 +193,13 @@ def expected_curve(curves: Iterable, length: int | None = None, sigma_floor: flo
         mu = np.median(grid, axis=0)
         spread = 1.4826 * np.median(np.abs(grid - mu), axis=0)
         slope = float(np.median(slopes))
+        slope_sd = 1.4826 * float(np.median(np.abs(slopes - slope)))
     else:
         mu = grid.mean(axis=0)
         spread = grid.std(axis=0, ddof=1) if len(cs) > 1 else np.zeros(length)
         slope = float(slopes.mean())
-    return ExpectedCurve(mu, np.maximum(spread, sigma_floor), slope, len(cs))
+        slope_sd = float(slopes.std(ddof=1)) if len(cs) > 1 else 0.0
+    return ExpectedCurve(mu, np.maximum(spread, sigma_floor), slope, len(cs), slope_sd=slope_sd)
 
 
 def window_increments(curve: np.ndarray, window: int) -> np.ndarray:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from introspection.evaluation.metrics import sigma_past_end
 from introspection.hmm.kernels import forward_step, lse
 from introspection.skills.library import SkillLibrary
 from introspection.skills.signals import TickFeatures, decimation
@@ -124,14 +125,14 @@ def _balanced_chunks(states: np.ndarray, d: int, p: int, parts: int, last_share:
     return bounds + [len(work)] * (parts + 1 - len(bounds))
 
 
-def _expected_at(mu: list, sigma: list, slope: float, t: int) -> tuple[float, float]:
+def _expected_at(mu: list, sigma: list, slope: float, slope_sd: float, t: int) -> tuple[float, float]:
     """mu and sigma after t frames (frame index t - 1), extrapolated as ExpectedCurve.extended does."""
     if t == 0:
         return 0.0, 1.0
     n = len(mu)
     if t <= n:
         return mu[t - 1], sigma[t - 1]
-    return mu[-1] + slope * (t - n), sigma[-1]
+    return mu[-1] + slope * (t - n), float(sigma_past_end(sigma[-1], n, slope_sd, t - n))
 
 
 class Introspector:
@@ -202,7 +203,7 @@ class Introspector:
                                      library.settings.relative_pose)
         self.expected = {n: library.skills[n].expected for n in self.names}
         # mu(t), sigma(t) (and the window's) as Python floats, read once a frame
-        self._expected_lists = {n: (e.mu.tolist(), e.sigma.tolist(), float(e.slope))
+        self._expected_lists = {n: (e.mu.tolist(), e.sigma.tolist(), float(e.slope), float(e.slope_sd))
                                 for n, e in self.expected.items()}
         self._window_lists = {n: (e.window, e.wmu.tolist(), e.wsigma.tolist()) if e.window else (0, None, None)
                               for n, e in self.expected.items()}
@@ -223,7 +224,7 @@ class Introspector:
         """A new skill segment starts: filters and features begin afresh (a frame still pending
         from the previous segment is dropped; `flush()` first to have its verdict)."""
         self.skill = self._check_skill(skill)
-        self._mu, self._sigma, self._slope = self._expected_lists[skill]
+        self._mu, self._sigma, self._slope, self._slope_sd = self._expected_lists[skill]
         self._window, self._wmu, self._wsigma = self._window_lists[skill]
         # the running skill's cumulative log-likelihood of the last `window` frames, by frame t % W
         self._past = [0.0] * max(self._window, 1)
@@ -349,7 +350,7 @@ class Introspector:
             confidence = 1.0 / sum([math.exp(m - top) for m in mix])
         else:
             identified, confidence = None, 1.0 / len(self.names)
-        mu, sigma = _expected_at(self._mu, self._sigma, self._slope, t)
+        mu, sigma = _expected_at(self._mu, self._sigma, self._slope, self._slope_sd, t)
         c = loglik[self.skill]
         score = (mu - c) / sigma
         if self._window and t:
