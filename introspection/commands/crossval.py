@@ -7,15 +7,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
                                                   settings_from, show_progress, skills_from)
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
 
+USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("data", nargs="+", type=Path, metavar="DATA", help="nominal trials")
+    parser.add_argument("data", nargs="+", type=Path, metavar="DATA",
+                        help="nominal trials: trial folders or ROS bags (see the topic options)")
     parser.add_argument("--anomalous", nargs="+", type=Path, default=[], metavar="DATA",
                         help="anomalous trials, for the ROC and AUC")
     parser.add_argument("--folds", type=int, required=True,
@@ -26,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plots", type=Path, help="folder for the Fig. 3 curves (first fold), the ROC and table.md")
     add_training_options(parser)
     add_data_options(parser)
+    add_topic_options(parser)
 
 
 def run(args) -> int:
@@ -35,8 +40,9 @@ def run(args) -> int:
     for c in configs:
         get_config(c)
     settings = settings_from(args)
-    nominal = load_all(args.data, args)
-    anomalous = load_all(args.anomalous, args, "--anomalous") if args.anomalous else []
+    topics = topics_from(args, args.data, args.anomalous)
+    nominal = load_all(args.data, args, topics=topics)
+    anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
                         progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler)
     write_json(args.json, run_.result)

@@ -4,10 +4,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
 from introspection.commands.trial_options import load_all
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
+
+USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,12 +24,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-skill-samples", type=int, default=2, metavar="N",
                         help="drop skills shorter than N samples (HIRO's one-sample align); default 2")
     parser.add_argument("--skip-bad", action="store_true", help="leave out unreadable trials with a warning")
+    add_topic_options(parser)
 
 
 def run(args) -> int:
+    topics = topics_from(args, args.nominal, args.anomalous)
     lib = SkillLibrary.load(args.library)
-    nominal = load_all(args.nominal, args, "--nominal")
-    anomalous = load_all(args.anomalous, args, "--anomalous") if args.anomalous else []
+    nominal = load_all(args.nominal, args, "--nominal", topics)
+    anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     scored = score_trials(lib, nominal, anomalous)
     if not scored.identifications:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")

@@ -6,15 +6,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
                                                   settings_from, show_progress, skills_from,
                                                   warnings_on_stderr)
 from introspection.skills import CONFIGS, SkillLibrary, get_config
 
+USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("data", nargs="*", type=Path, metavar="DATA",
-                        help="nominal trials: dataset, group or trial folders (own format or HIRO)")
+                        help="nominal trials: dataset, group or trial folders (own format or HIRO), or "
+                             "ROS bags (see the topic options)")
     parser.add_argument("--out", type=Path, help="library folder to write (default with --library: that one)")
     parser.add_argument("--anomalies", nargs="+", type=Path, default=[], metavar="DATA",
                         help="labelled anomalous trials (trial.json's anomaly kind and onset_s, see "
@@ -27,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"model configuration ({', '.join(CONFIGS)}); default shdp-var2-wrench-pose")
     add_training_options(parser)
     add_data_options(parser)
+    add_topic_options(parser)
 
 
 def run(args) -> int:
@@ -41,10 +46,11 @@ def run(args) -> int:
             raise ValueError("--out LIBRARY is required")
         lib, out = None, args.out
     get_config(args.config)
-    labelled = labelled_by_kind(load_all(args.anomalies, args, "--anomalies")) if args.anomalies else {}
+    topics = topics_from(args, args.data, args.anomalies)
+    labelled = labelled_by_kind(load_all(args.anomalies, args, "--anomalies", topics)) if args.anomalies else {}
     with warnings_on_stderr():
         if lib is None:
-            trials = load_all(args.data, args)
+            trials = load_all(args.data, args, topics=topics)
             lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
                                      n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler)
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())

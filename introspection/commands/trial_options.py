@@ -103,13 +103,15 @@ def warnings_on_stderr():
         print(f"warning: {w.message}", file=sys.stderr)
 
 
-def load_all(paths, args, what: str = "DATA") -> list:
-    """The trials under every path, in the order given; unreadable trials stop the command or, with
-    --skip-bad, are reported on stderr and left out."""
+def load_all(paths, args, what: str = "DATA", topics=None) -> list:
+    """The trials under every path, in the order given (a ROS bag read with `topics`, see
+    `bag_options.topics_from`); unreadable trials stop the command or, with --skip-bad, are
+    reported on stderr and left out."""
     trials = []
     with warnings_on_stderr():
         for path in paths:
-            trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples)
+            trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples,
+                                  topics=topics)
     names = [t.name for t in trials]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

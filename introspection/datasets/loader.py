@@ -48,12 +48,19 @@ def load_trials(path, skip_bad: bool = False, min_skill_samples: int = 0,
 
     A trial that cannot be read raises a TrialError naming its folder, or with ``skip_bad`` is left
     out with a warning. Skills shorter than ``min_skill_samples`` are dropped from every trial.
-    A ROS bag (a ``.bag`` file or a ROS 2 bag folder) is one trial, read with ``topics``.
+    A ROS bag (a ``.bag`` file or a ROS 2 bag folder) is one trial, read with ``topics`` (a bag
+    that cannot be read, with ``skip_bad``, gives none and a warning).
     """
     if rosbag.is_bag(path):
         if topics is None:
             raise TrialError(f"{path}: a ROS bag needs its topics (BagTopics: wrench, pose, skill)")
-        trial = rosbag.read_bag(path, topics)
+        try:
+            trial = rosbag.read_bag(path, topics)
+        except TrialError as exc:
+            if not skip_bad:
+                raise
+            warnings.warn(f"{exc} (skipped)", stacklevel=2)
+            return []
         return [trial.without_short_skills(min_skill_samples) if min_skill_samples > 0 else trial]
     folders = find_trial_folders(path)
     if not folders:
