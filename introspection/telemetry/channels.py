@@ -10,8 +10,13 @@ import numpy as np
 _NUM = {"type": "number"}
 _XYZ = {"type": "object", "properties": {"x": _NUM, "y": _NUM, "z": _NUM}}
 _T = {"type": "number", "description": "seconds since the trial's first tick"}
-_NULLABLE_STR = {"type": ["string", "null"]}
-_NULLABLE_NUM = {"type": ["number", "null"]}
+_INT = {"type": "integer"}
+
+
+def _or_null(type_: str, when: str) -> dict:
+    # one type per field: Foxglove's JSON Schema reader takes no type lists (["string", "null"])
+    return {"type": type_, "description": f"null {when}"}
+
 
 # topic -> (schema name, JSON Schema)
 CHANNELS: dict[str, tuple[str, dict]] = {
@@ -19,22 +24,30 @@ CHANNELS: dict[str, tuple[str, dict]] = {
         "type": "object", "title": "raw wrench of one tick [N, N m]",
         "properties": {"t": _T, "force": _XYZ, "torque": _XYZ}}),
     "/pose": ("introspection.Pose", {
-        "type": "object", "title": "tool pose [m, rad], R = Rz(yaw) Ry(pitch) Rx(roll)",
+        "type": "object", "title": "tool pose [m, rad], R = Rz(yaw) Ry(pitch) Rx(roll); null where not measured",
         "properties": {"t": _T, "position": _XYZ, "orientation": {
             "type": "object", "properties": {"roll": _NUM, "pitch": _NUM, "yaw": _NUM}}}}),
     "/skill": ("introspection.Skill", {
         "type": "object", "title": "the running skill (or recovering), on change",
-        "properties": {"t": _T, "name": {"type": "string"}, "attempt": {"type": "integer"}}}),
+        "properties": {"t": _T, "name": {"type": "string"}, "attempt": _INT}}),
     "/introspection": ("introspection.Verdict", {
         "type": "object", "title": "the introspector's verdict, once per model frame",
-        "properties": {"t": _T, "skill": {"type": "string"}, "identified": _NULLABLE_STR,
-                       "confidence": _NULLABLE_NUM, "loglik": _NULLABLE_NUM,
-                       "threshold": _NULLABLE_NUM, "anomaly": {"type": "boolean"},
-                       "kind": _NULLABLE_STR}}),
+        "properties": {"t": _T, "skill": {"type": "string"},
+                       "identified": _or_null("string", "before a skill is identified"),
+                       "confidence": _or_null("number", "when not finite"),
+                       "loglik": _or_null("number", "when not finite"),
+                       "threshold": _or_null("number", "when not finite"),
+                       "anomaly": {"type": "boolean"},
+                       "kind": _or_null("string", "unless this verdict decides an alarm's kind")}}),
     "/events": ("introspection.Event", {
         "type": "object", "title": "skill starts, anomalies raised by plugins, the trial's end",
-        "properties": {"t": _T, "event": {"type": "string"}, "skill": _NULLABLE_STR,
-                       "kind": _NULLABLE_STR, "reason": _NULLABLE_STR, "source": _NULLABLE_STR}}),
+        "properties": {"t": _T, "event": {"type": "string"},
+                       "skill": _or_null("string", "outside a skill"), "attempt": _INT,
+                       "kind": _or_null("string", "when not known"),
+                       "reason": _or_null("string", "when none is given"),
+                       "source": _or_null("string", "when none is given"),
+                       "outcome": {"type": "string"}, "anomalies": _INT, "recoveries": _INT,
+                       "ticks": _INT}}),
 }
 TOPICS = tuple(CHANNELS)
 
