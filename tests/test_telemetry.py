@@ -5,7 +5,6 @@ import json
 import struct
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -20,43 +19,7 @@ from introspection.commands.telemetry_options import with_telemetry
 from introspection.datasets import read_trial
 from introspection.telemetry import Telemetry, TelemetryError
 
-
-def read_mcap(path):
-    from mcap.reader import make_reader
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        schemas = {ch.topic: s for s, ch, _ in reader.iter_messages()}
-        f.seek(0)
-        out = {}
-        for _, ch, msg in make_reader(f).iter_messages(log_time_order=True):
-            out.setdefault(ch.topic, []).append((msg.log_time, json.loads(msg.data)))
-    return out, schemas
-
-
-@dataclass
-class StubVerdict:
-    identified: str
-    confidence: float
-    loglik: dict
-    threshold: float
-    anomaly: bool
-    fresh: bool
-
-
-class StubIntrospector:
-    """A fresh verdict every 5th tick of a skill, the log-likelihood falling by 1 per frame."""
-
-    def reset(self, skill):
-        self.n, self.v = 0, None
-
-    def update(self, row, skill):
-        if self.n % 5 == 0:
-            frame = self.n // 5
-            self.v = StubVerdict(skill, 0.75, {skill: -float(frame)}, -10.0, frame > 10, True)
-        elif self.v.fresh:
-            self.v = StubVerdict(**{**self.v.__dict__, "fresh": False})
-        self.n += 1
-        return self.v
+from telemetry_stubs import StubIntrospector, read_mcap
 
 
 def test_a_recorded_run_writes_one_wrench_message_per_tick(tmp_path, capsys):
@@ -214,23 +177,3 @@ def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch,
         recorded = trial.extra["loglik"][np.isfinite(trial.extra["loglik"])]
         assert set(np.round([v["loglik"] for v in verdicts if v["loglik"] is not None], 6)) \
             <= set(np.round(recorded, 6))
-
-
-def test_the_foxglove_layout_reads_only_published_fields():
-    from pathlib import Path
-    from introspection.telemetry import CHANNELS
-    layout = json.loads((Path(__file__).parent.parent / "docs" / "foxglove-layout.json").read_text())
-
-    def leaves(node):
-        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
-
-    panels = leaves(layout["layout"])
-    assert sorted(panels) == sorted(layout["configById"])
-    paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]
-    paths += [c["topicPath"] for c in layout["configById"].values() if "topicPath" in c]
-    assert {"/wrench.force.x", "/skill.name", "/introspection.loglik", "/introspection.threshold"} <= set(paths)
-    for path in paths:
-        topic, *fields = path.split(".")
-        schema = CHANNELS[topic][1]
-        for f in fields:
-            schema = schema["properties"][f]

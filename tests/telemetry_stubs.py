@@ -1,0 +1,42 @@
+"""For the telemetry tests: an MCAP file read back, and a stand-in introspector with verdicts
+of known numbers."""
+import json
+from dataclasses import dataclass
+
+
+def read_mcap(path):
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        schemas = {ch.topic: s for s, ch, _ in reader.iter_messages()}
+        f.seek(0)
+        out = {}
+        for _, ch, msg in make_reader(f).iter_messages(log_time_order=True):
+            out.setdefault(ch.topic, []).append((msg.log_time, json.loads(msg.data)))
+    return out, schemas
+
+
+@dataclass
+class StubVerdict:
+    identified: str
+    confidence: float
+    loglik: dict
+    threshold: float
+    anomaly: bool
+    fresh: bool
+
+
+class StubIntrospector:
+    """A fresh verdict every 5th tick of a skill, the log-likelihood falling by 1 per frame."""
+
+    def reset(self, skill):
+        self.n, self.v = 0, None
+
+    def update(self, row, skill):
+        if self.n % 5 == 0:
+            frame = self.n // 5
+            self.v = StubVerdict(skill, 0.75, {skill: -float(frame)}, -10.0, frame > 10, True)
+        elif self.v.fresh:
+            self.v = StubVerdict(**{**self.v.__dict__, "fresh": False})
+        self.n += 1
+        return self.v
