@@ -6,6 +6,7 @@ import pytest
 
 from introspection import SkillLibrary, TrainingSettings
 from introspection.datasets import Segment
+from introspection.evaluation.metrics import tied_at_end
 from introspection.evaluation.protocol import crossval, evaluate, fold_settings, outer_folds
 
 from skill_trials import SKILLS, make_trial
@@ -130,3 +131,23 @@ def test_crossval_input_errors(trials):
         crossval(trials, folds=2, configs=["var9"], settings=SETTINGS)
     with pytest.raises(ValueError, match="folds must be"):
         crossval(trials, folds=6, configs=["hmm-wrench"], settings=SETTINGS)
+
+
+def test_a_segment_every_model_misses_alike_is_identified_by_the_clean_likelihood(library, trials):
+    """Wrench far outside the training range: under every model every frame falls to the outlier
+    floor, the contaminated curves tie, and the uncontaminated likelihood names the skill (here
+    a scaled copy of a held-out trial, whose shape each skill model still tells)."""
+    trial = trials[4]
+    far = replace(trial, wrench=trial.wrench * 1e4, name="far")
+    ties = 0
+    for seg in far.skills:
+        curves = library.curves(far.wrench[seg.slice], far.pose[seg.slice])
+        ties += tied_at_end(curves)
+    assert ties == len(far.skills)
+    out = evaluate(library, [far])
+    clean = {}
+    for seg in far.skills:
+        c = library.curves(far.wrench[seg.slice], far.pose[seg.slice], outliers=False)
+        clean[seg.name] = max(c, key=lambda n: c[n][-1])
+    assert out["identified"]["far"] == clean
+    assert len(set(clean.values())) > 1          # the clean likelihood tells the segments apart

@@ -67,6 +67,14 @@ def identify(curves: Mapping[str, np.ndarray], true_skill: str) -> Identificatio
     return Identification(true_skill, true_skill, True, idx, 100.0 * idx / T, T)
 
 
+def tied_at_end(curves: Mapping[str, np.ndarray], rtol: float = 1e-9) -> bool:
+    """Whether the two largest end values agree to within rounding (rtol x max(1, |largest|)): the
+    case of a segment whose every frame falls to the outlier floor under every model, where the
+    contaminated curves hold no evidence for one model over another."""
+    ends = np.sort([float(np.asarray(c)[-1]) for c in curves.values()])
+    return len(ends) > 1 and ends[-1] - ends[-2] <= rtol * max(1.0, abs(ends[-1]))
+
+
 def aggregate_identification(results: Iterable[Identification], skills: Iterable[str] | None = None) -> dict:
     """``{"skills": {name: {"accuracy", "decision_time_pct", "n"}}, "overall_accuracy"}``.
 

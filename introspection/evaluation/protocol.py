@@ -36,7 +36,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary
+from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary, tied_at_end
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
@@ -102,7 +102,11 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                     continue
                 own = curves[seg.name]
                 if is_nominal:
-                    result = identify(curves, seg.name)
+                    # models that every frame eludes alike tie on the outlier floor: the
+                    # uncontaminated likelihood then says which is least wrong
+                    deciding = (library.curves(trial.wrench[seg.slice], trial.pose[seg.slice], outliers=False)
+                                if tied_at_end(curves) else curves)
+                    result = identify(deciding, seg.name)
                     out.identifications.append(result)
                     out.identified.setdefault(trial.name, {})[seg.name] = result.identified
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)

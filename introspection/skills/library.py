@@ -1,6 +1,8 @@
 """The skill library: one model per skill, its expected curve and threshold, saved to a folder."""
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import os
 import warnings
@@ -150,10 +152,13 @@ class SkillLibrary:
         x = x[np.isfinite(x).all(axis=1)]
         return self.standardizer.transform(x)
 
-    def curves(self, wrench, pose=None) -> dict[str, np.ndarray]:
-        """Cumulative log-likelihood of one segment under every skill model."""
+    def curves(self, wrench, pose=None, outliers: bool = True) -> dict[str, np.ndarray]:
+        """Cumulative log-likelihood of one segment under every skill model (`outliers=False`:
+        without the outlier component of the emissions, see `SkillScorer`)."""
         y = self.segment_features(wrench, pose)
-        return {name: m.scorer.cumulative(y) for name, m in self.skills.items()}
+        if outliers:
+            return {name: m.scorer.cumulative(y) for name, m in self.skills.items()}
+        return {name: dataclasses.replace(m.scorer, outlier_rate=0.0).cumulative(y) for name, m in self.skills.items()}
 
     # ------------------------------------------------------------------ training
     @classmethod
