@@ -101,14 +101,17 @@ def test_resolution_keeps_the_sharpest_model_from_winning_on_a_noiseless_channel
     assert right.with_noise_floor(floor).cumulative(y)[-1] > sharp_wrong.with_noise_floor(floor).cumulative(y)[-1]
 
 
-def test_library_floor_is_the_noise_floor_raised_to_the_resolution():
+def test_library_scoring_floor_is_the_noise_floor_raised_to_the_resolution():
     trials = [make_trial(seed) for seed in range(3)]
-    noise, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(resolution=0))
-    assert (noise.noise_floor > 0).all()
-    r = float(np.median(noise.noise_floor))
-    lib, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(resolution=r))
-    np.testing.assert_allclose(lib.noise_floor, np.maximum(noise.noise_floor, r))
-    assert (lib.noise_floor == r).any() and (lib.noise_floor > r).any()
-    assert lib.scoring_floor is lib.noise_floor
+    lib, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(resolution=0))
+    assert (lib.noise_floor > 0).all()
+    np.testing.assert_array_equal(lib.scoring_floor, lib.noise_floor)
+    r = float(np.median(lib.noise_floor))
+    raised, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(resolution=r))
+    np.testing.assert_array_equal(raised.noise_floor, lib.noise_floor)
+    np.testing.assert_allclose(raised.scoring_floor, np.maximum(lib.noise_floor, r))
+    assert (raised.scoring_floor == r).any() and (raised.scoring_floor > r).any()
     off, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(noise_floor=0, resolution=0))
     assert off.scoring_floor is None
+    only_r, _ = SkillLibrary.plan_training(trials, "shdp-var1-wrench", TrainingSettings(noise_floor=0, resolution=r))
+    np.testing.assert_array_equal(only_r.scoring_floor, r)

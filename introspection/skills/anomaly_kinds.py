@@ -169,7 +169,7 @@ class AnomalyKinds:
         settings, lag = library.settings, library.config.lag
         seed = int(np.random.SeedSequence([settings.seed, 0x6B696E64, zlib.crc32(name.encode()),
                                            zlib.crc32(skill.encode())]).generate_state(1)[0])
-        floor = library.scoring_floor
+        floor = None if library.noise_floor is None or settings.noise_floor == 0 else library.noise_floor
         # leave-one-out: the held-out models are as close to the final one as they can be (a kind
         # has few windows, and short ones: each fit is cheap)
         folds = [held for held in fold_plan(len(windows), len(windows), seed) if 0 < len(held) < len(windows)]

@@ -102,11 +102,11 @@ class SkillLibrary:
 
     @property
     def scoring_floor(self) -> np.ndarray | None:
-        """Per standardised feature, the sd every state's residual covariance is widened by when
-        scoring (noise floor and resolution, `TrainingSettings`); None when there is none."""
-        if self.noise_floor is None or not (self.noise_floor > 0).any():
-            return None
-        return self.noise_floor
+        """Per standardised feature, the sd every skill state's residual covariance is widened by
+        when scoring: the noise floor raised to the resolution (`TrainingSettings`); None when
+        both are off."""
+        floor = np.maximum(0.0 if self.noise_floor is None else self.noise_floor, self.settings.resolution)
+        return floor if (floor > 0).any() else None
 
     @property
     def threshold(self) -> float:
@@ -193,8 +193,7 @@ class SkillLibrary:
             raise ValueError(f"no usable segment of skill(s) {', '.join(empty)} in the training trials")
         every = [y for segs in raw.values() for y in segs]
         lib.standardizer = Standardizer.fit(every)
-        lib.noise_floor = np.maximum(settings.noise_floor * feature_noise(every) / lib.standardizer.std,
-                                     settings.resolution)
+        lib.noise_floor = settings.noise_floor * feature_noise(every) / lib.standardizer.std
         return lib, lib._plan(raw, owners, _trial_names(trials))
 
     def add_skill(self, name: str, trials, n_jobs: int = 1, progress: bool | None = None,
@@ -327,7 +326,8 @@ class SkillLibrary:
             raise ValueError(f"{path}: format {doc.get('format')!r}, this version reads {FORMAT!r}")
         try:
             config = get_config(doc["config"])
-            settings = TrainingSettings.from_dict(doc["settings"])
+            # a library saved before the resolution floor existed was trained without it
+            settings = TrainingSettings.from_dict({"resolution": 0.0, **doc["settings"]})
             calibration = doc.get("calibration")
             floor = doc.get("noise_floor")
             lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],
