@@ -253,8 +253,10 @@ def test_reconnect_after_a_fault():
                     if time.monotonic() > deadline:
                         raise
             assert arm.stats["connects"] >= 2 and robot.connections >= 3
+            before = robot.arm.commands
             arm.command_pose([0.45, 0.0, 0.25, 0.0, 0.1, 0.0])
-            wait_for(lambda: robot.arm.commands == 1)
+            # each period that sees a fresh counter applies the command again: wait for one
+            wait_for(lambda: robot.arm.commands > before)
             np.testing.assert_allclose(robot.arm.pose[:3], [0.45, 0.0, 0.25])
         finally:
             arm.close()
