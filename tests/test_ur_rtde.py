@@ -137,7 +137,8 @@ def test_pose_round_trip(robot, rpy):
         np.testing.assert_allclose(target[:3], pose[:3])
         np.testing.assert_allclose(Rotation.from_rotvec(target[3:]).as_matrix(), matrix(rpy), atol=1e-9)
         wait_for(lambda: robot.arm.commands > 0)
-        time.sleep(0.01)  # a package sent after the command was applied
+        # a package sent after the command was applied (a busy machine may take a while to send it)
+        wait_for(lambda: np.allclose(arm.state().pose[:3], pose[:3], rtol=0, atol=1e-12))
         st = arm.state()
         np.testing.assert_allclose(st.pose[:3], pose[:3], atol=1e-12)
         np.testing.assert_allclose(matrix(st.pose[3:]), matrix(rpy), atol=1e-6)
