@@ -68,11 +68,12 @@ class Plan:
 # 40 training trials: at a 5% false-alarm rate the conformal threshold is the largest held-out
 # statistic below 39 calibration trials, the second largest from 39 on
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6, collisions=12)}
+         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6, collisions=12)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quick", action="store_true", help="fewer trials and sweeps (about a minute)")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer trials and sweeps (one to two minutes; 20 training trials, the fewest that bound the false-alarm rate at 5%%)")
     parser.add_argument("--out", type=Path,
                         help="a new folder for recordings, the library and plots "
                              "(default demo-output/run-DATE-TIME)")
