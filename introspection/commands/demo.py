@@ -73,7 +73,8 @@ PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true",
-                        help="fewer trials and sweeps (one to two minutes; 20 training trials, the fewest that bound the false-alarm rate at 5%%)")
+                        help="fewer trials and sweeps (one to two minutes; 20 training trials, "
+                             "enough to bound the false-alarm rate at 5%%)")
     parser.add_argument("--out", type=Path,
                         help="a new folder for recordings, the library and plots "
                              "(default demo-output/run-DATE-TIME)")
