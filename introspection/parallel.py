@@ -38,17 +38,27 @@ def single_threaded(fn: Callable, *args):
 
 
 def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
-             progress: bool = False, desc: str = "jobs") -> list:
+             progress: bool = False, desc: str = "jobs", costs: Sequence[float] | None = None) -> list:
     """The results of `jobs`, in their order: on the Dask scheduler at `scheduler` if given, else
-    in `n_jobs` local worker processes (1: in this process)."""
+    in `n_jobs` local worker processes (1: in this process). With `costs` (one per job, e.g. the
+    frames a chain models) the costliest jobs start first, so that a long one does not start
+    last while the other workers idle."""
     jobs = list(jobs)
+    if costs is not None and len(costs) != len(jobs):
+        raise ValueError(f"run_jobs: {len(costs)} costs for {len(jobs)} jobs")
+    order = sorted(range(len(jobs)), key=lambda i: -costs[i]) if costs is not None else list(range(len(jobs)))
     if scheduler:
-        return _on_cluster(jobs, scheduler, progress, desc)
-    if int(n_jobs) != n_jobs or n_jobs < 1:
-        raise ValueError(f"jobs must be a whole number >= 1, not {n_jobs!r}")
-    tasks = (delayed(single_threaded)(fn, *args) for fn, args in jobs)
-    results = Parallel(n_jobs=int(n_jobs), return_as="generator")(tasks)
-    return list(tqdm(results, total=len(jobs), desc=desc, disable=not progress, leave=False))
+        done = _on_cluster([jobs[i] for i in order], scheduler, progress, desc)
+    else:
+        if int(n_jobs) != n_jobs or n_jobs < 1:
+            raise ValueError(f"jobs must be a whole number >= 1, not {n_jobs!r}")
+        tasks = (delayed(single_threaded)(fn, *args) for fn, args in (jobs[i] for i in order))
+        results = Parallel(n_jobs=int(n_jobs), return_as="generator")(tasks)
+        done = list(tqdm(results, total=len(jobs), desc=desc, disable=not progress, leave=False))
+    out = [None] * len(jobs)
+    for i, result in zip(order, done):
+        out[i] = result
+    return out
 
 
 def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> list:

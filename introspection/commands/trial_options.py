@@ -56,8 +56,12 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
     parser.add_argument("--max-segment-seconds", type=float, default=d.max_segment_s, metavar="S",
-                        help="model at most the first S seconds of each training segment; held-out "
-                             f"curves and the threshold use them whole (0: all; default {d.max_segment_s:g})")
+                        help="model at most S seconds of each training segment, in chunks spread from "
+                             "its start to its end; held-out curves and the threshold use the segments "
+                             f"whole (0: all; default {d.max_segment_s:g})")
+    parser.add_argument("--chunk-seconds", type=float, default=d.chunk_s, metavar="C",
+                        help="length of those chunks, at least (C >= S: the first S seconds alone; "
+                             f"default {d.chunk_s:g})")
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
     add_scheduler_option(parser)
 
@@ -76,7 +80,8 @@ def settings_from(args) -> TrainingSettings:
                             threshold="paper" if args.paper_threshold else "conformal",
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
                             noise_floor=args.noise_floor, outlier_rate=args.outlier_rate,
-                            window_s=args.window, max_segment_s=args.max_segment_seconds)
+                            window_s=args.window, max_segment_s=args.max_segment_seconds,
+                            chunk_s=args.chunk_seconds)
 
 
 def skills_from(args) -> list[str] | None:

@@ -227,14 +227,15 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
     folds_ = [(c, f, held) for c in configs for f, held in enumerate(plan)]
     show = os.isatty(2) if progress is None else progress
     start = time.perf_counter()
-    libraries, chain_jobs = [], []
+    libraries, chain_jobs, chain_costs = [], [], []
     for c, f, held in folds_:
         held_set = set(held.tolist())
         train = [t for i, t in enumerate(trials) if i not in held_set]
         lib, chains = SkillLibrary.plan_training(train, c, fold_settings(settings, f), skills=names)
         libraries.append((lib, chains, len(chain_jobs)))
         chain_jobs += chains.jobs
-    chain_results = run_jobs(chain_jobs, n_jobs, scheduler, show, "crossval chains")
+        chain_costs += chains.costs
+    chain_results = run_jobs(chain_jobs, n_jobs, scheduler, show, "crossval chains", chain_costs)
     with warnings.catch_warnings():
         # a fold's calibration bound is reported in the JSON, not warned about fold by fold
         warnings.simplefilter("ignore")

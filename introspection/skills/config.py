@@ -86,12 +86,13 @@ class TrainingSettings:
     spread of such windows, so that a brief event late in a long skill (a collision) is not
     diluted by the spread the cumulative curve has grown over seconds (0: the cumulative score
     alone, the paper's); max_segment_s: the chains
-    model at most the first this many seconds of each training segment (0, the default: all of
-    it), while held-out curves, expected curves and the calibration score the segments whole:
-    HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames and of the
-    training time; a 10 s cap trains that library on a sixth of the CPU time, but in a
-    leave-one-out run one of the 7 mates, whose late frames the capped mate model had not seen,
-    was then identified as an insert.
+    model at most this many seconds of each training segment (0, the default: all of it), in
+    contiguous chunks of at least chunk_s seconds spread evenly from the segment's start to its end,
+    each its own sequence (`skills.segment_budget`; chunk_s >= max_segment_s: the first
+    max_segment_s seconds alone), while held-out curves, expected curves and the calibration score
+    the segments whole: HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames
+    and of the training time; with the first 10 s alone, in a leave-one-out run one of the 7
+    mates, whose late frames the capped mate model had not seen, was identified as an insert.
     """
 
     sweeps: int = 500
@@ -113,6 +114,7 @@ class TrainingSettings:
     outlier_rate: float = 1e-3
     window_s: float = 0.1
     max_segment_s: float = 0.0
+    chunk_s: float = 2.0
     seed: int = 0
 
     def __post_init__(self):
@@ -143,6 +145,8 @@ class TrainingSettings:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
         if not self.max_segment_s >= 0:
             raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
+        if not self.chunk_s > 0:
+            raise ValueError(f"chunk_s must be positive, not {self.chunk_s!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -29,13 +29,14 @@ FORMAT = "introspection-skill-library/1"
 @dataclass
 class ChainPlan:
     """The chains a library's training runs: per skill the final chain and its inner-fold chains
-    as (skill, held-out segment indices, seed), and the jobs that run them."""
+    as (skill, held-out segment indices, seed), the jobs that run them and their costs."""
 
     segments: dict[str, list[np.ndarray]]   # standardised, per skill
     owners: dict[str, list[int]]            # per skill, the trial index of each segment
     trial_names: list[str]
     chains: list[tuple[str, tuple[int, ...], int]]
     jobs: list[Job]
+    costs: list[int]                        # per job, about the frames its chain models
 
 
 @dataclass
@@ -228,15 +229,26 @@ class SkillLibrary:
                 held = [i for i, owner in enumerate(owners[name]) if owner in set(held_trials.tolist())]
                 if held and len(held) < len(segs):
                     chains.append((name, tuple(held), _seed(base, name, f + 1)))
-        cap = (max(int(round(settings.max_segment_s * self.rate_hz / self.q)), self.config.lag + 2)
-               if settings.max_segment_s else None)
-        jobs = [(run_fold, (self.config, settings, segments[name], held, seed, floor, cap))
+        budget = self.segment_budget()
+        jobs = [(run_fold, (self.config, settings, segments[name], held, seed, floor, budget))
                 for name, held, seed in chains]
-        return ChainPlan(segments, owners, trial_names, chains, jobs)
+        most = budget[0] if budget else None
+        costs = [sum(len(y[:most]) for i, y in enumerate(segments[name]) if i not in held)
+                 for name, held, _ in chains]
+        return ChainPlan(segments, owners, trial_names, chains, jobs, costs)
+
+    def segment_budget(self) -> tuple[int, int] | None:
+        """(frames, chunk frames) of a training segment the chains model (`settings.max_segment_s`
+        and `chunk_s` in model frames, each at least lag + 2), None: whole segments."""
+        if not self.settings.max_segment_s:
+            return None
+        frames = [max(int(round(s * self.rate_hz / self.q)), self.config.lag + 2)
+                  for s in (self.settings.max_segment_s, self.settings.chunk_s)]
+        return frames[0], frames[1]
 
     def _run(self, plan: "ChainPlan", n_jobs: int, scheduler: str | None, progress) -> list:
         show = os.isatty(2) if progress is None else progress
-        return run_jobs(plan.jobs, n_jobs, scheduler, show, f"training {self.config.name}")
+        return run_jobs(plan.jobs, n_jobs, scheduler, show, f"training {self.config.name}", plan.costs)
 
     def finish_training(self, plan: "ChainPlan", results: list) -> None:
         """Scorers, expected curves and the calibration from the results of `plan.jobs`."""

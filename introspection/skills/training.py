@@ -11,6 +11,7 @@ from introspection.hmm import StickyHDPHMM
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import ModelConfig, TrainingSettings
 from introspection.skills.scorer import SkillScorer
+from introspection.skills.segment_budget import spread_chunks
 
 
 def fit_scorer(config: ModelConfig, settings: TrainingSettings, segments: list[np.ndarray],
@@ -67,16 +68,18 @@ def fold_plan(n: int, folds: int, seed: int) -> list[np.ndarray]:
     return np.array_split(np.random.default_rng(seed).permutation(n), min(folds, n))
 
 
-def run_fold(config, settings, segments, held, seed, noise_floor=None, max_frames=None):
-    """Train on the segments not in `held`, on at most the first `max_frames` frames of each (None:
-    all); return the scorer, its facts (with the job's CPU time) and the curves of the whole
-    held-out segments."""
+def run_fold(config, settings, segments, held, seed, noise_floor=None, budget=None):
+    """Train on the segments not in `held`, of each at most `budget` = (frames, chunk frames) in
+    chunks spread over it (`spread_chunks`; None: all); return the scorer, its facts (with the
+    job's CPU time) and the curves of the whole held-out segments."""
     cpu = time.process_time()
     held = set(int(i) for i in held)
-    train = [y[:max_frames] for i, y in enumerate(segments) if i not in held]
+    train = [y for i, y in enumerate(segments) if i not in held]
+    if budget is not None:
+        train = [c for y in train for c in spread_chunks(y, *budget)]
     scorer, info = fit_scorer(config, settings, train, seed, noise_floor)
     curves = {i: scorer.cumulative(segments[i]) for i in sorted(held)}
-    return scorer, dict(info, cpu_seconds=round(time.process_time() - cpu, 3)), curves
+    return scorer, dict(info, segments=len(segments) - len(held), sequences=info["segments"], cpu_seconds=round(time.process_time() - cpu, 3)), curves
 
 
 def feature_noise(raw_segments: list[np.ndarray]) -> np.ndarray:
