@@ -28,41 +28,12 @@ import argparse
 import time
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-from scipy.special import logsumexp
 
 from introspection import StickyHDPHMM
-from introspection.hmm.emissions import design
 from introspection.hmm.synthetic import switching_var
+from introspection.hmm.truth import oracle_log_likelihood, segmentation_error
 
 TRAIN, HELD_OUT, ORDER, DWELL = 10, 5, 2, 60
-
-
-def segmentation_error(estimated, truth) -> float:
-    z, zt = np.concatenate(estimated), np.concatenate(truth)
-    C = np.zeros((z.max() + 1, zt.max() + 1))
-    np.add.at(C, (z, zt), 1)
-    rows, cols = linear_sum_assignment(-C)
-    return 1.0 - C[rows, cols].sum() / len(z)
-
-
-def oracle_log_likelihood(y, data) -> float:
-    """log p(y) under the generating model (uniform start, stay 1 - 1/DWELL, else a uniform
-    switch), the first ORDER frames conditioned on, as the model's."""
-    K = len(data.A)
-    X = design(y, ORDER)
-    psi, target = X[:, :-y.shape[1]], X[:, -y.shape[1]:]
-    ll = np.empty((len(X), K))
-    for k in range(K):
-        chol = np.linalg.cholesky(data.Sigma[k])
-        r = np.linalg.solve(chol, (target - psi @ data.A[k].T).T)
-        ll[:, k] = -0.5 * (r ** 2).sum(axis=0) - np.log(np.diag(chol)).sum() - 0.5 * y.shape[1] * np.log(2 * np.pi)
-    P = np.full((K, K), (1.0 / DWELL) / (K - 1))
-    np.fill_diagonal(P, 1.0 - 1.0 / DWELL)
-    log_alpha = ll[0] - np.log(K)
-    for t in range(1, len(ll)):
-        log_alpha = ll[t] + logsumexp(log_alpha[:, None] + np.log(P), axis=0)
-    return float(logsumexp(log_alpha))
 
 
 def run(problem: int, chain: int, precision: str, sweeps: int) -> tuple[float, float, float]:
@@ -74,7 +45,7 @@ def run(problem: int, chain: int, precision: str, sweeps: int) -> tuple[float, f
                          precision=precision).fit(train, sweeps=sweeps)
     seconds = time.perf_counter() - start
     error = segmentation_error(model.state_sequences_, data.states[:TRAIN])
-    gap = sum(oracle_log_likelihood(y, data) - model.log_likelihood(y) for y in held)
+    gap = sum(oracle_log_likelihood(y, data, ORDER, DWELL) - model.log_likelihood(y) for y in held)
     return error, gap / sum(len(y) - ORDER for y in held), seconds
 
 
