@@ -17,8 +17,8 @@ precision on the same problem.
     python benchmarks/precision.py [--problems 4] [--chains 2] [--sweeps 300]
 
 With `--hiro FOLDER` (e.g. ../shared/data/hiro/success_2016) it compares the two on recordings
-instead: per skill, a model (shdp-var2-wrench-pose features, segments modelled up to the default
-10 s) on every trial but the last, per chain seed and precision; it prints the share of training
+instead: per skill, a model (shdp-var2-wrench-pose features, the training segments modelled as
+the default settings do, `max_segment_s` and `chunk_s`) on every trial but the last, per chain seed and precision; it prints the share of training
 frames whose final state differs between the precisions and the held-out log-likelihood of the
 last trial's segment, per frame, against the spread between chain seeds.
 """
@@ -32,6 +32,7 @@ import numpy as np
 from introspection import StickyHDPHMM
 from introspection.hmm.synthetic import switching_var
 from introspection.hmm.truth import oracle_log_likelihood, segmentation_error
+from introspection.skills.segment_budget import spread_chunks
 
 TRAIN, HELD_OUT, ORDER, DWELL = 10, 5, 2, 60
 
@@ -58,10 +59,11 @@ def hiro(folder, chains: int, sweeps: int) -> None:
         warnings.simplefilter("ignore")   # the loader's notes on the recordings' known quirks
         trials = load_trials(folder, skip_bad=True, min_skill_samples=2)
     lib, plan = SkillLibrary.plan_training(trials, "shdp-var2-wrench-pose", TrainingSettings())
-    cap = int(TrainingSettings().max_segment_s * lib.rate_hz / lib.q)
+    budget = lib.segment_budget()
     print(f"{len(trials)} trials of {folder}, {chains} chains, {sweeps} sweeps; held out: the last trial")
     for skill, segs in plan.segments.items():
-        train, held = [y[:cap] for y in segs[:-1]], segs[-1]
+        train = [c for y in segs[:-1] for c in (spread_chunks(y, *budget) if budget else [y])]
+        held = segs[-1]
         per = {}
         for precision in ("single", "double"):
             for c in range(chains):

@@ -6,10 +6,11 @@ per skill over its final and inner-fold chains: on a loaded machine the wall tim
 and the CPU time much less so), an estimate of the wall time on idle cores (the larger of the
 CPU time per worker and the longest chain, plus this process's own: features, expected curves,
 calibration) and the frames each final chain modelled.
-`--max-segment-seconds S` models at most the first S seconds of each segment (default 0: whole).
+`--max-segment-seconds S` models at most S seconds of each segment, in chunks of at least
+`--chunk-seconds C` spread over it (0: whole; both default to the training settings').
 
     python benchmarks/train_time.py [--data FOLDER...] [--jobs 2] [--sweeps 500]
-        [--max-segment-seconds 0] [--config shdp-var2-wrench-pose] [--scheduler ADDRESS]
+        [--max-segment-seconds S] [--chunk-seconds C] [--config shdp-var2-wrench-pose] [--scheduler ADDRESS]
 
 (--data defaults to ../shared/data/hiro/success_2016 beside the checkout.)
 """
@@ -37,6 +38,7 @@ def main():
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--sweeps", type=int, default=d.sweeps)
     parser.add_argument("--max-segment-seconds", type=float, default=d.max_segment_s)
+    parser.add_argument("--chunk-seconds", type=float, default=d.chunk_s)
     parser.add_argument("--scheduler", help="a Dask scheduler's address instead of --jobs")
     args = parser.parse_args()
     trials = []
@@ -46,7 +48,8 @@ def main():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")   # the loader's notes on the recordings' known quirks
             trials += load_trials(folder, skip_bad=True, min_skill_samples=2)
-    settings = replace(d, sweeps=args.sweeps, max_segment_s=args.max_segment_seconds)
+    settings = replace(d, sweeps=args.sweeps, max_segment_s=args.max_segment_seconds,
+                       chunk_s=args.chunk_seconds)
     start, main_cpu = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # the calibration's bound with few trials
@@ -56,7 +59,8 @@ def main():
     wall, main_cpu = time.perf_counter() - start, time.process_time() - main_cpu
     where = args.scheduler or f"{args.jobs} local processes"
     print(f"{args.config} on {len(trials)} trials, {args.sweeps} sweeps, {settings.folds} inner folds, "
-          f"segments modelled up to {args.max_segment_seconds:g} s (0: whole), {where}")
+          f"segments modelled up to {args.max_segment_seconds:g} s (0: whole) in chunks of "
+          f"{args.chunk_seconds:g} s, {where}")
     cpu = [r[1]["cpu_seconds"] for r in results]
     if args.jobs == 1 and not args.scheduler:   # the chains ran in this process
         main_cpu -= sum(cpu)
