@@ -17,6 +17,9 @@ chain seeds each. Per fit it prints
 then the means over all fits with the standard deviation between fits.
 
     python benchmarks/segmentation.py [--problems 5] [--chains 2] [--sweeps 500] [--first 100]
+        [--dim 12] [--modes 4] [--dwell 60] [--train 10] [--length 400]
+
+(the options other than the seeds and sweeps vary the problem away from the reference one).
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ from introspection import StickyHDPHMM
 from introspection.hmm.synthetic import switching_var
 from introspection.hmm.truth import mismatched_frames, oracle_log_likelihood
 
-TRAIN, HELD_OUT, ORDER, DWELL = 10, 5, 2, 60
+HELD_OUT, ORDER = 5, 2
 
 
 def near_switch(states, width=2) -> np.ndarray:
@@ -45,16 +48,17 @@ def near_switch(states, width=2) -> np.ndarray:
     return np.concatenate(out)
 
 
-def fit(problem: int, chain: int, sweeps: int) -> dict:
-    data = switching_var(seed=problem, d=12, order=ORDER, n_modes=4, n_sequences=TRAIN + HELD_OUT,
-                         length=400, mean_dwell=DWELL)
-    train, held, truth = data.sequences[:TRAIN], data.sequences[TRAIN:], data.states[:TRAIN]
+def fit(problem: int, chain: int, args) -> dict:
+    data = switching_var(seed=problem, d=args.dim, order=ORDER, n_modes=args.modes,
+                         n_sequences=args.train + HELD_OUT, length=args.length, mean_dwell=args.dwell)
+    n = args.train
+    train, held, truth = data.sequences[:n], data.sequences[n:], data.states[:n]
     start = time.perf_counter()
-    model = StickyHDPHMM("ar", order=ORDER, truncation=20, seed=chain, progress=False).fit(train, sweeps=sweeps)
+    model = StickyHDPHMM("ar", order=ORDER, truncation=20, seed=chain, progress=False).fit(train, sweeps=args.sweeps)
     seconds = time.perf_counter() - start
     wrong = mismatched_frames(model.state_sequences_, truth)
     near = near_switch(truth)
-    gap = sum(oracle_log_likelihood(y, data, ORDER, DWELL) - model.log_likelihood(y) for y in held)
+    gap = sum(oracle_log_likelihood(y, data, ORDER, args.dwell) - model.log_likelihood(y) for y in held)
     share = np.bincount(np.concatenate(model.state_sequences_)) / len(wrong)
     return {"error": float(wrong.mean()), "boundary": float(np.mean(wrong & near)), "away": float(np.mean(wrong & ~near)),
             "gap": gap / sum(len(y) - ORDER for y in held), "states": int(np.count_nonzero(share > 0.01)),
@@ -67,17 +71,25 @@ def main():
     parser.add_argument("--chains", type=int, default=2, help="sampler seeds per problem")
     parser.add_argument("--sweeps", type=int, default=500)
     parser.add_argument("--first", type=int, default=100, help="the first problem seed")
+    parser.add_argument("--dim", type=int, default=12, help="observation dimension d")
+    parser.add_argument("--modes", type=int, default=4)
+    parser.add_argument("--dwell", type=float, default=60.0, help="mean frames in a mode")
+    parser.add_argument("--train", type=int, default=10, help="training sequences")
+    parser.add_argument("--length", type=int, default=400, help="frames per sequence")
     args = parser.parse_args()
-    if min(args.problems, args.chains, args.sweeps) < 1:
-        parser.error("--problems, --chains and --sweeps must be at least 1")
-    print(f"{args.problems} problems (seeds {args.first}..{args.first + args.problems - 1}) x "
+    if min(args.problems, args.chains, args.sweeps, args.dim, args.train, args.length) < 1:
+        parser.error("--problems, --chains, --sweeps, --dim, --train and --length must be at least 1")
+    if args.modes < 2 or args.dwell <= 1:
+        parser.error("--modes must be at least 2 and --dwell above 1")
+    print(f"{args.problems} problems (seeds {args.first}..{args.first + args.problems - 1}; d = {args.dim}, "
+          f"{args.modes} modes, dwell {args.dwell:g}, {args.train} x {args.length} training frames) x "
           f"{args.chains} chains, {args.sweeps} sweeps each")
     print("problem chain  seg.error  (near a switch, away)  held-out gap  states  seconds")
     rows = []
     with threadpool_limits(limits=1):
         for p in range(args.first, args.first + args.problems):
             for c in range(args.chains):
-                r = fit(p, c, args.sweeps)
+                r = fit(p, c, args)
                 rows.append(r)
                 print(f"{p:7d} {c:5d}  {r['error']:9.4f}  ({r['boundary']:.4f}, {r['away']:.4f})"
                       f"  {r['gap']:12.4f}  {r['states']:6d}  {r['seconds']:7.1f}", flush=True)
