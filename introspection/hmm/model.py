@@ -13,7 +13,6 @@ from introspection.hmm.kernels import ffbs, mniw_draws, scatter_by_state, state_
 from introspection.hmm.persistence import load_model, save_model
 from introspection.hmm.samples import PosteriorSamples
 from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
-from introspection.hmm.state_votes import StateVotes
 
 EMISSIONS = ("ar", "gaussian")
 PRECISIONS = {"single": np.float32, "double": np.float64}
@@ -151,28 +150,25 @@ class StickyHDPHMM:
         lengths = np.array([len(y) - self.lag for y in seqs])
         offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
         state = _GibbsState.initial(self, rng, prior, X, offsets)
-        kept, votes = [], StateVotes(X.shape[0], self.truncation)
+        kept = []
         trace = {k: np.empty(sweeps) for k in ("loglik", "n_states", "gamma", "alpha_plus_kappa", "rho")}
         show = sys.stderr.isatty() if self.progress is None else self.progress
         # the sweep's matrix products are small: BLAS threads only contend, badly so on a busy machine
         with threadpool_limits(limits=1):
-            self._run(state, rng, sweeps, burn_in, kept, votes, trace, show)
+            self._run(state, rng, sweeps, burn_in, kept, trace, show)
         if not kept:
             kept.append(state.snapshot())
         self.samples_ = PosteriorSamples(*(np.stack(parts) for parts in zip(*kept)))
         self.trace_ = trace
-        z = votes.mode()
-        self.state_sequences_ = [self._pad(z[a:b]) for a, b in zip(offsets[:-1], offsets[1:])]
+        self.state_sequences_ = [self._pad(state.z[a:b]) for a, b in zip(offsets[:-1], offsets[1:])]
         return self
 
-    def _run(self, state, rng, sweeps, burn_in, kept, votes, trace, show) -> None:
+    def _run(self, state, rng, sweeps, burn_in, kept, trace, show) -> None:
         for it in tqdm(range(sweeps), desc="Gibbs sweeps", disable=not show, leave=False):
             loglik = state.sweep(rng)
             trace["loglik"][it] = loglik
             trace["n_states"][it] = np.count_nonzero(np.bincount(state.z, minlength=self.truncation))
             trace["gamma"][it], trace["alpha_plus_kappa"][it], trace["rho"][it] = state.concentrations()
-            if it >= burn_in:
-                votes.add(state.z)
             if it >= burn_in and (it - burn_in + 1) % self.thin == 0:
                 kept.append(state.snapshot())
 
