@@ -86,13 +86,15 @@ class TrainingSettings:
     spread of such windows, so that a brief event late in a long skill (a collision) is not
     diluted by the spread the cumulative curve has grown over seconds (0: the cumulative score
     alone, the paper's); max_segment_s: the chains
-    model at most this many seconds of each training segment (0, the default: all of it), in
-    contiguous chunks of at least chunk_s seconds spread evenly from the segment's start to its end,
-    each its own sequence (`skills.segment_budget`; chunk_s >= max_segment_s: the first
-    max_segment_s seconds alone), while held-out curves, expected curves and the calibration score
-    the segments whole: HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames
-    and of the training time; with the first 10 s alone, in a leave-one-out run one of the 7
-    mates, whose late frames the capped mate model had not seen, was identified as an insert.
+    model at most this many seconds of each training segment (0: all of it), in contiguous chunks
+    of at least chunk_s seconds spread evenly from the segment's start to its end, each its own
+    sequence (`skills.segment_budget`; chunk_s >= max_segment_s: the first max_segment_s seconds
+    alone), while held-out curves, expected curves and the calibration score the segments whole:
+    HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames and of the training
+    time. The default, 10 s in chunks of 2 s, trains that library on about a fifth of the CPU time;
+    in leave-one-out runs (two seeds) it identified more skills than whole segments did, at the
+    same AUC on average and the same flagged trials (README); the first 10 s alone had lost a mate
+    whose late frames the mate model never saw.
     """
 
     sweeps: int = 500
@@ -113,7 +115,7 @@ class TrainingSettings:
     noise_floor: float = 1.0
     outlier_rate: float = 1e-3
     window_s: float = 0.1
-    max_segment_s: float = 0.0
+    max_segment_s: float = 10.0
     chunk_s: float = 2.0
     seed: int = 0
 
