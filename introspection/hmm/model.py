@@ -17,6 +17,9 @@ from introspection.hmm.scoring import mixture_cumulative, sample_cumulative
 EMISSIONS = ("ar", "gaussian")
 PRECISIONS = {"single": np.float32, "double": np.float64}
 _TINY = 1e-300
+# frames per block of the sweep's likelihood product: a block's (rows, L d) product stays in the
+# cache for its row sums of squares (the whole product of a long segment, some 20 MB, does not)
+_LIK_ROWS = 512
 _CONCENTRATION_ITERS = 3  # inner auxiliary-variable iterations per sweep
 
 
@@ -261,9 +264,18 @@ class _GibbsState:
         self.W, self.lognorm = mniw_draws(S, self.prior_block, m, chi2, tril, Z)
         self.Wt = np.ascontiguousarray(self.W.reshape(L * d, m + d).T, dtype=self.dtype)
 
+    def frame_loglik(self) -> np.ndarray:
+        """(N, L) log-likelihoods of every frame under every state's current parameters, the
+        product and its row sums taken block by block of frames."""
+        N = self.X_lik.shape[0]
+        ll = np.empty((N, self.L))
+        for a in range(0, N, _LIK_ROWS):
+            ll[a:a + _LIK_ROWS] = state_loglik(self.X_lik[a:a + _LIK_ROWS] @ self.Wt, self.lognorm, self.d)
+        return ll
+
     def sweep(self, rng) -> float:
         # 1. states, by forward filtering and backward sampling
-        ll = state_loglik(self.X_lik @ self.Wt, self.lognorm, self.d)
+        ll = self.frame_loglik()
         self.z, n, n0, loglik = ffbs(ll, self.offsets, self.pi0, self.Pi, rng.random(self.X.shape[0]))
         # 7. emission parameters given the states
         self._draw_emissions(rng)
