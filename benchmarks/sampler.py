@@ -2,8 +2,9 @@
 
 Reference: switching VAR(2), d = 12, 4 modes, 10 sequences of 400 frames, L = 20. Prints the
 median milliseconds per sweep, the median time of the fused likelihood product alone (the floor:
-one (N x p) by (p x L d) matrix product, in single precision as the sweep runs it), their ratio, the time of each part of the sweep, and the
-sweep time at 4x and 16x the frames.
+one (N x p) by (p x L d) matrix product, in single precision as the sweep runs it), their ratio,
+the time of each part of the sweep (the frame likelihoods in one product and block by block, as
+the sweep takes them), and the sweep time at 4x and 16x the frames, with the parts at 16x.
 
     python benchmarks/sampler.py [--sweeps 200]
 """
@@ -58,6 +59,8 @@ def parts_ms(state, X, repeats=100):
     P = state.X_lik @ state.Wt
     timeit("likelihood product (float32)", lambda: state.X_lik @ state.Wt)
     timeit("row sums of squares", lambda: state_loglik(P, state.lognorm, state.d))
+    timeit("both, in one product", lambda: state_loglik(state.X_lik @ state.Wt, state.lognorm, state.d))
+    timeit("both, block by block (the sweep)", state.frame_loglik)
     ll = state_loglik(P, state.lognorm, state.d)
     u = rng.random(X.shape[0])
     timeit("forward filter, backward sample", lambda: ffbs(ll, state.offsets, state.pi0, state.Pi, u))
@@ -77,12 +80,15 @@ def main():
         print(f"  likelihood product      {floor:7.2f} ms  (floor)")
         print(f"  sweep / floor           {ms / floor:7.2f}")
         for name, value in parts_ms(state, X).items():
-            print(f"    {name:30s} {value:7.3f} ms")
+            print(f"    {name:34s} {value:7.3f} ms")
         for factor in (4, 16):
             big = switching_var(seed=0, n_sequences=10 * factor)
-            ms_big, _, _, _ = median_sweep_ms(big.sequences, max(20, args.sweeps // factor))
+            ms_big, _, state_big, X_big = median_sweep_ms(big.sequences, max(20, args.sweeps // factor))
             print(f"  {factor:2d}x frames ({10 * factor} x 400)  {ms_big:8.2f} ms per sweep"
                   f"  ({ms_big / ms:5.2f}x the reference)")
+            if factor == 16:
+                for name, value in parts_ms(state_big, X_big, repeats=20).items():
+                    print(f"    {name:34s} {value:8.3f} ms")
 
 
 if __name__ == "__main__":
