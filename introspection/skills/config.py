@@ -92,9 +92,9 @@ class TrainingSettings:
     alone), while held-out curves, expected curves and the calibration score the segments whole:
     HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames and of the training
     time. The default, 10 s in chunks of 2 s, trains that library on about a fifth of the CPU time;
-    in leave-one-out runs (two seeds) it identified more skills than whole segments did, at the
-    same AUC on average and the same flagged trials (README); the first 10 s alone had lost a mate
-    whose late frames the mate model never saw.
+    in leave-one-out runs (five seeds) it identified more skills than whole segments did (93% to
+    76%), with the same flagged trials and a higher AUC on average, but later decisions on the mate
+    (README); the first 10 s alone had lost a mate whose late frames the mate model never saw.
     """
 
     sweeps: int = 500
