@@ -46,6 +46,9 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-floor", type=float, default=d.noise_floor, metavar="F",
                         help="widen every state's covariance by F x the recordings' own noise "
                              f"(0: off; default {d.noise_floor:g})")
+    parser.add_argument("--resolution", type=float, default=d.resolution, metavar="R",
+                        help="every feature's floor is at least R of its training spread, so no model "
+                             f"wins a frame by resolving finer (0: the noise floor alone; default {d.resolution:g})")
     parser.add_argument("--window", type=float, default=d.window_s, metavar="SECONDS",
                         help="also score the log-likelihood of the last SECONDS of frames against the "
                              f"held-out spread of such windows (0: the cumulative score alone; default {d.window_s:g})")
@@ -79,7 +82,7 @@ def settings_from(args) -> TrainingSettings:
                             robust_expected=args.robust_expected,
                             threshold="paper" if args.paper_threshold else "conformal",
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
-                            noise_floor=args.noise_floor, outlier_rate=args.outlier_rate,
+                            noise_floor=args.noise_floor, resolution=args.resolution, outlier_rate=args.outlier_rate,
                             window_s=args.window, max_segment_s=args.max_segment_seconds,
                             chunk_s=args.chunk_seconds)
 
@@ -108,13 +111,15 @@ def warnings_on_stderr():
         print(f"warning: {w.message}", file=sys.stderr)
 
 
-def load_all(paths, args, what: str = "DATA") -> list:
-    """The trials under every path, in the order given; unreadable trials stop the command or, with
-    --skip-bad, are reported on stderr and left out."""
+def load_all(paths, args, what: str = "DATA", topics=None) -> list:
+    """The trials under every path, in the order given (a ROS bag read with `topics`, see
+    `bag_options.topics_from`); unreadable trials stop the command or, with --skip-bad, are
+    reported on stderr and left out."""
     trials = []
     with warnings_on_stderr():
         for path in paths:
-            trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples)
+            trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples,
+                                  topics=topics)
     names = [t.name for t in trials]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
