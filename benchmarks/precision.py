@@ -17,8 +17,8 @@ precision on the same problem.
     python benchmarks/precision.py [--problems 4] [--chains 2] [--sweeps 300]
 
 With `--hiro FOLDER` (e.g. ../shared/data/hiro/success_2016) it compares the two on recordings
-instead: per skill, a model (shdp-var2-wrench-pose features, segments modelled up to the default
-10 s) on every trial but the last, per chain seed and precision; it prints the share of training
+instead: per skill, a model (shdp-var2-wrench-pose features, the training segments modelled as
+the default settings do, `max_segment_s` and `chunk_s`) on every trial but the last, per chain seed and precision; it prints the share of training
 frames whose final state differs between the precisions and the held-out log-likelihood of the
 last trial's segment, per frame, against the spread between chain seeds.
 """
@@ -28,41 +28,13 @@ import argparse
 import time
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-from scipy.special import logsumexp
 
 from introspection import StickyHDPHMM
-from introspection.hmm.emissions import design
 from introspection.hmm.synthetic import switching_var
+from introspection.hmm.truth import oracle_log_likelihood, segmentation_error
+from introspection.skills.segment_budget import spread_chunks
 
 TRAIN, HELD_OUT, ORDER, DWELL = 10, 5, 2, 60
-
-
-def segmentation_error(estimated, truth) -> float:
-    z, zt = np.concatenate(estimated), np.concatenate(truth)
-    C = np.zeros((z.max() + 1, zt.max() + 1))
-    np.add.at(C, (z, zt), 1)
-    rows, cols = linear_sum_assignment(-C)
-    return 1.0 - C[rows, cols].sum() / len(z)
-
-
-def oracle_log_likelihood(y, data) -> float:
-    """log p(y) under the generating model (uniform start, stay 1 - 1/DWELL, else a uniform
-    switch), the first ORDER frames conditioned on, as the model's."""
-    K = len(data.A)
-    X = design(y, ORDER)
-    psi, target = X[:, :-y.shape[1]], X[:, -y.shape[1]:]
-    ll = np.empty((len(X), K))
-    for k in range(K):
-        chol = np.linalg.cholesky(data.Sigma[k])
-        r = np.linalg.solve(chol, (target - psi @ data.A[k].T).T)
-        ll[:, k] = -0.5 * (r ** 2).sum(axis=0) - np.log(np.diag(chol)).sum() - 0.5 * y.shape[1] * np.log(2 * np.pi)
-    P = np.full((K, K), (1.0 / DWELL) / (K - 1))
-    np.fill_diagonal(P, 1.0 - 1.0 / DWELL)
-    log_alpha = ll[0] - np.log(K)
-    for t in range(1, len(ll)):
-        log_alpha = ll[t] + logsumexp(log_alpha[:, None] + np.log(P), axis=0)
-    return float(logsumexp(log_alpha))
 
 
 def run(problem: int, chain: int, precision: str, sweeps: int) -> tuple[float, float, float]:
@@ -74,7 +46,7 @@ def run(problem: int, chain: int, precision: str, sweeps: int) -> tuple[float, f
                          precision=precision).fit(train, sweeps=sweeps)
     seconds = time.perf_counter() - start
     error = segmentation_error(model.state_sequences_, data.states[:TRAIN])
-    gap = sum(oracle_log_likelihood(y, data) - model.log_likelihood(y) for y in held)
+    gap = sum(oracle_log_likelihood(y, data, ORDER, DWELL) - model.log_likelihood(y) for y in held)
     return error, gap / sum(len(y) - ORDER for y in held), seconds
 
 
@@ -87,10 +59,11 @@ def hiro(folder, chains: int, sweeps: int) -> None:
         warnings.simplefilter("ignore")   # the loader's notes on the recordings' known quirks
         trials = load_trials(folder, skip_bad=True, min_skill_samples=2)
     lib, plan = SkillLibrary.plan_training(trials, "shdp-var2-wrench-pose", TrainingSettings())
-    cap = int(TrainingSettings().max_segment_s * lib.rate_hz / lib.q)
+    budget = lib.segment_budget()
     print(f"{len(trials)} trials of {folder}, {chains} chains, {sweeps} sweeps; held out: the last trial")
     for skill, segs in plan.segments.items():
-        train, held = [y[:cap] for y in segs[:-1]], segs[-1]
+        train = [c for y in segs[:-1] for c in (spread_chunks(y, *budget) if budget else [y])]
+        held = segs[-1]
         per = {}
         for precision in ("single", "double"):
             for c in range(chains):
