@@ -35,6 +35,7 @@ threshold (the density at which a window stops being explained), under a uniform
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import warnings
@@ -60,7 +61,7 @@ POOLED_FROM = 4
 
 @dataclass
 class KindModel:
-    """A kind's scorer in one skill, its per-frame log-likelihood threshold and facts about its
+    """A kind's scorer in one skill and alarm cause, its per-frame log-likelihood threshold and facts about its
     training (trials, windows taken at the onset for want of an alarm, held-out per-frame values)."""
 
     scorer: object
@@ -92,19 +93,20 @@ class AnomalyKinds:
         self.bound = None       # the false-unknown rate it guarantees
         self.lead = max(1, int(round(lead_s * self.frame_rate_hz)))  # the alarm frame included
         self.hold = int(round(hold_s * self.frame_rate_hz))
-        # kind -> skill -> model
+        # kind -> alarm key (skill and cause, `alarm_key`) -> model
         self.models: dict[str, dict[str, KindModel]] = {n: dict(m) for n, m in (models or {}).items()}
 
     def window(self, rows: np.ndarray, alarm: int) -> np.ndarray:
         """The window of a segment's feature rows for an alarm at frame index `alarm`."""
         return rows[max(0, alarm + 1 - self.lead): alarm + 1 + self.hold]
 
-    def classify(self, window: np.ndarray, skill: str) -> KindDecision:
-        """The kind of an alarm in `skill` from its window of standardised feature rows."""
+    def classify(self, window: np.ndarray, where: str) -> KindDecision:
+        """The kind of an alarm from its window of standardised feature rows; `where`: the
+        alarm's skill and cause (`alarm_key`)."""
         if not self.models:
             raise ValueError("no anomaly kind has been learned: add one with SkillLibrary.add_anomaly_kind")
         window = np.asarray(window, dtype=float)
-        mine = {name: per_skill[skill] for name, per_skill in self.models.items() if skill in per_skill}
+        mine = {name: per_key[where] for name, per_key in self.models.items() if where in per_key}
         lls, per_frame = {}, {}
         # one BLAS thread: the products are small, and in a control loop more threads only
         # contend (a decision took 100 to 200 ms with two on a busy 2-core machine, 1.4 ms with one)
@@ -115,7 +117,7 @@ class AnomalyKinds:
                     lls[name] = float(m.scorer.cumulative(window)[-1])
                     per_frame[name] = lls[name] / scored
         posterior = dict.fromkeys(self.models, 0.0)
-        if not lls:   # no kind known in this skill, or no frame to judge by
+        if not lls:   # no kind known for this skill and cause, or no frame to judge by
             return KindDecision(UNKNOWN, {**posterior, UNKNOWN: 1.0}, per_frame, len(window))
         best = max(lls, key=lls.get)
         lls[UNKNOWN] = (len(window) - mine[best].scorer.order) * mine[best].threshold
@@ -129,10 +131,11 @@ class AnomalyKinds:
     # ------------------------------------------------------------------ training
     def train_kind(self, library, name: str, trials, n_jobs: int = 1) -> dict[str, KindModel]:
         """Learn kind `name` from labelled anomalous trials of that kind (see the module
-        docstring): its model in each skill where it was met at least MIN_WINDOWS times."""
+        docstring): its model in each skill and alarm cause (`alarm_key`) where it was met at
+        least MIN_WINDOWS times."""
         if not name or name == UNKNOWN:
             raise ValueError(f"anomaly kind name {name!r}: give a non-empty name other than {UNKNOWN!r}")
-        by_skill: dict[str, list] = {}
+        by_key: dict[str, list] = {}
         for trial in trials:
             label = trial.anomaly or {}
             if label.get("kind") != name:
@@ -141,34 +144,37 @@ class AnomalyKinds:
             if label.get("onset_s") is None:
                 raise ValueError(f"trial {trial.name!r}: anomaly {name!r} has no onset_s "
                                  "(label its onset with `introspect label`)")
-            window, alarmed, skill = alarm_window(library, self, trial)
+            window, alarmed, where = alarm_window(library, self, trial)
             if window is None or len(window) <= library.config.lag + 1:
                 warnings.warn(f"trial {trial.name!r}: no skill segment with frames to read runs at "
                               f"its onset {label['onset_s']:g} s; left out of kind {name!r}")
                 continue
-            by_skill.setdefault(skill, []).append((window, alarmed))
-        learned = {skill: pairs for skill, pairs in by_skill.items() if len(pairs) >= MIN_WINDOWS}
-        for skill, pairs in by_skill.items():
-            if skill not in learned:
-                warnings.warn(f"anomaly kind {name!r} met {len(pairs)} time(s) in skill {skill!r}, "
+            by_key.setdefault(where, []).append((window, alarmed))
+        learned = {where: pairs for where, pairs in by_key.items() if len(pairs) >= MIN_WINDOWS}
+        for where, pairs in by_key.items():
+            if where not in learned:
+                warnings.warn(f"anomaly kind {name!r} met {len(pairs)} time(s) in {where!r}, "
                               f"fewer than {MIN_WINDOWS}: not learned there")
         if not learned:
-            raise ValueError(f"anomaly kind {name!r}: no skill with {MIN_WINDOWS} or more usable "
-                             "labelled windows; record and label more trials of it")
-        self.models[name] = {skill: self._fit(library, name, skill, pairs, n_jobs)
-                             for skill, pairs in learned.items()}
+            raise ValueError(f"anomaly kind {name!r}: no skill and alarm cause with {MIN_WINDOWS} or more "
+                             "usable labelled windows; record and label more trials of it")
+        self.models[name] = {where: self._fit(library, name, where, pairs, n_jobs)
+                             for where, pairs in learned.items()}
         self.calibrate()
         return self.models[name]
 
-    def _fit(self, library, name: str, skill: str, pairs, n_jobs: int) -> KindModel:
+    def _fit(self, library, name: str, where: str, pairs, n_jobs: int) -> KindModel:
         """The final model on every window, inner-fold models for the held-out per-frame values,
-        and the conformal threshold on them."""
+        and the conformal threshold on them. Scored with no outlier density: a frame no state
+        explains would otherwise cost every kind the same bounded amount, so that a window that
+        no kind fits well ties them all at that floor, and a threshold below it calls nothing
+        unknown."""
         from joblib import Parallel, delayed
 
         windows = [w for w, _ in pairs]
-        settings, lag = library.settings, library.config.lag
+        settings, lag = dataclasses.replace(library.settings, outlier_rate=0.0), library.config.lag
         seed = int(np.random.SeedSequence([settings.seed, 0x6B696E64, zlib.crc32(name.encode()),
-                                           zlib.crc32(skill.encode())]).generate_state(1)[0])
+                                           zlib.crc32(where.encode())]).generate_state(1)[0])
         floor = None if library.noise_floor is None or settings.noise_floor == 0 else library.noise_floor
         # leave-one-out: the held-out models are as close to the final one as they can be (a kind
         # has few windows, and short ones: each fit is cheap)
@@ -186,8 +192,8 @@ class AnomalyKinds:
     def calibrate(self) -> None:
         """Pool the held-out scores of every kind model, set z* and each model's threshold."""
         scores = []
-        for per_skill in self.models.values():
-            for m in per_skill.values():
+        for per_key in self.models.values():
+            for m in per_key.values():
                 held = m.info["held_out_per_frame"]
                 if len(held) <= POOLED_FROM:
                     continue
@@ -200,26 +206,26 @@ class AnomalyKinds:
             self.z = max(z, floor)
         else:   # no model with windows enough to calibrate on: the noise's quantile alone
             self.z, self.bound = floor, None
-        for per_skill in self.models.values():
-            for m in per_skill.values():
+        for per_key in self.models.values():
+            for m in per_key.values():
                 m.threshold = m.info["centre"] - self.z * m.info["scale"]
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self, files: dict[tuple[str, str], str]) -> dict:
-        """The JSON entry; files[(kind, skill)] names each model's arrays file."""
+        """The JSON entry; files[(kind, key)] names each model's arrays file."""
         return {"lead_s": self.lead_s, "hold_s": self.hold_s, "false_unknown_rate": self.false_unknown_rate,
                 "z": self.z, "bound": self.bound,
-                "kinds": {n: {skill: {"file": files[(n, skill)], "threshold": m.threshold, "info": m.info}
-                              for skill, m in per_skill.items()}
-                          for n, per_skill in self.models.items()}}
+                "kinds": {n: {key: {"file": files[(n, key)], "threshold": m.threshold, "info": m.info}
+                              for key, m in per_key.items()}
+                          for n, per_key in self.models.items()}}
 
     @classmethod
     def from_dict(cls, d: dict, frame_rate_hz: float, load_scorer) -> "AnomalyKinds":
         kinds = cls(frame_rate_hz, d["lead_s"], d["hold_s"], d["false_unknown_rate"])
         kinds.z, kinds.bound = float(d["z"]), d["bound"]
-        for name, per_skill in d["kinds"].items():
-            kinds.models[name] = {skill: KindModel(load_scorer(e["file"]), float(e["threshold"]), e.get("info", {}))
-                                  for skill, e in per_skill.items()}
+        for name, per_key in d["kinds"].items():
+            kinds.models[name] = {key: KindModel(load_scorer(e["file"]), float(e["threshold"]), e.get("info", {}))
+                                  for key, e in per_key.items()}
         return kinds
 
 
@@ -237,6 +243,18 @@ def robust_centre_scale(values, noise: float) -> tuple[float, float]:
     return centre, max(1.4826 * float(np.median(np.abs(v - centre))), noise)
 
 
+def alarm_key(skill: str, overtime: bool) -> str:
+    """Where kind models are learned and consulted: the alarm's skill and its cause, the skill's
+    overtime (a guarded move that met nothing) or its signals."""
+    return f"{skill} (overtime)" if overtime else skill
+
+
+def overtime_frames(library, skill: str) -> float:
+    """The model frames after which `skill` is over its overtime (inf: no overtime)."""
+    factor = library.settings.overtime
+    return factor * len(library.skills[skill].expected.mu) if factor > 0 else math.inf
+
+
 def alarm_frame(library, rows: np.ndarray, skill: str, first: int) -> int | None:
     """The frame index of a segment's feature `rows` of `skill` at which the library's detector
     raises an alarm at or after frame `first`: `consecutive` anomalous frames in a row (frame
@@ -246,8 +264,7 @@ def alarm_frame(library, rows: np.ndarray, skill: str, first: int) -> int | None
         return None
     z = anomaly_score_curve(model.scorer.cumulative(rows), model.expected)
     t = np.arange(1, len(rows) + 1)
-    overtime = library.settings.overtime * len(model.expected.mu) if library.settings.overtime > 0 else np.inf
-    flagged = ((t > library.config.lag) & (z > library.threshold)) | (t > overtime)
+    flagged = ((t > library.config.lag) & (z > library.threshold)) | (t > overtime_frames(library, skill))
     run = 0
     for i, bad in enumerate(flagged):
         run = run + 1 if bad else 0
@@ -257,9 +274,9 @@ def alarm_frame(library, rows: np.ndarray, skill: str, first: int) -> int | None
 
 
 def alarm_window(library, kinds: AnomalyKinds, trial):
-    """(window, alarmed, skill) of a labelled trial: the window at the first alarm at or after
-    its onset (in the onset's skill segment or a later one), else at its onset (alarmed False);
-    window None when no skill runs at the onset."""
+    """(window, alarmed, where) of a labelled trial: the window at the first alarm at or after
+    its onset (in the onset's skill segment or a later one), else at its onset (alarmed False),
+    and the alarm's `alarm_key`; window None when no skill runs at the onset."""
     onset_tick = int(round(trial.anomaly["onset_s"] * trial.rate_hz))
     segments = [s for s in trial.skills if s.name in library.skills and s.end > onset_tick]
     if not segments or segments[0].start > onset_tick + trial.rate_hz:
@@ -272,6 +289,8 @@ def alarm_window(library, kinds: AnomalyKinds, trial):
         first = max(0, (onset_tick - seg.start) // library.q) if j == 0 else 0
         alarm = alarm_frame(library, rows[-1], seg.name, first)
         if alarm is not None:
-            return kinds.window(rows[-1], alarm), True, seg.name
+            return (kinds.window(rows[-1], alarm), True,
+                    alarm_key(seg.name, alarm + 1 > overtime_frames(library, seg.name)))
     alarm = max(0, (onset_tick - segments[0].start) // library.q) + library.consecutive - 1
-    return kinds.window(rows[0], alarm), False, segments[0].name
+    return (kinds.window(rows[0], alarm), False,
+            alarm_key(segments[0].name, alarm + 1 > overtime_frames(library, segments[0].name)))

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from introspection.hmm.kernels import forward_step, lse
+from introspection.skills.anomaly_kinds import alarm_key
 from introspection.skills.library import SkillLibrary
 from introspection.skills.signals import TickFeatures, decimation
 
@@ -299,7 +300,8 @@ class Introspector:
         first = max(0, a + 1 - self.kinds.lead)
         n = len(self._ring)
         window = self._ring[[i % n for i in range(first, last + 1)]] if last >= first else self._ring[:0]
-        self._decided = (self.kinds.classify(window, self.skill), self._finished)
+        where = alarm_key(self.skill, a + 1 > self.max_frames[self.skill])   # the alarm's skill and cause
+        self._decided = (self.kinds.classify(window, where), self._finished)
         self._alarm = None
 
     def _take(self, f: np.ndarray) -> None:
