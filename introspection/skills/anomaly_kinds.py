@@ -1,17 +1,22 @@
 """Anomaly kinds learned from labelled anomalous recordings: which kind of anomaly an alarm is.
 
-One model per kind and skill (the library's configuration: a sticky HDP VAR HMM over the
-library's standardised features) is trained on the windows of model frames around the alarms that
-the library's own detector raises in the labelled trials of that kind, in that skill: `lead_s`
-before the alarm frame up to `hold_s` after it. Per skill, since a kind met in several skills (a
-collision) looks different on each skill's own signals, and one model over all of them explains
-too much to call anything else unknown; a kind met fewer than MIN_WINDOWS times in a skill is not learned
-there (an alarm in that skill is then never of that kind), and an alarm is classified by the
-models of its skill. Online the introspector keeps the same window and decides the kind
-`hold_s` after the alarm (earlier if the skill ends), so a kind model sees what it was trained on
-whatever raised the alarm (a frame score, or the overtime of a skill that meets no contact, as with
-a missing part). Where the detector raised nothing at or after the labelled onset, the window is
-taken at the onset as if the alarm had come `consecutive` frames after it.
+One model per kind, skill and alarm cause (the library's configuration: a sticky HDP VAR HMM over
+the library's standardised features) is trained on the windows of model frames around the alarms
+that the library's own detector raises in the labelled trials of that kind: `lead_s` before the
+alarm frame up to `hold_s` after it. Per skill, since a kind met in several skills (a collision)
+looks different on each skill's own signals, and one model over all of them explains too much to
+call anything else unknown. Per cause (`alarm_key`: the skill's frame score, or its overtime),
+since what raised the alarm is evidence the window does not hold: a missing part's overtime
+alarm comes while the arm stands still with nothing in contact, a window the quiet frames before
+and after a collision's impact explain as well as a missing part's own model does. A kind met
+fewer than MIN_WINDOWS times in a skill and cause is not learned there (an alarm there is then
+never of that kind), and an alarm is classified by the models of its skill and cause. Online the
+introspector keeps the same window and decides the kind `hold_s` after the alarm (earlier if the
+skill ends), so a kind model sees what it was trained on. Where the detector raised nothing at or
+after the labelled onset, the window is taken at the onset as if the alarm had come `consecutive`
+frames after it. Kind models score with no outlier density (the skills' `outlier_rate`): with
+one, a window that no kind fits well scores every kind at the same floor per frame, so the best
+kind is a tie broken by order, and a threshold below the floor calls nothing unknown.
 
 "unknown": a window whose best kind model scores it below that model's threshold on the
 per-frame log-likelihood is no known kind. The thresholds are calibrated on windows held out of
