@@ -61,14 +61,17 @@ class Plan:
     per_kind: int
     sweeps: int
     folds: int
-    kind_train: int = 10        # labelled training trials of each kind ...
-    collisions: int = 20        # ... but of collisions, which strike in any skill
+    # labelled training trials of each kind (but of collisions, which strike in any skill): with
+    # 10 of each, one kind's windows in one skill and alarm cause were too few to span its
+    # variation (a held-out wedged window scored 1e5 nats per frame below the others)
+    kind_train: int = 20
+    collisions: int = 40
 
 
 # 40 training trials: at a 5% false-alarm rate the conformal threshold is the largest held-out
 # statistic below 39 calibration trials, the second largest from 39 on
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=6, collisions=12)}
+         "quick": Plan(train=8, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
