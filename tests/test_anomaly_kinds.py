@@ -1,5 +1,8 @@
 """Anomaly kinds learned from labelled synthetic trials: recovery of the known kinds, "unknown"
-for a kind never trained, the online decision equal to the offline one, persistence, bad input."""
+for a kind never trained (with no tie at a floor), models per alarm cause (an overrun skill's
+alarm judged by the kinds met as overtime), the online decision equal to the offline one,
+persistence, bad input."""
+import copy
 import dataclasses
 import math
 
@@ -7,7 +10,8 @@ import numpy as np
 import pytest
 
 from introspection import Introspector, SkillLibrary, TrainingSettings
-from introspection.skills.anomaly_kinds import UNKNOWN, alarm_window
+from introspection.datasets import Segment, Trial
+from introspection.skills.anomaly_kinds import UNKNOWN, alarm_key, alarm_window
 
 from skill_trials import RATE, make_trial
 
@@ -29,6 +33,21 @@ def anomalous(seed: int, kind: str) -> object:
     elif kind == "buzz":
         w[ONSET:, 1] += 6.0 * np.sin(2 * np.pi * n / 8)
     return dataclasses.replace(trial, wrench=w, anomaly={"kind": kind, "onset_s": ONSET / RATE})
+
+
+def stalled(seed: int) -> object:
+    """A synthetic trial whose insert runs on for another LENGTH samples of the insert's own
+    dynamics, as a guarded move that meets nothing does: no frame looks wrong, the skill overruns
+    (labelled "stall" from the time it should have ended)."""
+    a, b = make_trial(1000 + seed, length=LENGTH), make_trial(2000 + seed, length=LENGTH)
+    cut = 3 * LENGTH
+    wrench = np.vstack([a.wrench[:cut], b.wrench[2 * LENGTH:cut], a.wrench[cut:]])
+    pose = np.vstack([a.pose[:cut], b.pose[2 * LENGTH:cut] - b.pose[2 * LENGTH] + a.pose[cut - 1], a.pose[cut:]])
+    skills = [Segment(s.name, s.start, s.end) for s in a.skills[:2]] + [
+        Segment("insert", 2 * LENGTH, 4 * LENGTH), Segment("mate", 4 * LENGTH, 5 * LENGTH)]
+    n = len(wrench)
+    return Trial(f"stall-{seed}", RATE, np.arange(n) / RATE, wrench, pose, skills,
+                 anomaly={"kind": "stall", "onset_s": cut / RATE})
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +80,38 @@ def test_a_kind_never_trained_is_called_unknown(library):
         best = max(decision.per_frame, key=decision.per_frame.get)
         assert decision.per_frame[best] < library.kinds.models[best]["insert"].threshold
         assert decision.posterior[UNKNOWN] == max(decision.posterior.values())
+
+
+def test_a_window_no_kind_explains_ties_no_kinds_and_is_unknown(library):
+    # far from every model: with an outlier density each kind would score the same floor per frame
+    window = np.full((30, len(library.standardizer.mean)), 40.0)
+    decision = library.kinds.classify(window, "insert")
+    assert decision.kind == UNKNOWN and len(set(decision.per_frame.values())) == 2
+
+
+@pytest.fixture(scope="module")
+def with_stall(library):
+    lib = copy.deepcopy(library)
+    lib.add_anomaly_kind("stall", [stalled(s) for s in range(5)])
+    return lib
+
+
+def test_an_overtime_alarm_is_judged_by_the_kinds_met_as_overtime(with_stall):
+    kinds = with_stall.kinds
+    assert set(kinds.models["stall"]) == {alarm_key("insert", True)} == {"insert (overtime)"}
+    assert set(kinds.models["jolt"]) == set(kinds.models["creep"]) == {"insert"}
+    for seed in range(10, 13):
+        decision, alarmed, where = offline_call(with_stall, stalled(seed))
+        assert alarmed and where == "insert (overtime)"
+        assert decision.kind == "stall" and decision.posterior["jolt"] == decision.posterior["creep"] == 0.0
+        # a signal's alarm in the insert is never a stall
+        jolt, _, where = offline_call(with_stall, anomalous(seed, "jolt"))
+        assert where == "insert" and jolt.kind == "jolt" and "stall" not in jolt.per_frame
+    # online, the introspector reads the alarm's cause as offline
+    offline, _, _ = offline_call(with_stall, stalled(10))
+    alarm_t, v = online_decision(with_stall, stalled(10))
+    assert alarm_t > with_stall.settings.overtime * len(with_stall.skills["insert"].expected.mu)
+    assert v.kind == offline.kind == "stall" and v.kind_posterior == pytest.approx(offline.posterior, rel=1e-9)
 
 
 def test_kind_models_are_per_skill_and_calibrated_on_pooled_held_out_windows(library):
