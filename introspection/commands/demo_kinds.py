@@ -4,9 +4,9 @@ test trials' kinds were called (JSON figures and the confusion matrix).
 Training trials of each kind run on seeds apart from the test trials' with no detector at all, so
 each anomaly runs its course, and the world labels kind and onset (`anomaly` in trial.json).
 Collisions strike as in the test trials, at a random time within the shortest nominal task, so
-the skills meet them in proportion to their durations; a kind is learned in a skill only where
-it was met `MIN_WINDOWS` times (in the short insert and mate, collisions often were not: an alarm
-there is then of no known kind and stops safe).
+the skills meet them in proportion to their durations; a kind is learned in a skill and alarm
+cause only where it was met `MIN_WINDOWS` times (in the short mate, collisions often were not: an
+alarm there is then of no known kind and stops safe).
 """
 from __future__ import annotations
 

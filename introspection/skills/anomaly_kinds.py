@@ -26,7 +26,7 @@ smaller than the spread sqrt(d / 2n) that the frames' own noise gives a per-fram
 frames of d features under a perfect model); each held-out value gets a score z against the
 centre and scale of its model's other held-out values (it is kept out of its own normaliser, as a
 new window is, and only where at least `POOLED_FROM` others make that normaliser: with two, one
-close pair makes any third value a wild score); the scores of every kind and skill are pooled, and their split-conformal
+close pair makes any third value a wild score); the scores of every kind model are pooled, and their split-conformal
 threshold z* at `false_unknown_rate` (the largest score where there are too few), but never
 below the normal quantile of that rate (the least a window's own frame noise calls for; that
 quantile alone where no model has windows enough), makes each
