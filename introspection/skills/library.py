@@ -1,6 +1,8 @@
 """The skill library: one model per skill, its expected curve and threshold, saved to a folder."""
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import os
 import warnings
@@ -99,6 +101,14 @@ class SkillLibrary:
         self.kinds = kinds
 
     @property
+    def scoring_floor(self) -> np.ndarray | None:
+        """Per standardised feature, the sd every skill state's residual covariance is widened by
+        when scoring: the noise floor raised to the resolution (`TrainingSettings`); None when
+        both are off."""
+        floor = np.maximum(0.0 if self.noise_floor is None else self.noise_floor, self.settings.resolution)
+        return floor if (floor > 0).any() else None
+
+    @property
     def threshold(self) -> float:
         """The frame score z(t) above which a frame is anomalous, at the library's operating point."""
         return self.calibration.threshold
@@ -142,10 +152,13 @@ class SkillLibrary:
         x = x[np.isfinite(x).all(axis=1)]
         return self.standardizer.transform(x)
 
-    def curves(self, wrench, pose=None) -> dict[str, np.ndarray]:
-        """Cumulative log-likelihood of one segment under every skill model."""
+    def curves(self, wrench, pose=None, outliers: bool = True) -> dict[str, np.ndarray]:
+        """Cumulative log-likelihood of one segment under every skill model (`outliers=False`:
+        without the outlier component of the emissions, see `SkillScorer`)."""
         y = self.segment_features(wrench, pose)
-        return {name: m.scorer.cumulative(y) for name, m in self.skills.items()}
+        if outliers:
+            return {name: m.scorer.cumulative(y) for name, m in self.skills.items()}
+        return {name: dataclasses.replace(m.scorer, outlier_rate=0.0).cumulative(y) for name, m in self.skills.items()}
 
     # ------------------------------------------------------------------ training
     @classmethod
@@ -218,7 +231,7 @@ class SkillLibrary:
         trials (the same folds for every skill, so each held-out trial has a held-out curve of
         each of its skills)."""
         settings, base = self.settings, self.settings.seed
-        floor = None if self.noise_floor is None or settings.noise_floor == 0 else self.noise_floor
+        floor = self.scoring_floor
         segments = {name: [self.standardizer.transform(y) for y in segs] for name, segs in raw.items()}
         trial_folds = fold_plan(len(trial_names), settings.folds, _seed(base, "", -1))
         chains = []
@@ -313,7 +326,8 @@ class SkillLibrary:
             raise ValueError(f"{path}: format {doc.get('format')!r}, this version reads {FORMAT!r}")
         try:
             config = get_config(doc["config"])
-            settings = TrainingSettings.from_dict(doc["settings"])
+            # a library saved before the resolution floor existed was trained without it
+            settings = TrainingSettings.from_dict({"resolution": 0.0, **doc["settings"]})
             calibration = doc.get("calibration")
             floor = doc.get("noise_floor")
             lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],
