@@ -2,6 +2,9 @@
 an unreachable scheduler, or one without workers, is one line and exit 2."""
 import json
 import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -66,10 +69,26 @@ def test_nothing_behind_the_address_is_exit_2(folders, tmp_path, capsys, monkeyp
 
 
 def test_a_scheduler_without_workers_is_exit_2(folders, tmp_path, capsys, monkeypatch):
+    # the scheduler in a process of its own, as a lab's would be: an in-process cluster's IO loop
+    # sometimes failed to start within distributed's 10 s right after the test above
     monkeypatch.setattr(parallel, "WORKER_TIMEOUT_S", 1.0)
-    with distributed.LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=None) as empty:
+    port = _free_port()
+    empty = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                              "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert empty.poll() is None and time.monotonic() < deadline, "the scheduler did not start"
+            time.sleep(0.2)
         err = _one_line_error(capsys, ["train", str(folders), "--out", str(tmp_path / "lib"), *FAST,
-                                       "--scheduler", empty.scheduler_address])
+                                       "--scheduler", f"tcp://127.0.0.1:{port}"])
+    finally:
+        empty.terminate()
+        empty.wait(30)
     assert "no worker" in err
 
 
