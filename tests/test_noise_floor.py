@@ -97,7 +97,7 @@ def test_resolution_keeps_the_sharpest_model_from_winning_on_a_noiseless_channel
     right = var_scorer(A_right, np.diag([1e-4, 0.09]), 0)
     sharp_wrong = var_scorer(A_wrong, np.diag([1e-8, 0.09]), 0)
     assert sharp_wrong.cumulative(y)[-1] > right.cumulative(y)[-1]
-    floor = np.maximum(np.zeros(2), 0.05)
+    floor = np.full(2, 0.05)
     assert right.with_noise_floor(floor).cumulative(y)[-1] > sharp_wrong.with_noise_floor(floor).cumulative(y)[-1]
 
 

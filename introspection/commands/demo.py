@@ -297,13 +297,14 @@ def run(args) -> int:
     out = args.out or Path("demo-output") / time.strftime("run-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
+    # bad settings are refused before any trial is recorded
+    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
+                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
+                                resolution=args.resolution)
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_training(out / "train", plan.train, world_seeds(args.seed), _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
-    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
-                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
-                                resolution=args.resolution)
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args), scheduler=args.scheduler)
