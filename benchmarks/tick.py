@@ -162,7 +162,8 @@ def main() -> None:
         make = lambda: Introspector(library, rate_hz=args.rate)
         cal = library.calibration
         label = (f"introspector: the real one, library {args.library or 'trained here'} "
-                 f"({cal.scheme} threshold {cal.threshold:.3g}, {cal.consecutive} frames in a row)")
+                 f"({cal.scheme} threshold {cal.threshold:.3g}"
+                 f"{' (the largest of its skill groups)' if cal.groups else ''}, {cal.consecutive} frames in a row)")
     else:
         make = StandInIntrospector
         label = ("introspector: STAND-IN of realistic cost (numba forward step, 4 skills x L = 20, "

@@ -11,7 +11,7 @@ from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.evaluation.metrics import anomaly_score_curve
 from introspection.evaluation.protocol import score_trials
 from introspection.skills.calibration import (Calibration, conformal_threshold, segment_statistic,
-                                              streak_minimum)
+                                              skill_groups, streak_minimum)
 from introspection.skills.training import calibration_scores, expected_from
 
 from skill_trials import make_trial
@@ -95,6 +95,59 @@ def test_trial_statistic_is_the_largest_over_its_skills():
         Calibration.fit("magic", {}, 1, 0.05, 3.0)
 
 
+SKILLS = ["approach", "align", "insert", "mate"]
+
+
+def test_skill_groups_are_runs_of_consecutive_skills_each_calibratable_at_its_share():
+    # floor((n + 1) A) groups, at most one per skill, at least one
+    assert skill_groups(SKILLS, 40, 0.05) == [["approach", "align"], ["insert", "mate"]]
+    assert skill_groups(SKILLS, 39, 0.05) == [["approach", "align"], ["insert", "mate"]]
+    assert skill_groups(SKILLS, 38, 0.05) == [SKILLS]
+    assert skill_groups(SKILLS, 8, 0.05) == [SKILLS]
+    assert skill_groups(SKILLS, 99, 0.05) == [[s] for s in SKILLS]
+    assert skill_groups(SKILLS[:3], 39, 0.05) == [["approach", "align"], ["insert"]]
+    assert skill_groups([], 40, 0.05) == []
+
+
+def test_grouped_calibration_by_hand():
+    """40 trials at 5%: two groups, each at 2.5%, whose threshold is the largest statistic of its
+    skills; the heavy insert tail no longer sets the approach's threshold."""
+    rng = np.random.default_rng(3)
+    names = [f"t{i:02d}" for i in range(40)]
+    scores = {s: dict(zip(names, rng.uniform(0, 10, 40))) for s in SKILLS}
+    scores["insert"]["t05"], scores["insert"]["t06"] = 130.0, 136.0
+    cal = Calibration.fit("conformal", scores, 3, 0.05, 3.0)
+    assert cal.groups == [["approach", "align"], ["insert", "mate"]]
+    front = max(max(scores["approach"].values()), max(scores["align"].values()))
+    assert cal.threshold_for("approach") == cal.threshold_for("align") == front < 10
+    assert cal.threshold_for("insert") == cal.threshold_for("mate") == cal.threshold == 136.0
+    assert cal.bound == pytest.approx(0.05)     # 2.5% per group
+    # one threshold for all would be the 39th smallest trial statistic: the insert's 130
+    assert conformal_threshold(cal.trial_statistics().values(), 0.05)[0] == 130.0
+    # stored and read back; a library written before groups reads as one threshold
+    assert Calibration.from_dict(cal.to_dict()) == cal
+    old = {k: v for k, v in cal.to_dict().items() if k not in ("groups", "thresholds")}
+    assert Calibration.from_dict(old).threshold_for("approach") == cal.threshold
+
+
+def test_grouped_false_alarm_rate_on_exchangeable_statistics():
+    """Skills of unlike scales and tails, 40 trials at 5%: a new trial from the same distribution
+    is flagged at the rate of two groups each at 1/41, 1 - (40/41)^2 < 5%, within its band."""
+    rng = np.random.default_rng(4)
+    repeats, flagged = 4000, 0
+    scale = np.array([1.0, 3.0, 10.0, 0.5])
+    for _ in range(repeats):
+        stats = rng.pareto(1.5, size=(41, 4)) * scale
+        names = [f"t{i}" for i in range(40)]
+        cal = Calibration.fit("conformal", {s: dict(zip(names, stats[:40, j])) for j, s in enumerate(SKILLS)},
+                              3, 0.05, 3.0)
+        flagged += any(stats[40, j] > cal.threshold_for(s) for j, s in enumerate(SKILLS))
+    exact = 1 - (40 / 41) ** 2
+    assert exact <= 0.05
+    lo, hi = band(exact, repeats)
+    assert lo <= flagged <= hi, (flagged, exact * repeats)
+
+
 SETTINGS = TrainingSettings(sweeps=30, folds=3, truncation=6, scoring_samples=2, model_rate_hz=50.0,
                             false_alarm_rate=0.2, consecutive=2)
 
@@ -148,6 +201,45 @@ def test_offline_alarm_equals_the_online_plugin(library):
         assert raised == offline, trial.name
         outcomes[gain] = offline
     assert outcomes[3.0] and not outcomes[1.0]    # both verdicts occur
+
+
+def test_each_skill_alarms_on_its_own_threshold_online_and_offline(library):
+    """A calibration with skill groups: a skill whose threshold lies below its frame scores
+    alarms, online in that skill only and offline alike; the others keep theirs."""
+    import copy
+
+    trial = make_trial(51, length=240, gain=1.0, name="grouped")
+    skills = list(library.skills)
+    low = skills[1]
+    stat = {s: segment_statistic(anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[s],
+                                                     library.skills[s].expected), library.config.lag,
+                                 library.consecutive)
+            for seg in trial.skills for s in [seg.name]}
+    high = max(stat.values()) + 1.0
+    grouped = copy.copy(library)
+    grouped.calibration = replace(library.calibration, groups=[[s] for s in skills], threshold=high,
+                                  thresholds={s: (stat[low] - 0.5 if s == low else high) for s in skills})
+    assert score_trials(grouped, [trial]).nominal_alarms[trial.name]
+    assert not score_trials(replace_threshold(grouped, high), [trial]).nominal_alarms[trial.name]
+    intro = Introspector(grouped, spread=False)
+    anomalous_in = set()
+    for seg in trial.skills:
+        intro.reset(seg.name)
+        assert intro.k == grouped.threshold_for(seg.name)
+        for i in range(seg.start, seg.end):
+            v = intro.update(np.r_[trial.wrench[i], trial.pose[i]], skill=seg.name)
+            if v.anomaly:
+                anomalous_in.add(seg.name)
+    assert anomalous_in == {low}
+
+
+def replace_threshold(library, value):
+    """The library with every skill's threshold set to `value`."""
+    import copy
+
+    out = copy.copy(library)
+    out.calibration = replace(library.calibration, thresholds={s: value for s in library.skills})
+    return out
 
 
 def test_too_few_trials_for_the_rate_asked_warn_and_bound_it_honestly(trials):

@@ -68,8 +68,8 @@ class Plan:
     collisions: int = 40
 
 
-# 40 training trials: at a 5% false-alarm rate the conformal threshold is the largest held-out
-# statistic below 39 calibration trials, the second largest from 39 on
+# 40 training trials: at a 5% false-alarm rate the skills form floor(41 x 0.05) = 2 groups
+# (approach and align, insert and mate), each calibrated at 2.5% on its largest held-out statistic
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
          "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20)}
 
@@ -335,6 +335,7 @@ def run(args) -> int:
     summary["settings"] = {"config": args.config, "consecutive": cal.consecutive,
                            "threshold": cal.scheme, "false_alarm_rate": cal.false_alarm_rate,
                            "false_alarm_bound": cal.bound, "threshold_z": cal.threshold,
+                           "thresholds_z": {s: cal.threshold_for(s) for s in library.skills},
                            "calibration_trials": cal.n_trials, "kinds_from": args.kinds_from,
                            "holdout_kind": args.holdout_kind, "seed": args.seed,
                            "resolution": args.resolution, **plan.__dict__}

@@ -87,6 +87,8 @@ def describe_operating_point(lib) -> str:
     cal = lib.calibration
     if cal.scheme == "paper":
         return f"threshold: the paper's mu - {cal.threshold:g} sigma, {cal.consecutive} frames in a row"
-    return (f"threshold: frame score above {cal.threshold:.3g} for {cal.consecutive} frames in a row, "
+    above = (f"above {cal.threshold:.3g}" if not cal.groups else "above " + ", ".join(
+        f"{cal.threshold_for(g[0]):.3g} in {'/'.join(g)}" for g in cal.groups))
+    return (f"threshold: frame score {above} for {cal.consecutive} frames in a row, "
             f"calibrated on {cal.n_trials} held-out trials: at most {cal.bound:.3g} of nominal trials "
             f"flagged (asked {cal.false_alarm_rate:g})")

@@ -84,7 +84,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                  out: Scored | None = None) -> Scored:
     """Identify the nominal trials' segments and score every trial; adds to ``out`` if given."""
     out = out or Scored()
-    lag, consecutive, threshold = library.config.lag, library.consecutive, library.threshold
+    lag, consecutive = library.config.lag, library.consecutive
     overtime = library.settings.overtime
     for trials, is_nominal in ((nominal, True), (anomalous, False)):
         for trial in trials:
@@ -112,6 +112,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
                 expected = library.skills[seg.name].expected
                 scores.append(segment_statistic(anomaly_score_curve(own, expected), lag, consecutive))
+                alarm |= scores[-1] > library.threshold_for(seg.name)
                 # the introspector's overtime rule: a skill far longer than any training one; a
                 # trial's last segment ends with the recording, not with a skill's own end, so its
                 # length says nothing about the skill
@@ -121,8 +122,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                 out.unscored_trials.append(trial.name)
                 continue
             (out.nominal_scores if is_nominal else out.anomalous_scores)[trial.name] = max(scores)
-            (out.nominal_alarms if is_nominal else out.anomalous_alarms)[trial.name] = bool(
-                alarm or max(scores) > threshold)
+            (out.nominal_alarms if is_nominal else out.anomalous_alarms)[trial.name] = bool(alarm)
     return out
 
 
@@ -184,7 +184,7 @@ def _score_job(lib: SkillLibrary, held, anomalous):
     expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
     cal = lib.calibration
     scored.calibration = {"scheme": cal.scheme, "threshold": cal.threshold, "bound": cal.bound,
-                          "n_trials": cal.n_trials}
+                          "n_trials": cal.n_trials, "thresholds": dict(cal.thresholds)}
     return scored, expected
 
 

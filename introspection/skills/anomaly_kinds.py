@@ -269,7 +269,7 @@ def alarm_frame(library, rows: np.ndarray, skill: str, first: int) -> int | None
         return None
     z = anomaly_score_curve(model.scorer.cumulative(rows), model.expected)
     t = np.arange(1, len(rows) + 1)
-    flagged = ((t > library.config.lag) & (z > library.threshold)) | (t > overtime_frames(library, skill))
+    flagged = ((t > library.config.lag) & (z > library.threshold_for(skill))) | (t > overtime_frames(library, skill))
     run = 0
     for i, bad in enumerate(flagged):
         run = run + 1 if bad else 0

@@ -13,6 +13,14 @@ smallest value, and then P(new nominal trial flagged) <= A. With fewer than 1/A 
 order statistic does not exist: the threshold is then their largest value, which bounds the rate by
 1/(n + 1) (> A), and the calibration says so (`bound`). See docs/algorithm.md for how the held-out
 statistics are made and what the guarantee assumes.
+
+Skill groups (`skill_groups`): with n held-out trials and rate A, the skills (in task order) are
+split into G = min(skills, floor((n + 1) A)) runs of consecutive skills, each with a threshold of
+its own calibrated at A / G on its trials' statistics over its skills; the union bound keeps the
+trial's rate at most A. With G = 1 (too few trials for more) it is the single threshold above.
+Why: nominal statistics differ by skill in scale and tail, and one threshold set by the heaviest
+skill's tail (a long insert scoring 100 where an approach scores 10) hides what a lighter skill
+would show.
 """
 from __future__ import annotations
 
@@ -54,14 +62,41 @@ def conformal_threshold(statistics, false_alarm_rate: float) -> tuple[float, flo
     return float(s[-1]), 1.0 / (n + 1)
 
 
+def skill_groups(skills, n_trials: int, false_alarm_rate: float) -> list[list[str]]:
+    """The skills, in task order, as G = min(skills, floor((n + 1) A)) (at least 1) runs of
+    consecutive skills of near-equal size: each run can then be calibrated at A / G."""
+    skills = list(skills)
+    if not skills:
+        return []
+    G = max(1, min(len(skills), math.floor((n_trials + 1) * false_alarm_rate + 1e-9)))
+    base, extra = divmod(len(skills), G)
+    groups, start = [], 0
+    for g in range(G):
+        size = base + (g < extra)
+        groups.append(skills[start:start + size])
+        start += size
+    return groups
+
+
+def _group_statistics(scores: dict, group) -> list[float]:
+    """Each trial's statistic over the skills of one group: the largest of its held-out ones."""
+    out: dict[str, float] = {}
+    for skill in group:
+        for name, value in scores.get(skill, {}).items():
+            out[name] = max(out.get(name, -math.inf), value)
+    return list(out.values())
+
+
 @dataclass
 class Calibration:
     """A library's operating point.
 
     scheme: "conformal" (threshold from held-out trial statistics at `false_alarm_rate`) or
-    "paper" (mu(t) - k sigma(t)); threshold: the z above which a frame is anomalous; bound: the
-    false-alarm rate the calibration guarantees per nominal trial (None for "paper"); scores:
-    per skill, the held-out statistic of each calibration trial (by trial name).
+    "paper" (mu(t) - k sigma(t)); threshold: the z above which a frame is anomalous (with skill
+    groups, the largest of theirs); bound: the false-alarm rate the calibration guarantees per
+    nominal trial (None for "paper"); scores: per skill, the held-out statistic of each
+    calibration trial (by trial name); groups: the skill groups calibrated apart (empty: one
+    threshold for all), thresholds: each grouped skill's own threshold.
     """
 
     scheme: str
@@ -71,6 +106,13 @@ class Calibration:
     bound: float | None = None
     n_trials: int = 0
     scores: dict = field(default_factory=dict)
+    groups: list = field(default_factory=list)
+    thresholds: dict = field(default_factory=dict)
+
+    def threshold_for(self, skill: str) -> float:
+        """The z above which a frame of `skill` is anomalous (a skill with no held-out statistic
+        of its own: the largest threshold)."""
+        return float(self.thresholds.get(skill, self.threshold))
 
     def trial_statistics(self) -> dict[str, float]:
         """Each calibration trial's statistic: the largest over the skills it was held out for."""
@@ -91,8 +133,17 @@ class Calibration:
         if scheme == "conformal":
             if not stats:
                 raise ValueError("conformal calibration needs held-out trials: train on two trials or more")
-            cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)
             cal.false_alarm_rate = float(false_alarm_rate)
+            groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate)
+            if len(groups) == 1:
+                cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)
+                return cal
+            fitted = [conformal_threshold(_group_statistics(scores, g), false_alarm_rate / len(groups))
+                      for g in groups]
+            cal.groups = groups
+            cal.thresholds = {s: t for g, (t, _) in zip(groups, fitted) for s in g}
+            cal.threshold = max(t for t, _ in fitted)
+            cal.bound = min(1.0, sum(b for _, b in fitted))
         return cal
 
     def to_dict(self) -> dict:

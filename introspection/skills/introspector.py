@@ -141,7 +141,8 @@ class Introspector:
 
     `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
     the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. A frame is anomalous when its score
-    (mu(t) - c(t)) / sigma(t) exceeds the library's calibrated threshold (`k` overrides it, which
+    (mu(t) - c(t)) / sigma(t) exceeds the library's calibrated threshold for the running skill
+    (`k`, the threshold of the skill running since the last `reset`; `k=` overrides it, which
     voids the calibration's false-alarm bound); `consecutive` is the number of anomalous frames in
     a row the calibration was made for (the plugin raises an anomaly then). `rate_hz` is the tick
     rate: it must be the rate the library was trained at (another rate changes the closed loop
@@ -164,6 +165,8 @@ class Introspector:
         if not library.skills:
             raise ValueError("the skill library holds no skill")
         self.library = library
+        # the running skill's threshold (`k`, when given, for every skill)
+        self._k_by_skill = {n: float(library.threshold_for(n) if k is None else k) for n in library.skills}
         self.k = float(library.threshold if k is None else k)
         self.consecutive = library.consecutive
         self.rate_hz = float(library.rate_hz if rate_hz is None else rate_hz)
@@ -225,6 +228,7 @@ class Introspector:
         """A new skill segment starts: filters and features begin afresh (a frame still pending
         from the previous segment is dropped; `flush()` first to have its verdict)."""
         self.skill = self._check_skill(skill)
+        self.k = self._k_by_skill[skill]
         self._mu, self._sigma, self._slope, self._slope_sd = self._expected_lists[skill]
         self._window, self._wmu, self._wsigma = self._window_lists[skill]
         # the running skill's cumulative log-likelihood of the last `window` frames, by frame t % W

@@ -110,8 +110,13 @@ class SkillLibrary:
 
     @property
     def threshold(self) -> float:
-        """The frame score z(t) above which a frame is anomalous, at the library's operating point."""
+        """The frame score z(t) above which a frame is anomalous, at the library's operating point
+        (with skill groups, the largest of their thresholds: `threshold_for`)."""
         return self.calibration.threshold
+
+    def threshold_for(self, skill: str) -> float:
+        """The frame score above which a frame of `skill` is anomalous."""
+        return self.calibration.threshold_for(skill)
 
     @property
     def consecutive(self) -> int:
