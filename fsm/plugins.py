@@ -115,6 +115,16 @@ class IntrospectionPlugin(Plugin):
         self._started.clear()
         self._held = self._decided = None
 
+    def _why(self, v, ll: float) -> str:
+        """What raised the alarm, in the terms the introspector offers (an introspector need not
+        have the frame score or an overtime)."""
+        if getattr(v, "overtime", False):
+            return "the skill ran over its overtime"
+        score, k = getattr(v, "score", None), getattr(self.introspector, "k", None)
+        if score is not None and k is not None:
+            return f"frame score {score:.1f} above {k:.1f} for {self.consecutive} frames (log-likelihood {ll:.2f})"
+        return f"log-likelihood {ll:.2f} below threshold {v.threshold:.2f}"
+
     def on_tick(self, obs):
         if obs.phase != "skill":
             self._values = self._nan
@@ -137,8 +147,7 @@ class IntrospectionPlugin(Plugin):
                 decided = v
             return None if decided is None else self._kind_event(obs, decided)
         if fresh and self._streak == self.consecutive and not self._quiet:
-            reason = (f"introspection in {obs.skill}: log-likelihood {ll:.2f} below threshold "
-                      f"{v.threshold:.2f} (identified {v.identified})")
+            reason = f"introspection in {obs.skill}: {self._why(v, ll)} (identified {v.identified})"
             if not self.learned_kinds:
                 self.alarms.append((obs.t, obs.t, None))
                 return Event("anomaly", verdict=v, source=self.name, reason=reason, skill=obs.skill)

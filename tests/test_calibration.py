@@ -1,6 +1,7 @@
 """The calibrated anomaly threshold: the statistic, split-conformal quantiles and their
 false-alarm rate on exchangeable data, the library's operating point online and offline."""
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -197,7 +198,11 @@ def test_offline_alarm_equals_the_online_plugin(library):
             for i in range(seg.start, seg.end):
                 obs = SimpleNamespace(phase="skill", skill=seg.name, t=i / trial.rate_hz,
                                       row=np.r_[trial.wrench[i], trial.pose[i]])
-                raised |= plugin.on_tick(obs) is not None
+                event = plugin.on_tick(obs)
+                if event is not None:      # the reason names the score and the threshold it passed
+                    assert re.search(rf"frame score [\d.]+ above {library.threshold_for(seg.name):.1f} for 2 frames",
+                                     event.reason), event.reason
+                raised |= event is not None
         assert raised == offline, trial.name
         outcomes[gain] = offline
     assert outcomes[3.0] and not outcomes[1.0]    # both verdicts occur
