@@ -62,3 +62,33 @@ def test_demo_rejects_an_unknown_configuration_before_recording(tmp_path, capsys
     assert cli.main(["demo", "--quick", "--config", "shdp-var9", "--out", str(tmp_path / "d"), "--quiet"]) == 2
     assert "unknown configuration 'shdp-var9'" in capsys.readouterr().err
     assert not (tmp_path / "d").exists()
+
+
+def test_labelled_collisions_strike_in_each_skill_in_turn(tmp_path):
+    """The demo's labelled collisions cover the short skills as well as the long approach: the
+    i-th strikes within skill i mod 4's typical span, before the shortest task ends."""
+    import numpy as np
+
+    from introspection.commands import demo_kinds
+    from introspection.commands.sim_trials import run_sim_trial
+    from introspection.datasets import load_trials
+
+    spans = [(0.0, 5.0), (5.0, 8.0), (8.0, 8.75), (8.75, 10.0)]
+    for i in range(40):
+        onset = demo_kinds.labelled_collision_onset(1000 + i, i, spans, task_s=9.7)
+        start, end = spans[i % 4]
+        assert start < onset < min(end, 9.2), (i, onset)
+    for i in range(2):
+        run_sim_trial(None, 50 + i, 200.0, out=tmp_path / "nominal" / f"{i}", detect=False)
+    nominal = load_trials(tmp_path / "nominal")
+    spans = demo_kinds.skill_spans(nominal)
+    assert [round(a, 3) for a, _ in spans] == [
+        round(float(np.median([t.skills[j].start / t.rate_hz for t in nominal])), 3) for j in range(4)]
+    task_s = min(len(t.t) for t in nominal) / 200.0
+    labelled = demo_kinds.record_kind_training(tmp_path / "kinds", ["collision"], 0, 4, 7_000, spans,
+                                               task_s, 200.0, False)["collision"]
+    struck = []
+    for trial in labelled:
+        tick = round(trial.anomaly["onset_s"] * trial.rate_hz)
+        struck.append(next(s.name for s in trial.skills if s.start <= tick < s.end))
+    assert struck == ["approach", "align", "insert", "mate"]

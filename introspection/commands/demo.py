@@ -312,7 +312,8 @@ def run(args) -> int:
     _say(args, f"recording labelled anomalous trials of {', '.join(kinds)} and learning the kinds ...")
     task_s = min(len(t.t) for t in trials) / RATE_HZ
     labelled = demo_kinds.record_kind_training(out / "kinds", kinds, plan.kind_train, plan.collisions,
-                                               world_seeds(args.seed), task_s, RATE_HZ, _progress(args))
+                                               world_seeds(args.seed), demo_kinds.skill_spans(trials),
+                                               task_s, RATE_HZ, _progress(args))
     with warnings_on_stderr():
         for kind in kinds:
             try:

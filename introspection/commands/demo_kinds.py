@@ -3,10 +3,12 @@ test trials' kinds were called (JSON figures and the confusion matrix).
 
 Training trials of each kind run on seeds apart from the test trials' with no detector at all, so
 each anomaly runs its course, and the world labels kind and onset (`anomaly` in trial.json).
-Collisions strike as in the test trials, at a random time within the shortest nominal task, so
-the skills meet them in proportion to their durations; a kind is learned in a skill and alarm
-cause only where it was met `MIN_WINDOWS` times (in the short mate, collisions often were not: an
-alarm there is then of no known kind and stops safe).
+The test trials' collisions strike at a random time within the shortest nominal task, so the
+skills meet them in proportion to their durations; the labelled ones strike in each skill in turn,
+at a random time within its typical span in the nominal training trials (`skill_spans`), so that
+the short insert and mate meet as many as the long approach: a kind is learned in a skill and
+alarm cause only where it was met `MIN_WINDOWS` times, and with onsets spread over the task's
+time the insert met one or two of 40 (an alarm there was then of no known kind and stopped safe).
 """
 from __future__ import annotations
 
@@ -28,16 +30,32 @@ def collision_onset(seed: int, task_s: float) -> float:
     return float(np.random.default_rng(seed).uniform(1.0, task_s - 0.5))
 
 
-def record_kind_training(out: Path, kinds, per_kind: int, collisions: int, seed: int, task_s: float,
-                         rate_hz: float, progress: bool) -> dict[str, list]:
+def skill_spans(trials) -> list[tuple[float, float]]:
+    """Each skill's median (start, end) in seconds over nominal trials, in task order."""
+    names = [s.name for s in trials[0].skills]
+    return [(float(np.median([t.skills[j].start / t.rate_hz for t in trials])),
+             float(np.median([t.skills[j].end / t.rate_hz for t in trials]))) for j in range(len(names))]
+
+
+def labelled_collision_onset(seed: int, i: int, spans, task_s: float) -> float:
+    """The i-th labelled collision's onset: in skill i mod skills, at a random time within its span
+    (10% in from either end, so that it strikes in that skill in most worlds), and as a test
+    trial's, before the shortest nominal task `task_s` ends."""
+    start, end = spans[i % len(spans)]
+    margin = 0.1 * (end - start)
+    return float(np.random.default_rng(seed).uniform(start + margin, min(end - margin, task_s - 0.5)))
+
+
+def record_kind_training(out: Path, kinds, per_kind: int, collisions: int, seed: int, spans,
+                         task_s: float, rate_hz: float, progress: bool) -> dict[str, list]:
     """Record `per_kind` labelled trials of each kind (`collisions` of collisions, which strike in
-    any skill); returns the loaded trials by kind."""
+    each skill of `spans` in turn, before `task_s`); returns the loaded trials by kind."""
     plan = []
     for k, kind in enumerate(kinds):
         n = collisions if kind == "collision" else per_kind
         plan += [(kind, seed + KIND_SEED_OFFSET + 1000 * k + i, i) for i in range(n)]
     for kind, s, i in tqdm(plan, desc="recording labelled anomalies", disable=not progress, leave=False):
-        onset = collision_onset(s, task_s) if kind == "collision" else None
+        onset = labelled_collision_onset(s, i, spans, task_s) if kind == "collision" else None
         result, truth = run_sim_trial(kind, s, rate_hz, out=out / kind / f"{kind}-{i:04d}", detect=False,
                                       onset_s=onset)
         if truth["anomaly"] is None or truth["anomaly"][1] is None:
