@@ -125,6 +125,12 @@ def test_grouped_calibration_by_hand():
     assert cal.bound == pytest.approx(0.05)     # 2.5% per group
     # one threshold for all would be the 39th smallest trial statistic: the insert's 130
     assert conformal_threshold(cal.trial_statistics().values(), 0.05)[0] == 130.0
+    # what `introspect train` prints of it
+    from types import SimpleNamespace
+
+    from introspection.commands.train import describe_operating_point
+    assert describe_operating_point(SimpleNamespace(calibration=cal)).startswith(
+        f"threshold: frame score above {front:.3g} in approach/align, 136 in insert/mate for 3 frames in a row")
     # stored and read back; a library written before groups reads as one threshold
     assert Calibration.from_dict(cal.to_dict()) == cal
     old = {k: v for k, v in cal.to_dict().items() if k not in ("groups", "thresholds")}
