@@ -143,7 +143,10 @@ class Calibration:
             cal.groups = groups
             cal.thresholds = {s: t for g, (t, _) in zip(groups, fitted) for s in g}
             cal.threshold = max(t for t, _ in fitted)
-            cal.bound = min(1.0, sum(b for _, b in fitted))
+            share = false_alarm_rate / len(groups)
+            # every group within its share: the rate asked (a sum of shares may round above it)
+            cal.bound = (float(false_alarm_rate) if all(b <= share for _, b in fitted)
+                         else min(1.0, sum(b for _, b in fitted)))
         return cal
 
     def to_dict(self) -> dict:
