@@ -95,10 +95,12 @@ class TrainingSettings:
     sequence (`skills.segment_budget`; chunk_s >= max_segment_s: the first max_segment_s seconds
     alone), while held-out curves, expected curves and the calibration score the segments whole:
     HIRO 2016's mates hold a steady contact for 31 to 112 s, 90% of the frames and of the training
-    time. The default, 10 s in chunks of 2 s, trains that library on about a fifth of the CPU time;
-    in leave-one-out runs (five seeds) it identified more skills than whole segments did (93% to
-    76%), with the same flagged trials and a higher AUC on average, but later decisions on the mate
-    (README); the first 10 s alone had lost a mate whose late frames the mate model never saw.
+    time. The default, 10 s in chunks of 1 s, trains that library on about a fifth of the CPU time
+    (as 2 s chunks do); in leave-one-out runs (five seeds) it identified 95.2% of the 2016 skills in
+    every seed (whole segments: 81.9% on average; 2 s chunks 94.3%) with the same flagged trials
+    and the same AUC on average as whole segments, and every 2012 S-22..S-30 segment (2 s chunks
+    lost S-26's mate), but later decisions on the mate in some seeds (README); the first 10 s alone
+    had lost a mate whose late frames the mate model never saw.
     """
 
     sweeps: int = 500
@@ -121,7 +123,7 @@ class TrainingSettings:
     outlier_rate: float = 1e-3
     window_s: float = 0.1
     max_segment_s: float = 10.0
-    chunk_s: float = 2.0
+    chunk_s: float = 1.0
     seed: int = 0
 
     def __post_init__(self):
