@@ -57,6 +57,10 @@ def main():
     args = parser.parse_args()
     if len(args.runs) < 2:
         parser.error("give two demo folders or more")
+    for r in args.runs:
+        missing = [p for p in ("library/library.json", "train", "runs") if not (r / p).exists()]
+        if missing:
+            parser.error(f"{r}: not an `introspect demo --out` folder (no {', '.join(missing)})")
     warnings.simplefilter("ignore")
     trials = {r: {"train": nominal(r, "train"), "runs": nominal(r, "runs")} for r in args.runs}
     rows, total, flagged = [], 0, 0

@@ -78,13 +78,13 @@ def skill_groups(skills, n_trials: int, false_alarm_rate: float) -> list[list[st
     return groups
 
 
-def _group_statistics(scores: dict, group) -> list[float]:
-    """Each trial's statistic over the skills of one group: the largest of its held-out ones."""
+def largest_per_trial(scores: dict, skills) -> dict[str, float]:
+    """Each trial's statistic over `skills`: the largest of its held-out ones (by trial name)."""
     out: dict[str, float] = {}
-    for skill in group:
+    for skill in skills:
         for name, value in scores.get(skill, {}).items():
             out[name] = max(out.get(name, -math.inf), value)
-    return list(out.values())
+    return out
 
 
 @dataclass
@@ -116,11 +116,7 @@ class Calibration:
 
     def trial_statistics(self) -> dict[str, float]:
         """Each calibration trial's statistic: the largest over the skills it was held out for."""
-        out: dict[str, float] = {}
-        for per_trial in self.scores.values():
-            for name, value in per_trial.items():
-                out[name] = max(out.get(name, -math.inf), value)
-        return out
+        return largest_per_trial(self.scores, self.scores)
 
     @classmethod
     def fit(cls, scheme: str, scores: dict, consecutive: int, false_alarm_rate: float,
@@ -138,7 +134,7 @@ class Calibration:
             if len(groups) == 1:
                 cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)
                 return cal
-            fitted = [conformal_threshold(_group_statistics(scores, g), false_alarm_rate / len(groups))
+            fitted = [conformal_threshold(largest_per_trial(scores, g).values(), false_alarm_rate / len(groups))
                       for g in groups]
             cal.groups = groups
             cal.thresholds = {s: t for g, (t, _) in zip(groups, fitted) for s in g}
