@@ -12,12 +12,15 @@ sampler holds the interpreter lock): ``dask worker ADDRESS --nthreads 1 --nworke
 """
 from __future__ import annotations
 
+import sys
 from concurrent.futures import CancelledError
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
+
+from introspection.checkpoint import MISSING, Checkpoint
 
 Job = tuple[Callable, tuple]
 
@@ -38,30 +41,55 @@ def single_threaded(fn: Callable, *args):
 
 
 def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
-             progress: bool = False, desc: str = "jobs", costs: Sequence[float] | None = None) -> list:
+             progress: bool = False, desc: str = "jobs", costs: Sequence[float] | None = None,
+             checkpoint: Checkpoint | None = None) -> list:
     """The results of `jobs`, in their order: on the Dask scheduler at `scheduler` if given, else
     in `n_jobs` local worker processes (1: in this process). With `costs` (one per job, e.g. the
     frames a chain models) the costliest jobs start first, so that a long one does not start
-    last while the other workers idle."""
+    last while the other workers idle. With a `checkpoint`, jobs whose result it holds are not
+    run, and each other job's result is stored there as soon as it finishes."""
     jobs = list(jobs)
     if costs is not None and len(costs) != len(jobs):
         raise ValueError(f"run_jobs: {len(costs)} costs for {len(jobs)} jobs")
-    order = sorted(range(len(jobs)), key=lambda i: -costs[i]) if costs is not None else list(range(len(jobs)))
-    if scheduler:
-        done = _on_cluster([jobs[i] for i in order], scheduler, progress, desc)
-    else:
-        if int(n_jobs) != n_jobs or n_jobs < 1:
-            raise ValueError(f"jobs must be a whole number >= 1, not {n_jobs!r}")
-        tasks = (delayed(single_threaded)(fn, *args) for fn, args in (jobs[i] for i in order))
-        results = Parallel(n_jobs=int(n_jobs), return_as="generator")(tasks)
-        done = list(tqdm(results, total=len(jobs), desc=desc, disable=not progress, leave=False))
+    if not scheduler and (int(n_jobs) != n_jobs or n_jobs < 1):
+        raise ValueError(f"jobs must be a whole number >= 1, not {n_jobs!r}")
     out = [None] * len(jobs)
-    for i, result in zip(order, done):
-        out[i] = result
+    keys = [checkpoint.key(fn, args) for fn, args in jobs] if checkpoint else None
+    todo = []
+    for i in range(len(jobs)):
+        stored = checkpoint.load(keys[i]) if checkpoint else MISSING
+        if stored is MISSING:
+            todo.append(i)
+        else:
+            out[i] = stored
+    if costs is not None:
+        todo.sort(key=lambda i: -costs[i])
+    if checkpoint and len(todo) < len(jobs):
+        print(f"{desc}: {len(jobs) - len(todo)} of {len(jobs)} jobs' results from {checkpoint.folder}",
+              file=sys.stderr)
+    pending = [jobs[i] for i in todo]
+    finished = (() if not pending else _on_cluster(pending, scheduler, progress, desc) if scheduler
+                else _in_processes(pending, int(n_jobs), progress, desc))
+    for j, result in finished:
+        out[todo[j]] = result
+        if checkpoint:
+            checkpoint.save(keys[todo[j]], result)
     return out
 
 
-def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> list:
+def _in_processes(jobs: list[Job], n_jobs: int, progress: bool, desc: str) -> Iterator[tuple[int, object]]:
+    """(index, result) of each job as it finishes, in `n_jobs` local processes."""
+    tasks = (delayed(_indexed)(j, fn, *args) for j, (fn, args) in enumerate(jobs))
+    results = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks)
+    yield from tqdm(results, total=len(jobs), desc=desc, disable=not progress, leave=False)
+
+
+def _indexed(j: int, fn: Callable, *args):
+    return j, single_threaded(fn, *args)
+
+
+def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> Iterator[tuple[int, object]]:
+    """(index, result) of each job as it finishes on the Dask scheduler at `address`."""
     try:
         from distributed import Client, KilledWorker, as_completed
     except ImportError:
@@ -78,12 +106,13 @@ def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> lis
             raise SchedulerError(f"Dask scheduler {address}: no worker joined within "
                                  f"{WORKER_TIMEOUT_S:g} s") from None
         futures = [client.submit(single_threaded, fn, *args, pure=False) for fn, args in jobs]
+        index = {f.key: j for j, f in enumerate(futures)}
         try:
             with client.as_current(), tqdm(total=len(futures), desc=desc, disable=not progress,
                                            leave=False) as bar:
-                for _ in as_completed(futures):
+                for future, result in as_completed(futures, with_results=True):
                     bar.update()
-            return client.gather(futures)
+                    yield index[future.key], result
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
                                  f"({_reason(exc)})") from None

@@ -11,6 +11,7 @@ from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
                                                   settings_from, show_progress, skills_from)
+from introspection.checkpoint import Checkpoint
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
 
@@ -27,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--configs", required=True,
                         help=f"comma-separated configurations, or 'all' ({', '.join(CONFIGS)})")
     parser.add_argument("--json", type=Path, required=True, help="write the results here")
+    parser.add_argument("--checkpoint", type=Path, metavar="DIR",
+                        help="keep each finished chain's result in DIR; a rerun with the same DIR and "
+                             "inputs runs only the chains not finished (for long protocols)")
     parser.add_argument("--plots", type=Path, help="folder for the Fig. 3 curves (first fold), the ROC and table.md")
     add_training_options(parser)
     add_data_options(parser)
@@ -44,7 +48,8 @@ def run(args) -> int:
     nominal = load_all(args.data, args, topics=topics)
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
-                        progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler)
+                        progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler,
+                        checkpoint=Checkpoint(args.checkpoint) if args.checkpoint else None)
     write_json(args.json, run_.result)
     if args.plots:
         panels = {c: curve_panels(run_.first_fold_scored[c], run_.first_fold_expected[c]) for c in configs}

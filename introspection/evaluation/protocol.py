@@ -37,6 +37,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary, tied_at_end
+from introspection.checkpoint import Checkpoint
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config
@@ -202,21 +203,25 @@ class CrossvalRun:
 
 def crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
              settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
-             skills: Sequence[str] | None = None, scheduler: str | None = None) -> dict:
+             skills: Sequence[str] | None = None, scheduler: str | None = None,
+             checkpoint: Checkpoint | None = None) -> dict:
     """The crossval JSON: ``{"configs": {name: evaluate JSON}, "folds", "anomalous_folds",
     "settings", "seconds" (per configuration, the chains' fitting time summed), "wall_seconds"}``;
     see the module docstring."""
     return run_crossval(trials, anomalous, folds, configs, settings, n_jobs, progress, skills,
-                        scheduler).result
+                        scheduler, checkpoint).result
 
 
 def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
                  settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
-                 skills: Sequence[str] | None = None, scheduler: str | None = None) -> CrossvalRun:
+                 skills: Sequence[str] | None = None, scheduler: str | None = None,
+                 checkpoint: Checkpoint | None = None) -> CrossvalRun:
     """``crossval`` keeping the curves and the first fold's expected curves for plots.
 
     Two rounds of jobs, in `n_jobs` local processes or on the Dask scheduler at `scheduler`: every
-    chain of every (configuration, fold) library, then the scoring of each fold's held-out trials."""
+    chain of every (configuration, fold) library, then the scoring of each fold's held-out trials.
+    With a `checkpoint` every finished chain's result is kept there, and a rerun runs only the
+    chains not in it (the scoring, a small share of the work, runs again)."""
     trials, anomalous = list(trials), sorted(anomalous, key=lambda t: t.name)
     settings = settings or TrainingSettings()
     configs = list(dict.fromkeys(configs))
@@ -239,7 +244,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
         libraries.append((lib, chains, len(chain_jobs)))
         chain_jobs += chains.jobs
         chain_costs += chains.costs
-    chain_results = run_jobs(chain_jobs, n_jobs, scheduler, show, "crossval chains", chain_costs)
+    chain_results = run_jobs(chain_jobs, n_jobs, scheduler, show, "crossval chains", chain_costs, checkpoint)
     with warnings.catch_warnings():
         # a fold's calibration bound is reported in the JSON, not warned about fold by fold
         warnings.simplefilter("ignore")
