@@ -16,6 +16,7 @@ import sys
 from concurrent.futures import CancelledError
 from typing import Callable, Iterator, Sequence
 
+import numpy as np
 from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
@@ -105,7 +106,8 @@ def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> Ite
         except (OSError, TimeoutError):
             raise SchedulerError(f"Dask scheduler {address}: no worker joined within "
                                  f"{WORKER_TIMEOUT_S:g} s") from None
-        futures = [client.submit(single_threaded, fn, *args, pure=False) for fn, args in jobs]
+        args = _shared_scattered(client, [args for _, args in jobs])
+        futures = [client.submit(single_threaded, fn, *a, pure=False) for (fn, _), a in zip(jobs, args)]
         index = {f.key: j for j, f in enumerate(futures)}
         try:
             with client.as_current(), tqdm(total=len(futures), desc=desc, disable=not progress,
@@ -116,6 +118,29 @@ def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> Ite
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
                                  f"({_reason(exc)})") from None
+
+
+def _shared_scattered(client, arg_lists: list[tuple]) -> list[tuple]:
+    """The jobs' arguments with each list or array that several jobs share (a skill's training
+    segments, passed to its every chain) sent to the workers once, as a future, instead of with
+    every job: the scheduler then holds one copy of the data and not one per chain."""
+    uses: dict[int, int] = {}
+    for args in arg_lists:
+        for a in args:
+            if isinstance(a, (list, np.ndarray)):
+                uses[id(a)] = uses.get(id(a), 0) + 1
+    placed: dict[int, object] = {}
+    out = []
+    for args in arg_lists:
+        row = []
+        for a in args:
+            if uses.get(id(a), 0) > 1:
+                if id(a) not in placed:
+                    placed[id(a)] = client.scatter([a], hash=False)[0]
+                a = placed[id(a)]
+            row.append(a)
+        out.append(tuple(row))
+    return out
 
 
 def _reason(exc: BaseException) -> str:

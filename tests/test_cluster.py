@@ -125,3 +125,20 @@ def test_crossval_command_with_scheduler_writes_the_serial_json(scheduler, folde
     assert main([*common, "--json", str(tmp_path / "cluster.json"), "--scheduler", scheduler]) == 0
     serial, remote = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("serial", "cluster"))
     assert without_timings(serial) == without_timings(remote)
+
+
+class CountingClient:
+    def __init__(self):
+        self.scattered = []
+
+    def scatter(self, data, hash=True):
+        self.scattered.append(data[0])
+        return [f"future-{len(self.scattered)}"]
+
+
+def test_data_shared_by_several_jobs_goes_to_the_cluster_once():
+    segments, other, config = [np.zeros(3)], [np.ones(2)], object()
+    client = CountingClient()
+    args = parallel._shared_scattered(client, [(config, segments, 1), (config, segments, 2), (config, other, 3)])
+    assert client.scattered == [segments]        # the list two jobs share; not a list one job has
+    assert args == [(config, "future-1", 1), (config, "future-1", 2), (config, other, 3)]
