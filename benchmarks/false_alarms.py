@@ -10,7 +10,8 @@ as `introspect evaluate` does (`alarms`); a test run is taken up to its first re
 detector saw before a recovery changed the run. Prints per library the flagged share with its 95%
 Clopper-Pearson interval beside the bound the library's calibration states, then all pairs
 together. The conformal bound is on the rate averaged over calibration sets: one library's own
-rate, given its 40 calibration trials, scatters around it.
+rate, given its 40 calibration trials, scatters around it: the training-conditional bound printed
+beside it (`Calibration.rate_at_confidence`) is the rate 9 libraries in 10 stay under.
 """
 from __future__ import annotations
 
@@ -71,11 +72,12 @@ def main():
         k, n = sum(alarms.values()), len(alarms)
         lo, hi = interval(k, n)
         rows.append({"library": r.name, "flagged": k, "trials": n, "rate": k / n, "ci95": [lo, hi],
-                     "bound": lib.calibration.bound, "groups": lib.calibration.groups,
+                     "bound": lib.calibration.bound, "rate_90": lib.calibration.rate_at_confidence(0.9),
+                     "groups": lib.calibration.groups,
                      "own_test_flagged": sum(alarms[t.name] for t in trials[r]["runs"] if t.name in alarms)})
         total, flagged = total + n, flagged + k
         print(f"{r.name:>12}: {k:3d} / {n} flagged ({100 * k / n:.1f}%, 95% CI {100 * lo:.1f} to {100 * hi:.1f}%), "
-              f"bound {lib.calibration.bound:.3g}; its own test trials {rows[-1]['own_test_flagged']} / "
+              f"bound {lib.calibration.bound:.3g} (0.9 of libraries below {rows[-1]['rate_90']:.3g}); its own test trials {rows[-1]['own_test_flagged']} / "
               f"{len(trials[r]['runs'])}")
     lo, hi = interval(flagged, total)
     print(f"{'all':>12}: {flagged} / {total} flagged ({100 * flagged / total:.2f}%, 95% CI {100 * lo:.1f} to "

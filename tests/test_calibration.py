@@ -11,8 +11,8 @@ from scipy.stats import binom
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.evaluation.metrics import anomaly_score_curve
 from introspection.evaluation.protocol import score_trials
-from introspection.skills.calibration import (Calibration, conformal_threshold, segment_statistic,
-                                              skill_groups, streak_minimum)
+from introspection.skills.calibration import (Calibration, conditional_rate, conformal_threshold,
+                                              segment_statistic, skill_groups, streak_minimum)
 from introspection.skills.training import calibration_scores, expected_from
 
 from skill_trials import make_trial
@@ -157,6 +157,33 @@ def test_grouped_false_alarm_rate_on_exchangeable_statistics():
     assert exact <= 0.05
     lo, hi = band(exact, repeats)
     assert lo <= flagged <= hi, (flagged, exact * repeats)
+
+
+def test_conditional_rate_is_the_beta_quantile_by_hand():
+    # the largest of n as threshold: the rate is Beta(1, n), P(rate <= x) = 1 - (1 - x)^n
+    assert conditional_rate(40, 40, 0.9) == pytest.approx(1 - 0.1 ** (1 / 40))
+    assert conditional_rate(40, 40, 0.9) == pytest.approx(0.0559, abs=1e-4)
+    assert conditional_rate(99, 95, 0.5) < conditional_rate(99, 95, 0.9) < conditional_rate(99, 94, 0.9)
+    with pytest.raises(ValueError, match="rank"):
+        conditional_rate(10, 11, 0.9)
+
+
+@pytest.mark.parametrize("skills, n", [(1, 40), (1, 200), (4, 40)])
+def test_libraries_over_their_conditional_rate_are_at_most_one_in_ten(skills, n):
+    # statistics with known tails, so each calibrated library's own rate is exact: a single
+    # threshold keeps its rate under the 0.9 bound in 90% of calibration sets; skill groups
+    # (union bound over the groups) at least as often
+    rng = np.random.default_rng(11 + skills + n)
+    scale = np.array([1.0, 3.0, 10.0, 0.5])[:skills]
+    names, repeats, over = [f"t{i}" for i in range(n)], 2000, 0
+    for _ in range(repeats):
+        stats = rng.exponential(size=(n, skills)) * scale
+        cal = Calibration.fit("conformal", {s: dict(zip(names, stats[:, j])) for j, s in enumerate(SKILLS[:skills])},
+                              3, 0.05, 3.0)
+        realised = 1 - np.prod([1 - np.exp(-cal.threshold_for(s) / scale[j]) for j, s in enumerate(SKILLS[:skills])])
+        over += realised > cal.rate_at_confidence(0.9)
+    lo, hi = band(0.1, repeats)
+    assert over <= hi and (skills > 1 or over >= lo), (over, repeats)
 
 
 SETTINGS = TrainingSettings(sweeps=30, folds=3, truncation=6, scoring_samples=2, model_rate_hz=50.0,

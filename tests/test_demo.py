@@ -14,6 +14,9 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
                      "--holdout-kind", "slip"]) == 0
     summary = json.loads(js.read_text())
     assert summary["settings"]["kinds_from"] == "learned" and summary["settings"]["holdout_kind"] == "slip"
+    # 3 calibration trials, the largest as threshold: 9 libraries in 10 flag less than 1 - 0.1^(1/3)
+    assert summary["settings"]["calibration_trials"] == 3
+    assert abs(summary["settings"]["false_alarm_rate_90"] - (1 - 0.1 ** (1 / 3))) < 1e-9
     kinds = json.loads((out / "library" / "library.json").read_text())["anomaly_kinds"]["kinds"]
     assert "slip" not in kinds and {"misaligned", "wedged", "missing_part"} <= set(kinds)
     assert sorted(p.parent.parent.name for p in (out / "kinds").glob("*/*/trial.json")) == sorted(

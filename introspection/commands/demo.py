@@ -335,7 +335,8 @@ def run(args) -> int:
     cal = library.calibration
     summary["settings"] = {"config": args.config, "consecutive": cal.consecutive,
                            "threshold": cal.scheme, "false_alarm_rate": cal.false_alarm_rate,
-                           "false_alarm_bound": cal.bound, "threshold_z": cal.threshold,
+                           "false_alarm_bound": cal.bound, "false_alarm_rate_90": cal.rate_at_confidence(0.9),
+                           "threshold_z": cal.threshold,
                            "thresholds_z": {s: cal.threshold_for(s) for s in library.skills},
                            "calibration_trials": cal.n_trials, "kinds_from": args.kinds_from,
                            "holdout_kind": args.holdout_kind, "seed": args.seed,

@@ -91,4 +91,5 @@ def describe_operating_point(lib) -> str:
         f"{cal.threshold_for(g[0]):.3g} in {'/'.join(g)}" for g in cal.groups))
     return (f"threshold: frame score {above} for {cal.consecutive} frames in a row, "
             f"calibrated on {cal.n_trials} held-out trials: at most {cal.bound:.3g} of nominal trials "
-            f"flagged (asked {cal.false_alarm_rate:g})")
+            f"flagged (asked {cal.false_alarm_rate:g}) on average over calibration sets; this library's "
+            f"own rate below {cal.rate_at_confidence(0.9):.3g} with probability 0.9")

@@ -14,6 +14,13 @@ order statistic does not exist: the threshold is then their largest value, which
 1/(n + 1) (> A), and the calibration says so (`bound`). See docs/algorithm.md for how the held-out
 statistics are made and what the guarantee assumes.
 
+That bound is on the rate averaged over calibration sets. One library's own rate, given its n
+statistics, scatters around it: for a threshold at the r-th smallest of n, it is distributed as
+Beta(n + 1 - r, r) (a continuous statistic), so with 40 trials and the largest as threshold one
+library in ten flags more than 5.6% of new nominal trials. `rate_at_confidence` gives that
+training-conditional bound, the rate a library stays under with a chosen probability over the
+calibration sets it could have drawn, and so how many trials a wanted per-library rate needs.
+
 Skill groups (`skill_groups`): with n held-out trials and rate A, the skills (in task order) are
 split into G = min(skills, floor((n + 1) A)) runs of consecutive skills, each with a threshold of
 its own calibrated at A / G on its trials' statistics over its skills; the union bound keeps the
@@ -28,6 +35,7 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from scipy.stats import beta
 
 SCHEMES = ("conformal", "paper")
 
@@ -48,18 +56,33 @@ def segment_statistic(z: np.ndarray, order: int, consecutive: int) -> float:
     return float(runs.max()) if runs.size else -math.inf
 
 
+def conformal_rank(n: int, false_alarm_rate: float) -> int:
+    """The order (1 = smallest) of the held-out statistic that is the threshold, of n."""
+    if not 0 < false_alarm_rate < 1:
+        raise ValueError(f"false_alarm_rate must lie in (0, 1), got {false_alarm_rate!r}")
+    return min(n, math.ceil((n + 1) * (1 - false_alarm_rate)))
+
+
 def conformal_threshold(statistics, false_alarm_rate: float) -> tuple[float, float]:
     """(threshold, bound on the false-alarm rate) from held-out nominal statistics."""
     s = np.sort(np.asarray(list(statistics), dtype=float))
     if not s.size:
         raise ValueError("conformal_threshold: no held-out statistic to calibrate on")
-    if not 0 < false_alarm_rate < 1:
-        raise ValueError(f"false_alarm_rate must lie in (0, 1), got {false_alarm_rate!r}")
-    n = len(s)
-    rank = math.ceil((n + 1) * (1 - false_alarm_rate))
-    if rank <= n:
-        return float(s[rank - 1]), float(false_alarm_rate)
-    return float(s[-1]), 1.0 / (n + 1)
+    n, rank = len(s), conformal_rank(len(s), false_alarm_rate)
+    bound = false_alarm_rate if math.ceil((n + 1) * (1 - false_alarm_rate)) <= n else 1.0 / (n + 1)
+    return float(s[rank - 1]), float(bound)
+
+
+def conditional_rate(n: int, rank: int, confidence: float) -> float:
+    """The false-alarm rate that a threshold at the `rank`-th smallest of n exchangeable held-out
+    statistics (continuous) stays under with probability `confidence` over the calibration sets:
+    with independent, identically distributed trials the rate is Beta(n + 1 - rank, rank)
+    distributed; this is its `confidence` quantile."""
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    if not 1 <= rank <= n:
+        raise ValueError(f"rank must lie in 1..{n}, got {rank!r}")
+    return float(beta.ppf(confidence, n + 1 - rank, rank))
 
 
 def skill_groups(skills, n_trials: int, false_alarm_rate: float) -> list[list[str]]:
@@ -144,6 +167,22 @@ class Calibration:
             cal.bound = (float(false_alarm_rate) if all(b <= share for _, b in fitted)
                          else min(1.0, sum(b for _, b in fitted)))
         return cal
+
+    def rate_at_confidence(self, confidence: float = 0.9) -> float | None:
+        """The false-alarm rate this library's thresholds keep with probability `confidence` over
+        the calibration sets it could have drawn (`conditional_rate`; with skill groups, the sum
+        of the groups' rates each at 1 - (1 - confidence) / G, the union bound); None for the
+        paper's threshold, which has no such bound."""
+        if self.scheme != "conformal" or not self.n_trials:
+            return None
+        groups = self.groups or [list(self.scores)]
+        each = 1 - (1 - confidence) / len(groups)
+        share = self.false_alarm_rate / len(groups)
+        total = 0.0
+        for g in groups:
+            n = len(largest_per_trial(self.scores, g))
+            total += conditional_rate(n, conformal_rank(n, share), each)
+        return min(1.0, total)
 
     def to_dict(self) -> dict:
         return asdict(self)
