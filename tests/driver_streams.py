@@ -6,8 +6,10 @@ import time
 from drivers import SensorTimeout
 
 
-def read_until(sensor, last_seq: int, limit_s: float = 5.0, timeout: float = 0.2) -> list:
-    """Samples read until one with seq >= last_seq (or the time limit, or a timeout)."""
+def read_until(sensor, last_seq: int, limit_s: float = 5.0, timeout: float = 1.0) -> list:
+    """Samples read until one with seq >= last_seq (or the time limit, or a timeout). The
+    timeout is patience, not a check: on a loaded machine a read waited over 0.2 s while the
+    emulated stream went on complete (1 run in 6 with two busy processes on two cores)."""
     samples = []
     deadline = time.monotonic() + limit_s
     while time.monotonic() < deadline:
