@@ -19,9 +19,8 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
-from tqdm import tqdm
-
 from introspection.checkpoint import MISSING, Checkpoint
+from introspection.progress import JobProgress
 
 Job = tuple[Callable, tuple]
 
@@ -42,13 +41,14 @@ def single_threaded(fn: Callable, *args):
 
 
 def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
-             progress: bool = False, desc: str = "jobs", costs: Sequence[float] | None = None,
+             progress: bool | str = False, desc: str = "jobs", costs: Sequence[float] | None = None,
              checkpoint: Checkpoint | None = None) -> list:
     """The results of `jobs`, in their order: on the Dask scheduler at `scheduler` if given, else
     in `n_jobs` local worker processes (1: in this process). With `costs` (one per job, e.g. the
     frames a chain models) the costliest jobs start first, so that a long one does not start
     last while the other workers idle. With a `checkpoint`, jobs whose result it holds are not
-    run, and each other job's result is stored there as soon as it finishes."""
+    run, and each other job's result is stored there as soon as it finishes. `progress`: True (a
+    bar), "log" (a line on stderr every few minutes, for runs in the background) or False."""
     jobs = list(jobs)
     if costs is not None and len(costs) != len(jobs):
         raise ValueError(f"run_jobs: {len(costs)} costs for {len(jobs)} jobs")
@@ -69,27 +69,31 @@ def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
         print(f"{desc}: {len(jobs) - len(todo)} of {len(jobs)} jobs' results from {checkpoint.folder}",
               file=sys.stderr)
     pending = [jobs[i] for i in todo]
-    finished = (() if not pending else _on_cluster(pending, scheduler, progress, desc) if scheduler
-                else _in_processes(pending, int(n_jobs), progress, desc))
-    for j, result in finished:
-        out[todo[j]] = result
-        if checkpoint:
-            checkpoint.save(keys[todo[j]], result)
+    finished = (() if not pending else _on_cluster(pending, scheduler) if scheduler
+                else _in_processes(pending, int(n_jobs)))
+    shown = JobProgress([costs[i] for i in todo] if costs is not None else [1.0] * len(todo), desc, progress)
+    try:
+        for j, result in finished:
+            out[todo[j]] = result
+            if checkpoint:
+                checkpoint.save(keys[todo[j]], result)
+            shown.finished(j)
+    finally:
+        shown.close()
     return out
 
 
-def _in_processes(jobs: list[Job], n_jobs: int, progress: bool, desc: str) -> Iterator[tuple[int, object]]:
+def _in_processes(jobs: list[Job], n_jobs: int) -> Iterator[tuple[int, object]]:
     """(index, result) of each job as it finishes, in `n_jobs` local processes."""
     tasks = (delayed(_indexed)(j, fn, *args) for j, (fn, args) in enumerate(jobs))
-    results = Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks)
-    yield from tqdm(results, total=len(jobs), desc=desc, disable=not progress, leave=False)
+    yield from Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks)
 
 
 def _indexed(j: int, fn: Callable, *args):
     return j, single_threaded(fn, *args)
 
 
-def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> Iterator[tuple[int, object]]:
+def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
     """(index, result) of each job as it finishes on the Dask scheduler at `address`."""
     try:
         from distributed import Client, KilledWorker, as_completed
@@ -110,10 +114,8 @@ def _on_cluster(jobs: list[Job], address: str, progress: bool, desc: str) -> Ite
         futures = [client.submit(single_threaded, fn, *a, pure=False) for (fn, _), a in zip(jobs, args)]
         index = {f.key: j for j, f in enumerate(futures)}
         try:
-            with client.as_current(), tqdm(total=len(futures), desc=desc, disable=not progress,
-                                           leave=False) as bar:
+            with client.as_current():
                 for future, result in as_completed(futures, with_results=True):
-                    bar.update()
                     yield index[future.key], result
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "

@@ -80,7 +80,8 @@ def test_crossval_resumed_from_its_checkpoint_equals_the_uninterrupted_run(tmp_p
     assert stored == 3 * 4 * 3           # 3 folds x 4 skills x (final + 2 inner chains)
 
     def no_chain_again(jobs, *args):
-        assert "chains" not in args[-1], f"{len(jobs)} chains run again"
+        again = [fn for fn, _ in jobs if fn.__name__ == "run_fold"]
+        assert not again, f"{len(again)} chains run again"
         return run_here(jobs, *args)
     run_here = parallel._in_processes
     monkeypatch.setattr(parallel, "_in_processes", no_chain_again)

@@ -96,8 +96,12 @@ def skills_from(args) -> list[str] | None:
     return names
 
 
-def show_progress(args) -> bool:
-    return not args.quiet and sys.stderr.isatty()
+def show_progress(args) -> bool | str:
+    """A bar on a terminal, a line every few minutes in a log (`introspection.progress`), or
+    nothing with --quiet."""
+    if args.quiet:
+        return False
+    return True if sys.stderr.isatty() else "log"
 
 
 @contextmanager
