@@ -77,8 +77,8 @@ def main():
                      "own_test_flagged": sum(alarms[t.name] for t in trials[r]["runs"] if t.name in alarms)})
         total, flagged = total + n, flagged + k
         print(f"{r.name:>12}: {k:3d} / {n} flagged ({100 * k / n:.1f}%, 95% CI {100 * lo:.1f} to {100 * hi:.1f}%), "
-              f"bound {lib.calibration.bound:.3g} (0.9 of libraries below {rows[-1]['rate_90']:.3g}); its own test trials {rows[-1]['own_test_flagged']} / "
-              f"{len(trials[r]['runs'])}")
+              f"bound {lib.calibration.bound:.3g} (0.9 of libraries below {rows[-1]['rate_90']:.3g}); "
+              f"its own test trials {rows[-1]['own_test_flagged']} / {len(trials[r]['runs'])}")
     lo, hi = interval(flagged, total)
     print(f"{'all':>12}: {flagged} / {total} flagged ({100 * flagged / total:.2f}%, 95% CI {100 * lo:.1f} to "
           f"{100 * hi:.1f}%)")

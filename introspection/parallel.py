@@ -19,6 +19,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
+
 from introspection.checkpoint import MISSING, Checkpoint
 from introspection.progress import JobProgress
 

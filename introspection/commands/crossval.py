@@ -7,11 +7,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from introspection.checkpoint import Checkpoint
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
 from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
                                                   settings_from, show_progress, skills_from)
-from introspection.checkpoint import Checkpoint
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
 

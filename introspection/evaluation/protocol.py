@@ -36,8 +36,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary, tied_at_end
 from introspection.checkpoint import Checkpoint
+from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary, tied_at_end
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic
 from introspection.skills.config import TrainingSettings, get_config

@@ -74,10 +74,10 @@ def conformal_threshold(statistics, false_alarm_rate: float) -> tuple[float, flo
 
 
 def conditional_rate(n: int, rank: int, confidence: float) -> float:
-    """The false-alarm rate that a threshold at the `rank`-th smallest of n exchangeable held-out
-    statistics (continuous) stays under with probability `confidence` over the calibration sets:
-    with independent, identically distributed trials the rate is Beta(n + 1 - rank, rank)
-    distributed; this is its `confidence` quantile."""
+    """The false-alarm rate that a threshold at the `rank`-th smallest of n held-out statistics
+    (continuous) stays under with probability `confidence` over the calibration sets: with
+    independent, identically distributed trials the rate is Beta(n + 1 - rank, rank) distributed;
+    this is its `confidence` quantile."""
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
     if not 1 <= rank <= n:
