@@ -175,10 +175,15 @@ def test_stray_and_malformed_frames_are_skipped_and_counted(channel):
 
 def test_no_node_on_the_bus_times_out_on_the_first_acknowledgement(channel):
     sensor = open_driver(channel, ack_timeout=0.1)
+    sent, send = [], sensor.bus.send
+    sensor.bus.send = lambda msg, timeout=None: (sent.append(msg.arbitration_id), send(msg, timeout))[1]
     t0 = time.monotonic()
-    with pytest.raises(SensorTimeout, match="get state"):
+    with pytest.raises(SensorTimeout, match="get state within 0.1 s"):
         sensor.start()
-    assert time.monotonic() - t0 < 0.5
+    # one command, one wait of the timeout asked: no retries, no other command's wait (the
+    # bound is loose: a loaded machine once took 1.1 s over the 0.1 s wait)
+    assert sent == [proto.GET_STATE | 3]
+    assert time.monotonic() - t0 < 2.0
     with pytest.raises(DriverError, match="before start"):
         sensor.read()
     sensor.close()
