@@ -23,7 +23,7 @@ from pathlib import Path
 from scipy.stats import beta
 
 from introspection import SkillLibrary
-from introspection.datasets import Trial, load_trials
+from introspection.datasets import RECOVERY_SEGMENT, Trial, load_trials
 from introspection.evaluation.protocol import score_trials
 
 
@@ -31,7 +31,7 @@ def before_recovery(trial: Trial, name: str) -> Trial:
     """The trial up to its first recovery segment (all of it when it has none), named `name`."""
     skills = []
     for seg in trial.skills:
-        if seg.name == "recovering":
+        if seg.name == RECOVERY_SEGMENT:
             break
         skills.append(seg)
     end = skills[-1].end

@@ -69,7 +69,8 @@ def conformal_threshold(statistics, false_alarm_rate: float) -> tuple[float, flo
     if not s.size:
         raise ValueError("conformal_threshold: no held-out statistic to calibrate on")
     n, rank = len(s), conformal_rank(len(s), false_alarm_rate)
-    bound = false_alarm_rate if math.ceil((n + 1) * (1 - false_alarm_rate)) <= n else 1.0 / (n + 1)
+    # the conformal quantile exists (rank not capped at n): the rate asked is the bound
+    bound = false_alarm_rate if (n + 1) * (1 - false_alarm_rate) <= n else 1.0 / (n + 1)
     return float(s[rank - 1]), float(bound)
 
 
