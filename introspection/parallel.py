@@ -101,11 +101,7 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
     except ImportError:
         raise ValueError("--scheduler needs Dask's distributed scheduler: "
                          "pip install 'introspection[cluster]'") from None
-    try:
-        client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-    except (OSError, ValueError) as exc:   # TimeoutError is an OSError
-        raise SchedulerError(f"Dask scheduler {address}: cannot connect ({_reason(exc)})") from None
-    with client:
+    with _client(Client, address) as client:
         try:
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
         except (OSError, TimeoutError):
@@ -121,6 +117,21 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
                                  f"({_reason(exc)})") from None
+
+
+def _client(Client, address: str):
+    """A Dask client of the scheduler at `address`, tried twice when its IO loop does not start:
+    distributed then fails an internal assertion after waiting 10 s for the loop's thread, which
+    happened once in a process that had run other clients before, under load."""
+    for attempt in (1, 2):
+        try:
+            return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        except (OSError, ValueError) as exc:   # TimeoutError is an OSError
+            raise SchedulerError(f"Dask scheduler {address}: cannot connect ({_reason(exc)})") from None
+        except AssertionError:
+            if attempt == 2:
+                raise SchedulerError(f"Dask scheduler {address}: the Dask client's IO loop did not "
+                                     "start (twice)") from None
 
 
 def _shared_scattered(client, arg_lists: list[tuple]) -> list[tuple]:

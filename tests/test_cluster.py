@@ -142,3 +142,21 @@ def test_data_shared_by_several_jobs_goes_to_the_cluster_once():
     args = parallel._shared_scattered(client, [(config, segments, 1), (config, segments, 2), (config, other, 3)])
     assert client.scattered == [segments]        # the list two jobs share; not a list one job has
     assert args == [(config, "future-1", 1), (config, "future-1", 2), (config, other, 3)]
+
+
+def test_a_client_whose_io_loop_does_not_start_is_tried_again_then_one_line():
+    # distributed fails an internal assertion when its IO loop's thread does not start in 10 s
+    made, failures = [], [1]
+
+    class Flaky:
+        def __init__(self, address, **kwargs):
+            made.append(address)
+            if len(made) <= failures[0]:
+                raise AssertionError
+
+    assert isinstance(parallel._client(Flaky, "tcp://127.0.0.1:1"), Flaky) and len(made) == 2
+    made.clear()
+    failures[0] = 2
+    with pytest.raises(parallel.SchedulerError, match="IO loop did not start"):
+        parallel._client(Flaky, "tcp://127.0.0.1:1")
+    assert len(made) == 2
