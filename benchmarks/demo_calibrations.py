@@ -34,7 +34,7 @@ from introspection.skills.anomaly_kinds import AnomalyKinds, alarm_window
 from introspection.skills.calibration import Calibration, conformal_threshold, segment_statistic
 
 # world seeds of the further nominal trials: the demo's seed times 100,000 plus this and up (its
-# own trials use offsets 0 to about 20,200, `demo.world_seeds`)
+# own trials use offsets below 25,000: `demo.world_seeds`, `demo_kinds.KIND_SEED_OFFSET`)
 SPLIT_OFFSET = 60_000
 
 
@@ -134,12 +134,13 @@ def main():
         for name, cal in variants.items():
             fig = figures(library, cal, nominal, anomalous)
             own = sum(f.startswith(f"{folder.name}/runs/") for f in fig["flagged"])
+            tested = sum(t.anomaly is None for t in tests[folder])
             results[folder.name][name] = dict(fig, own_test_false_alarms=own)
             total = totals.setdefault(name, [0, 0, 0, 0])
             for i, key in enumerate(("false_alarms", "nominal", "detected", "anomalous")):
                 total[i] += fig[key]
             print(f"{folder.name} {name:>14}: {fig['false_alarms']} / {fig['nominal']} unseen nominal trials "
-                  f"flagged ({own} of its own 20 test trials), {fig['detected']} / {fig['anomalous']} anomalies "
+                  f"flagged ({own} of its own {tested} test trials), {fig['detected']} / {fig['anomalous']} anomalies "
                   "detected, thresholds " + ", ".join(f"{s} {v:g}" for s, v in fig["thresholds"].items())
                   + f"; rate below {fig['rate_90']:.3f} with probability 0.9", flush=True)
     for name, (fa, n, det, m) in totals.items():
