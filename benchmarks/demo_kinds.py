@@ -24,7 +24,7 @@ from demo_calibrations import replayed
 
 from introspection import SkillLibrary
 from introspection.datasets import load_trials
-from introspection.skills.anomaly_kinds import alarm_window
+from introspection.skills.anomaly_kinds import UNKNOWN, alarm_window
 from sim_drivers.scenario import ANOMALY_KINDS
 
 
@@ -69,7 +69,9 @@ def main():
                 continue
             detected += 1
             call = library.kinds.classify(window, where).kind
-            if call == trial.anomaly["kind"]:
+            kind = trial.anomaly["kind"]
+            # a kind held out of the run's training (`--holdout-kind`) is right when called unknown
+            if call == (kind if kind in library.kinds.models else UNKNOWN):
                 right += 1
             else:
                 wrong.append(f"{run.name} called {call} (raised in {where})")
