@@ -53,7 +53,7 @@ def segment_statistics(library: SkillLibrary, trial) -> tuple[dict[str, float], 
     """The trial's statistic per skill under the library's own models (its largest segment's), and
     whether a skill that another followed overran (the introspector's overtime rule)."""
     out: dict[str, float] = {}
-    overran = False
+    overran, overtime = False, library.settings.overtime
     for seg in trial.skills:
         if seg.name not in library.skills or len(seg) < library.q * (library.config.lag + 2):
             continue
@@ -63,7 +63,6 @@ def segment_statistics(library: SkillLibrary, trial) -> tuple[dict[str, float], 
         stat = segment_statistic(anomaly_score_curve(model.scorer.cumulative(rows), model.expected),
                                  library.config.lag, library.consecutive)
         out[seg.name] = max(out.get(seg.name, stat), stat)
-        overtime = library.settings.overtime
         overran |= overtime > 0 and seg is not trial.skills[-1] and len(rows) > overtime * len(model.expected)
     return out, overran
 
