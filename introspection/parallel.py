@@ -12,6 +12,7 @@ sampler holds the interpreter lock): ``dask worker ADDRESS --nthreads 1 --nworke
 """
 from __future__ import annotations
 
+import gc
 import sys
 from concurrent.futures import CancelledError
 from typing import Callable, Iterator, Sequence
@@ -120,18 +121,21 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
 
 
 def _client(Client, address: str):
-    """A Dask client of the scheduler at `address`, tried twice when its IO loop does not start:
-    distributed then fails an internal assertion after waiting 10 s for the loop's thread, which
-    happened once in a process that had run other clients before, under load."""
-    for attempt in (1, 2):
-        try:
-            return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, ValueError) as exc:   # TimeoutError is an OSError
-            raise SchedulerError(f"Dask scheduler {address}: cannot connect ({_reason(exc)})") from None
-        except AssertionError:
-            if attempt == 2:
-                raise SchedulerError(f"Dask scheduler {address}: the Dask client's IO loop did not "
-                                     "start (twice)") from None
+    """A Dask client of the scheduler at `address`, or SchedulerError naming why not.
+
+    A client whose constructor failed after starting its IO loop (a malformed address fails
+    there) lives on in a reference cycle, and its finaliser takes distributed's loop lock, which
+    is not reentrant. Left to the cyclic collector, it may be finalised while a later client
+    holds that lock to start its own loop: in that client's thread a deadlock, in the new loop's
+    thread a start that times out after 10 s with a failed assertion. It is finalised here."""
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+    except (OSError, ValueError) as exc:   # TimeoutError is an OSError
+        reason = f"cannot connect ({_reason(exc)})"
+    except AssertionError:                 # distributed's IO loop did not start within 10 s
+        reason = "the Dask client's IO loop did not start"
+    gc.collect()   # outside the except clause: the failure's traceback no longer holds the client
+    raise SchedulerError(f"Dask scheduler {address}: {reason}")
 
 
 def _shared_scattered(client, arg_lists: list[tuple]) -> list[tuple]:

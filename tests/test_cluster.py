@@ -39,9 +39,6 @@ def without_timings(result: dict) -> dict:
     return {k: v for k, v in result.items() if k not in ("seconds", "wall_seconds")}
 
 
-# the error tests first, before the module's cluster starts (it lives to the module's end): with it
-# running, the workerless cluster's IO loop twice failed to start within distributed's 10 s
-
 def _one_line_error(capsys, argv) -> str:
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -69,8 +66,7 @@ def test_nothing_behind_the_address_is_exit_2(folders, tmp_path, capsys, monkeyp
 
 
 def test_a_scheduler_without_workers_is_exit_2(folders, tmp_path, capsys, monkeypatch):
-    # the scheduler in a process of its own, as a lab's would be: an in-process cluster's IO loop
-    # sometimes failed to start within distributed's 10 s right after the test above
+    # the scheduler in a process of its own, as a lab's would be
     monkeypatch.setattr(parallel, "WORKER_TIMEOUT_S", 1.0)
     port = _free_port()
     empty = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
@@ -144,19 +140,41 @@ def test_data_shared_by_several_jobs_goes_to_the_cluster_once():
     assert args == [(config, "future-1", 1), (config, "future-1", 2), (config, other, 3)]
 
 
-def test_a_client_whose_io_loop_does_not_start_is_tried_again_then_one_line():
-    # distributed fails an internal assertion when its IO loop's thread does not start in 10 s
-    made, failures = [], [1]
+FINALISED_AT_ONCE = """
+import gc, sys, threading
+from distributed import Client
+from distributed.utils import LoopRunner
+from introspection import parallel
+gc.disable()
+try:
+    parallel._client(Client, "not an address")
+except parallel.SchedulerError:
+    pass
+left = sum(isinstance(c, Client) and c.status != "closed" for c in gc.get_objects())
+done = threading.Event()
+def start_of_another_client():   # a collection while the loop lock is held, as in a client's start
+    with LoopRunner._lock:
+        gc.collect()
+    done.set()
+threading.Thread(target=start_of_another_client, daemon=True).start()
+print(left, done.wait(20))
+"""
 
-    class Flaky:
+
+def test_a_client_that_failed_to_start_is_finalised_at_once():
+    # a malformed address fails inside distributed's Client after its IO loop started; left to
+    # the cyclic collector, it was finalised while the next test's client held the loop lock, and
+    # the suite hung (in a process of its own here, so that a deadlock cannot spread)
+    run = subprocess.run([sys.executable, "-c", FINALISED_AT_ONCE], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["0", "True"], run.stdout
+
+
+def test_an_io_loop_that_does_not_start_is_one_line():
+    class NoLoop:   # distributed fails an assertion when its IO loop's thread does not start in 10 s
         def __init__(self, address, **kwargs):
-            made.append(address)
-            if len(made) <= failures[0]:
-                raise AssertionError
+            raise AssertionError
 
-    assert isinstance(parallel._client(Flaky, "tcp://127.0.0.1:1"), Flaky) and len(made) == 2
-    made.clear()
-    failures[0] = 2
     with pytest.raises(parallel.SchedulerError, match="IO loop did not start"):
-        parallel._client(Flaky, "tcp://127.0.0.1:1")
-    assert len(made) == 2
+        parallel._client(NoLoop, "tcp://127.0.0.1:1")
