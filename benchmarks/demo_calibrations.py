@@ -10,7 +10,8 @@ change:
 - "one threshold": the conformal threshold at the library's rate on the same held-out statistics,
   one for every skill (with 40 trials the 39th of 40, which one odd trial cannot set);
 - "split N": split-conformal on N further nominal trials of the run's world, scored by the deployed
-  chains themselves (the groups as training would form them for N trials).
+  chains themselves (`SkillLibrary.calibrate_on`, the groups formed for N trials): the trials and
+  thresholds `introspect demo --calibration-trials N` uses.
 Every test run is replayed on its world seed with no detector and no recovery (into
 DEMO_OUT/replays, reused on a second call), so each calibration judges the whole of the same
 trials. False alarms: the library's own nominal test trials and the other folders' training
@@ -21,21 +22,18 @@ after the onset, as the demo counts it (`anomaly_kinds.alarm_window`).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import warnings
 from dataclasses import replace
 from pathlib import Path
 
 from introspection import SkillLibrary
+from introspection.commands.demo import CALIBRATION_SEED_OFFSET, world_seeds
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials
-from introspection.evaluation.metrics import anomaly_score_curve
 from introspection.skills.anomaly_kinds import AnomalyKinds, alarm_window
-from introspection.skills.calibration import Calibration, conformal_threshold, segment_statistic
-
-# world seeds of the further nominal trials: the demo's seed times 100,000 plus this and up (its
-# own trials use offsets below 25,000: `demo.world_seeds`, `demo_kinds.KIND_SEED_OFFSET`)
-SPLIT_OFFSET = 60_000
+from introspection.skills.calibration import Calibration, conformal_threshold
 
 
 def replayed(run: Path, out: Path):
@@ -50,35 +48,29 @@ def replayed(run: Path, out: Path):
 
 
 def segment_statistics(library: SkillLibrary, trial) -> tuple[dict[str, float], bool]:
-    """The trial's statistic per skill under the library's own models (its largest segment's), and
-    whether a skill that another followed overran (the introspector's overtime rule)."""
-    out: dict[str, float] = {}
-    overran, overtime = False, library.settings.overtime
-    for seg in trial.skills:
-        if seg.name not in library.skills or len(seg) < library.q * (library.config.lag + 2):
-            continue
-        rows = library.segment_features(trial.wrench[seg.slice],
-                                        trial.pose[seg.slice] if library.config.with_pose else None)
-        model = library.skills[seg.name]
-        stat = segment_statistic(anomaly_score_curve(model.scorer.cumulative(rows), model.expected),
-                                 library.config.lag, library.consecutive)
-        out[seg.name] = max(out.get(seg.name, stat), stat)
-        overran |= overtime > 0 and seg is not trial.skills[-1] and len(rows) > overtime * len(model.expected)
-    return out, overran
+    """The trial's statistic per skill under the library's deployed models, and whether a skill
+    that another followed overran (the introspector's overtime rule)."""
+    overtime, pose = library.settings.overtime, library.config.with_pose
+
+    def frames(seg) -> int:
+        return len(library.segment_features(trial.wrench[seg.slice], trial.pose[seg.slice] if pose else None))
+
+    overran = overtime > 0 and any(seg.name in library.skills and seg is not trial.skills[-1]
+                                   and frames(seg) > overtime * len(library.skills[seg.name].expected)
+                                   for seg in trial.skills)
+    return library.deployed_statistics(trial), overran
 
 
 def split_calibration(library: SkillLibrary, folder: Path, n: int) -> Calibration:
     """Conformal thresholds on n further nominal trials scored by the library's own chains."""
-    base = library.settings.seed * 100_000 + SPLIT_OFFSET
-    scores: dict[str, dict[str, float]] = {}
+    base = world_seeds(library.settings.seed) + CALIBRATION_SEED_OFFSET
     for i in range(n):
         out = folder / f"{i:04d}-nominal"
         if not (out / "trial.json").exists():
             run_sim_trial(None, base + i, library.rate_hz, out=out, detect=False)
-        for skill, stat in segment_statistics(library, load_trials(out)[0])[0].items():
-            scores.setdefault(skill, {})[out.name] = stat
-    cal = library.calibration
-    return Calibration.fit("conformal", scores, cal.consecutive, cal.false_alarm_rate, library.settings.k)
+    split = copy.deepcopy(library)
+    split.calibrate_on(load_trials(folder))
+    return split.calibration
 
 
 def one_threshold(cal: Calibration) -> Calibration:

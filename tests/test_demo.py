@@ -95,3 +95,17 @@ def test_labelled_collisions_strike_in_each_skill_in_turn(tmp_path):
         tick = round(trial.anomaly["onset_s"] * trial.rate_hz)
         struck.append(next(s.name for s in trial.skills if s.start <= tick < s.end))
     assert struck == ["approach", "align", "insert", "mate"]
+
+
+def test_demo_calibrates_on_held_out_trials_when_asked(tmp_path, monkeypatch):
+    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2,
+                                                       kind_train=3, collisions=3))
+    out, js = tmp_path / "demo", tmp_path / "demo.json"
+    assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1",
+                     "--calibration-trials", "4"]) == 0
+    settings = json.loads(js.read_text())["settings"]
+    assert settings["calibration_source"] == "held-out trials" and settings["calibration_trials"] == 4
+    cal = json.loads((out / "library" / "library.json").read_text())["calibration"]
+    assert sorted(cal["scores"]["approach"]) == [f"{i:04d}-nominal" for i in range(4)]
+    assert len(list((out / "calibration").glob("*/trial.json"))) == 4
+    assert cli.main(["demo", "--quick", "--out", str(tmp_path / "bad"), "--quiet", "--calibration-trials", "-1"]) == 2

@@ -1,7 +1,9 @@
 """`introspect demo`: the whole system on the simulated snap assembly.
 
 1. record nominal trials by running the executor on the simulated world;
-2. train a skill library on them (one sticky HDP VAR(2) HMM per skill);
+2. train a skill library on them (one sticky HDP VAR(2) HMM per skill); with
+   `--calibration-trials N`, record N further nominal trials that train nothing and calibrate the
+   threshold on them, scored by the deployed models (`SkillLibrary.calibrate_on`);
    record labelled anomalous trials of each kind (seeds apart from the test trials') and learn
    the kinds from them (`demo_kinds`; `--holdout-kind` leaves one out);
 3. run nominal and anomalous trials with live introspection as the only anomaly detector: an
@@ -90,6 +92,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
     parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
                         help="share of nominal trials the calibrated threshold may flag (default 0.05)")
+    parser.add_argument("--calibration-trials", type=int, default=0, metavar="N",
+                        help="record N further nominal trials that train nothing and calibrate the "
+                             "threshold on them, scored by the deployed models (default 0: on the "
+                             "training trials' inner folds)")
     parser.add_argument("--resolution", type=float, default=TrainingSettings.resolution, metavar="R",
                         help="every feature's scoring floor is at least R of its training spread "
                              f"(0: the noise floor alone; default {TrainingSettings.resolution:g})")
@@ -114,18 +120,21 @@ def _say(args, text: str) -> None:
         print(text, flush=True)
 
 
+CALIBRATION_SEED_OFFSET = 60_000
+
+
 def world_seeds(seed: int) -> int:
     """The first world seed of a demo seed's trials: training trials from it on, test trials from
-    it + 10,000, labelled anomalies from it + 20,000 (`demo_kinds`). Demo seeds lie 100,000 world
-    seeds apart, so two demo seeds never share a trial."""
+    it + 10,000, labelled anomalies from it + 20,000 (`demo_kinds`), calibration trials from it +
+    60,000. Demo seeds lie 100,000 world seeds apart, so two demo seeds never share a trial."""
     return seed * 100_000
 
 
-def record_training(out: Path, n: int, seed: int, progress: bool) -> list:
-    for i in tqdm(range(n), desc="recording nominal trials", disable=not progress, leave=False):
+def record_nominal(out: Path, n: int, seed: int, progress: bool, what: str = "training") -> list:
+    for i in tqdm(range(n), desc=f"recording nominal {what} trials", disable=not progress, leave=False):
         result, _ = run_sim_trial(None, seed + i, RATE_HZ, out=out / f"{i:04d}-nominal", detect=False)
         if result.outcome != "success":
-            raise RuntimeError(f"nominal training trial {i} (seed {seed + i}) failed: {result.reason}")
+            raise RuntimeError(f"nominal {what} trial {i} (seed {seed + i}) failed: {result.reason}")
     return load_trials(out)
 
 
@@ -292,6 +301,8 @@ def run(args) -> int:
     plan = PLANS["quick" if args.quick else "default"]
     if args.consecutive < 1 or args.jobs < 1:
         raise ValueError("--consecutive and --jobs must be at least 1")
+    if args.calibration_trials < 0:
+        raise ValueError(f"--calibration-trials must be 0 or more, got {args.calibration_trials}")
     get_config(args.config)  # an unknown name fails now, not after the recording
     check_telemetry_options(args)
     out = args.out or Path("demo-output") / time.strftime("run-%Y%m%d-%H%M%S")
@@ -303,11 +314,17 @@ def run(args) -> int:
                                 resolution=args.resolution)
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
-    trials = record_training(out / "train", plan.train, world_seeds(args.seed), _progress(args))
+    trials = record_nominal(out / "train", plan.train, world_seeds(args.seed), _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args), scheduler=args.scheduler)
+    if args.calibration_trials:
+        _say(args, f"recording {args.calibration_trials} nominal calibration trials and calibrating on them ...")
+        held_out = record_nominal(out / "calibration", args.calibration_trials,
+                                  world_seeds(args.seed) + CALIBRATION_SEED_OFFSET, _progress(args), "calibration")
+        with warnings_on_stderr():
+            library.calibrate_on(held_out)
     kinds = [k for k in ANOMALY_KINDS if k != args.holdout_kind]
     _say(args, f"recording labelled anomalous trials of {', '.join(kinds)} and learning the kinds ...")
     task_s = min(len(t.t) for t in trials) / RATE_HZ
@@ -338,7 +355,8 @@ def run(args) -> int:
                            "false_alarm_bound": cal.bound, "false_alarm_rate_90": cal.rate_at_confidence(0.9),
                            "threshold_z": cal.threshold,
                            "thresholds_z": {s: cal.threshold_for(s) for s in library.skills},
-                           "calibration_trials": cal.n_trials, "kinds_from": args.kinds_from,
+                           "calibration_trials": cal.n_trials, "calibration_source": cal.source,
+                           "kinds_from": args.kinds_from,
                            "holdout_kind": args.holdout_kind, "seed": args.seed,
                            "resolution": args.resolution, **plan.__dict__}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")

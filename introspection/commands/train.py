@@ -1,6 +1,7 @@
 """`introspect train`: train a skill library (one model per skill) on nominal trials and save it;
-with `--anomalies`, learn the anomaly kinds of labelled anomalous trials too (or add them to an
-existing `--library`)."""
+with `--anomalies`, learn the anomaly kinds of labelled anomalous trials too, and with
+`--calibration`, calibrate the threshold on nominal trials held out of training (either also on
+an existing `--library`)."""
 from __future__ import annotations
 
 import argparse
@@ -23,8 +24,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--anomalies", nargs="+", type=Path, default=[], metavar="DATA",
                         help="labelled anomalous trials (trial.json's anomaly kind and onset_s, see "
                              "`introspect label`): learn their kinds")
+    parser.add_argument("--calibration", nargs="+", type=Path, default=[], metavar="DATA",
+                        help="nominal trials that train nothing: calibrate the threshold on them, scored by "
+                             "the deployed models (split-conformal at --false-alarm-rate), instead of on "
+                             "the inner folds")
     parser.add_argument("--library", type=Path,
-                        help="add the --anomalies kinds to this trained library instead of training skills")
+                        help="add the --anomalies kinds to this trained library, or recalibrate it on "
+                             "--calibration trials, instead of training skills")
     parser.add_argument("--replace-kinds", action="store_true",
                         help="retrain kinds the library already has")
     parser.add_argument("--config", default="shdp-var2-wrench-pose",
@@ -36,8 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     if args.library is not None:
-        if args.data or not args.anomalies:
-            raise ValueError("--library adds anomaly kinds: give --anomalies DATA..., and no nominal DATA")
+        if args.data or not (args.anomalies or args.calibration):
+            raise ValueError("--library adds anomaly kinds or recalibrates: give --anomalies DATA... or "
+                             "--calibration DATA..., and no nominal DATA")
         lib, out = SkillLibrary.load(args.library), args.out or args.library
     else:
         if not args.data:
@@ -46,8 +53,11 @@ def run(args) -> int:
             raise ValueError("--out LIBRARY is required")
         lib, out = None, args.out
     get_config(args.config)
-    topics = topics_from(args, args.data, args.anomalies)
+    if args.calibration and args.paper_threshold:
+        raise ValueError("--calibration calibrates a false-alarm rate; the paper's threshold (--paper-threshold) has none")
+    topics = topics_from(args, args.data, args.anomalies, args.calibration)
     labelled = labelled_by_kind(load_all(args.anomalies, args, "--anomalies", topics)) if args.anomalies else {}
+    held_out = load_all(args.calibration, args, "--calibration", topics) if args.calibration else []
     with warnings_on_stderr():
         if lib is None:
             trials = load_all(args.data, args, topics=topics)
@@ -56,6 +66,10 @@ def run(args) -> int:
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
             print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
                   f"({seconds:.1f} s of final-model fitting)")
+            if not held_out:
+                print(describe_operating_point(lib))
+        if held_out:
+            lib.calibrate_on(held_out, args.false_alarm_rate)
             print(describe_operating_point(lib))
         for kind, trials in labelled.items():
             lib.add_anomaly_kind(kind, trials, n_jobs=args.jobs, replace=args.replace_kinds)
@@ -83,6 +97,10 @@ def labelled_by_kind(trials) -> dict[str, list]:
     return out
 
 
+_SOURCES = {"inner folds": "training trials held out of inner folds",
+            "held-out trials": "trials held out of training (--calibration), scored by the deployed models"}
+
+
 def describe_operating_point(lib) -> str:
     cal = lib.calibration
     if cal.scheme == "paper":
@@ -90,6 +108,6 @@ def describe_operating_point(lib) -> str:
     above = (f"above {cal.threshold:.3g}" if not cal.groups else "above " + ", ".join(
         f"{cal.threshold_for(g[0]):.3g} in {'/'.join(g)}" for g in cal.groups))
     return (f"threshold: frame score {above} for {cal.consecutive} frames in a row, "
-            f"calibrated on {cal.n_trials} held-out trials: at most {cal.bound:.3g} of nominal trials "
+            f"calibrated on {cal.n_trials} {_SOURCES.get(cal.source, cal.source)}: at most {cal.bound:.3g} of nominal trials "
             f"flagged (asked {cal.false_alarm_rate:g}) on average over calibration sets; this library's "
             f"own rate below {cal.rate_at_confidence(0.9):.3g} with probability 0.9")

@@ -35,7 +35,8 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
                         help=f"states of the weak-limit sticky HDP (default {d.truncation})")
     parser.add_argument("--false-alarm-rate", type=float, default=d.false_alarm_rate, metavar="A",
                         help="share of nominal trials the calibrated threshold may flag (split-conformal "
-                             f"on the held-out inner-fold trials; default {d.false_alarm_rate:g})")
+                             "on the held-out inner-fold trials, or on the --calibration trials; "
+                             f"default {d.false_alarm_rate:g})")
     parser.add_argument("--paper-threshold", action="store_true",
                         help="the paper's threshold mu - k sigma instead of the calibrated one")
     parser.add_argument("--k", type=float, default=d.k,

@@ -120,7 +120,10 @@ class Calibration:
     groups, the largest of theirs); bound: the false-alarm rate the calibration guarantees per
     nominal trial (None for "paper"); scores: per skill, the held-out statistic of each
     calibration trial (by trial name); groups: the skill groups calibrated apart (empty: one
-    threshold for all), thresholds: each grouped skill's own threshold.
+    threshold for all), thresholds: each grouped skill's own threshold; source: what the
+    statistics were scored on, "inner folds" (training trials each held out of an inner-fold
+    chain) or "held-out trials" (recordings that trained nothing, scored by the deployed models:
+    `SkillLibrary.calibrate_on`).
     """
 
     scheme: str
@@ -132,6 +135,7 @@ class Calibration:
     scores: dict = field(default_factory=dict)
     groups: list = field(default_factory=list)
     thresholds: dict = field(default_factory=dict)
+    source: str = "inner folds"
 
     def threshold_for(self, skill: str) -> float:
         """The z above which a frame of `skill` is anomalous (a skill with no held-out statistic
@@ -144,10 +148,11 @@ class Calibration:
 
     @classmethod
     def fit(cls, scheme: str, scores: dict, consecutive: int, false_alarm_rate: float,
-            k: float) -> "Calibration":
+            k: float, source: str = "inner folds") -> "Calibration":
         if scheme not in SCHEMES:
             raise ValueError(f"threshold scheme {scheme!r}: choose from {', '.join(SCHEMES)}")
-        cal = cls(scheme, float(k), int(consecutive), scores={s: dict(v) for s, v in scores.items()})
+        cal = cls(scheme, float(k), int(consecutive), scores={s: dict(v) for s, v in scores.items()},
+                  source=source)
         stats = cal.trial_statistics()
         cal.n_trials = len(stats)
         if scheme == "conformal":

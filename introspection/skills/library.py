@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import warnings
@@ -13,11 +14,11 @@ import numpy as np
 
 from atomic_io import atomic_write, write_text
 from introspection.datasets.trial import RECOVERY_SEGMENT
-from introspection.evaluation.metrics import ExpectedCurve
+from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve
 from introspection.features import Standardizer
 from introspection.skills.anomaly_kinds import AnomalyKinds
 from introspection.parallel import Job, run_jobs
-from introspection.skills.calibration import Calibration
+from introspection.skills.calibration import Calibration, segment_statistic
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
 from introspection.skills.scorer import SkillScorer
 from introspection.skills.signals import decimation, raw_features
@@ -71,6 +72,14 @@ def recording_conditions(trials) -> dict:
     return {"rate_hz": _rate(trials), "drivers": drivers, "arms": arms}
 
 
+def trial_digest(trial) -> str:
+    """A fingerprint of a recording (its wrench samples and rate): what `calibrate_on` compares
+    to tell a training trial under another name or folder."""
+    h = hashlib.sha256(np.ascontiguousarray(trial.wrench, dtype=float).tobytes())
+    h.update(repr(float(trial.rate_hz)).encode())
+    return h.hexdigest()[:16]
+
+
 def _trial_names(trials) -> list[str]:
     """Trial names, made unique by their position where two trials share one."""
     names = [t.name for t in trials]
@@ -84,13 +93,15 @@ class SkillLibrary:
     models' log-likelihoods of the same frames are comparable densities. `calibration` holds the
     operating point (threshold on the frame score, frames in a row, the false-alarm bound);
     `conditions` what the training trials were recorded through (rate, sensor drivers); `kinds`
-    the anomaly kinds learned from labelled anomalous trials (None until one is added).
+    the anomaly kinds learned from labelled anomalous trials (None until one is added);
+    `trained_on` the digests of the trials its skill models were trained on (`trial_digest`).
     """
 
     def __init__(self, config: ModelConfig, settings: TrainingSettings, standardizer: Standardizer,
                  rate_hz: float, skills: dict[str, SkillModel] | None = None,
                  calibration: Calibration | None = None, conditions: dict | None = None,
-                 noise_floor: np.ndarray | None = None, kinds: AnomalyKinds | None = None):
+                 noise_floor: np.ndarray | None = None, kinds: AnomalyKinds | None = None,
+                 trained_on: list[str] | None = None):
         self.config, self.settings, self.standardizer = config, settings, standardizer
         self.rate_hz = float(rate_hz)
         self.q = decimation(self.rate_hz, settings.model_rate_hz)
@@ -99,6 +110,7 @@ class SkillLibrary:
         self.conditions = dict(conditions or {"rate_hz": self.rate_hz, "drivers": ["unknown"]})
         self.noise_floor = noise_floor
         self.kinds = kinds
+        self.trained_on = list(trained_on or [])
 
     @property
     def scoring_floor(self) -> np.ndarray | None:
@@ -190,7 +202,7 @@ class SkillLibrary:
         names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills
                                              if s.name != RECOVERY_SEGMENT))
         lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials),
-                  conditions=recording_conditions(trials))
+                  conditions=recording_conditions(trials), trained_on=[trial_digest(t) for t in trials])
         owners = {name: [] for name in names}
         raw = {name: lib.raw_segments(trials, name, owners[name]) for name in names}
         empty = [name for name, segs in raw.items() if not segs]
@@ -207,6 +219,10 @@ class SkillLibrary:
         are; its held-out trials join the calibration of the threshold."""
         if name in self.skills and not replace:
             raise ValueError(f"skill {name!r} is already in the library (pass replace=True to retrain it)")
+        if self.calibration.source != "inner folds":
+            raise ValueError(f"the library is calibrated on {self.calibration.source}, which have no statistic "
+                             f"of skill {name!r}: add skills before calibrating on held-out trials, then "
+                             "calibrate again")
         trials = list(trials)
         owners: list[int] = []
         segs = self.raw_segments(trials, name, owners)
@@ -214,6 +230,7 @@ class SkillLibrary:
             raise ValueError(f"no usable segment of skill {name!r} in the trials given")
         plan = self._plan({name: segs}, {name: owners}, _trial_names(trials))
         self.finish_training(plan, self._run(plan, n_jobs, scheduler, progress))
+        self.trained_on += [d for d in map(trial_digest, trials) if d not in self.trained_on]
 
     def add_anomaly_kind(self, name: str, trials, n_jobs: int = 1, replace: bool = False,
                          lead_s: float | None = None, hold_s: float | None = None) -> None:
@@ -296,11 +313,71 @@ class SkillLibrary:
             scheme = "paper"
         self.calibration = Calibration.fit(scheme, scores, settings.consecutive,
                                            settings.false_alarm_rate, settings.k)
-        if scheme == "conformal" and self.calibration.bound > settings.false_alarm_rate:
-            warnings.warn(f"{self.calibration.n_trials} held-out trials cannot bound the false-alarm "
-                          f"rate at {settings.false_alarm_rate:g}: the threshold is their largest "
-                          f"statistic, which bounds it at {self.calibration.bound:.3g} "
-                          f"(record at least {int(np.ceil(1 / settings.false_alarm_rate)) - 1} trials)")
+        self._warn_if_unbounded()
+
+    def _warn_if_unbounded(self) -> None:
+        cal = self.calibration
+        if cal.scheme == "conformal" and cal.bound > cal.false_alarm_rate:
+            warnings.warn(f"{cal.n_trials} held-out trials cannot bound the false-alarm "
+                          f"rate at {cal.false_alarm_rate:g}: the threshold is their largest "
+                          f"statistic, which bounds it at {cal.bound:.3g} "
+                          f"(record at least {int(np.ceil(1 / cal.false_alarm_rate)) - 1} trials)")
+
+    # ------------------------------------------------------------------ calibration on held-out trials
+    def deployed_statistics(self, trial) -> dict[str, float]:
+        """The trial's statistic per skill (its largest segment's) under the deployed models, the
+        final chains that score online; segments too short to score, and skills the library
+        lacks, are left out."""
+        out: dict[str, float] = {}
+        for seg in trial.skills:
+            if seg.name not in self.skills or len(seg) < self.q * (self.config.lag + 2):
+                continue
+            pose = trial.pose[seg.slice] if self.config.with_pose else None
+            if pose is not None and not np.isfinite(pose).all():
+                raise ValueError(f"trial {trial.name!r}: no pose recorded in skill {seg.name!r}, "
+                                 f"configuration {self.config.name} needs it")
+            model = self.skills[seg.name]
+            curve = model.scorer.cumulative(self.segment_features(trial.wrench[seg.slice], pose))
+            if len(curve) < self.config.lag + 2:   # rows lost to missing samples
+                continue
+            stat = segment_statistic(anomaly_score_curve(curve, model.expected), self.config.lag,
+                                     self.consecutive)
+            out[seg.name] = max(out.get(seg.name, stat), stat)
+        return out
+
+    def calibrate_on(self, trials, false_alarm_rate: float | None = None) -> None:
+        """Split-conformal calibration on nominal recordings that trained nothing, each scored by
+        the deployed models: the threshold then bounds the rate for new trials exchangeable with
+        these, with no assumption that the inner-fold chains score as the deployed ones do. The
+        skill groups are formed for their number; the rate defaults to the library's own. A trial
+        the library was trained on, or one labelled anomalous, is refused."""
+        trials = list(trials)
+        if not trials:
+            raise ValueError("no nominal trials to calibrate on")
+        seen = set(self.trained_on)
+        trained = [t.name for t in trials if trial_digest(t) in seen]
+        if trained:
+            raise ValueError(f"calibration trial(s) {', '.join(trained)} trained this library: calibrate "
+                             "on nominal recordings it never saw (record more, or train on fewer)")
+        labelled = [t.name for t in trials if t.anomaly]
+        if labelled:
+            raise ValueError(f"calibration trial(s) {', '.join(labelled)} are labelled anomalous: "
+                             "calibrate on nominal recordings")
+        for t in trials:
+            if float(t.rate_hz) != self.rate_hz:
+                raise ValueError(f"trial {t.name!r}: rate {t.rate_hz} Hz, the library's is {self.rate_hz} Hz")
+        rate = false_alarm_rate if false_alarm_rate is not None else (
+            self.calibration.false_alarm_rate or self.settings.false_alarm_rate)
+        scores: dict[str, dict[str, float]] = {}
+        for name, trial in zip(_trial_names(trials), trials):
+            for skill, stat in self.deployed_statistics(trial).items():
+                scores.setdefault(skill, {})[name] = stat
+        if not scores:
+            raise ValueError("no calibration trial has a scorable segment of the library's skills "
+                             f"({', '.join(self.skills)})")
+        self.calibration = Calibration.fit("conformal", scores, self.consecutive, rate, self.settings.k,
+                                           source="held-out trials")
+        self._warn_if_unbounded()
 
     # ------------------------------------------------------------------ persistence
     def save(self, folder) -> None:
@@ -314,7 +391,7 @@ class SkillLibrary:
                 np.savez(fh, **model.scorer.to_arrays())
             entries[name] = {"file": file, "expected": model.expected.to_dict(), "info": model.info}
         doc = {"format": FORMAT, "config": self.config.name, "settings": self.settings.to_dict(),
-               "rate_hz": self.rate_hz, "conditions": self.conditions,
+               "rate_hz": self.rate_hz, "conditions": self.conditions, "trained_on": self.trained_on,
                "calibration": self.calibration.to_dict(),
                "noise_floor": None if self.noise_floor is None else self.noise_floor.tolist(),
                "standardizer": self.standardizer.to_dict(), "skills": entries}
@@ -348,7 +425,7 @@ class SkillLibrary:
             floor = doc.get("noise_floor")
             lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],
                       calibration=None if calibration is None else Calibration.from_dict(calibration),
-                      conditions=doc.get("conditions"),
+                      conditions=doc.get("conditions"), trained_on=doc.get("trained_on"),
                       noise_floor=None if floor is None else np.asarray(floor, float))
             for name, entry in doc["skills"].items():
                 where = folder / entry["file"]
