@@ -206,3 +206,10 @@ def test_bad_labels_are_refused_naming_the_trial(library):
         library.add_anomaly_kind("buzz", [anomalous(4, "buzz")])
     with pytest.raises(ValueError, match="window of lead"):
         library.add_anomaly_kind("buzz", [anomalous(s, "buzz") for s in range(3)], hold_s=1.0)
+
+
+def test_recalibrating_a_library_with_kinds_warns_that_their_windows_moved(library):
+    lib = copy.deepcopy(library)
+    with pytest.warns(UserWarning, match="retrain them"):
+        lib.calibrate_on([make_trial(3000 + s, length=LENGTH) for s in range(4)])
+    assert lib.calibration.source == "held-out trials" and lib.kinds.models.keys() == library.kinds.models.keys()

@@ -378,6 +378,10 @@ class SkillLibrary:
         self.calibration = Calibration.fit("conformal", scores, self.consecutive, rate, self.settings.k,
                                            source="held-out trials")
         self._warn_if_unbounded()
+        if self.kinds is not None and self.kinds.models:
+            warnings.warn("the anomaly kinds were learned on windows at the old thresholds' alarms: "
+                          "retrain them (train --library LIB --anomalies DATA... --replace-kinds) so "
+                          "that their windows start where the new thresholds alarm")
 
     # ------------------------------------------------------------------ persistence
     def save(self, folder) -> None:
