@@ -8,14 +8,14 @@ from introspection.commands import demo
 
 def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2,
-                                                       kind_train=3, collisions=3))
+                                                       kind_train=3, collisions=3, calibration=0))
     out, js = tmp_path / "demo", tmp_path / "demo.json"
     assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1",
                      "--holdout-kind", "slip"]) == 0
     summary = json.loads(js.read_text())
     assert summary["settings"]["kinds_from"] == "learned" and summary["settings"]["holdout_kind"] == "slip"
     # 3 calibration trials, the largest as threshold: 9 libraries in 10 flag less than 1 - 0.1^(1/3)
-    assert summary["settings"]["calibration_trials"] == 3
+    assert summary["settings"]["calibration_trials"] == 3 and summary["settings"]["calibration_source"] == "inner folds"
     assert abs(summary["settings"]["false_alarm_rate_90"] - (1 - 0.1 ** (1 / 3))) < 1e-9
     kinds = json.loads((out / "library" / "library.json").read_text())["anomaly_kinds"]["kinds"]
     assert "slip" not in kinds and {"misaligned", "wedged", "missing_part"} <= set(kinds)
@@ -97,9 +97,9 @@ def test_labelled_collisions_strike_in_each_skill_in_turn(tmp_path):
     assert struck == ["approach", "align", "insert", "mate"]
 
 
-def test_demo_calibrates_on_held_out_trials_when_asked(tmp_path, monkeypatch):
+def test_demo_calibrates_on_held_out_trials(tmp_path, monkeypatch):
     monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2,
-                                                       kind_train=3, collisions=3))
+                                                       kind_train=3, collisions=3, calibration=0))
     out, js = tmp_path / "demo", tmp_path / "demo.json"
     assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1",
                      "--calibration-trials", "4"]) == 0

@@ -159,7 +159,8 @@ def test_a_taken_port_is_a_clear_error():
 
 def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch, capsys):
     from introspection.commands import demo
-    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=2, per_kind=0, sweeps=10, folds=2))
+    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=2, per_kind=0, sweeps=10, folds=2,
+                                                       calibration=0))
     out = tmp_path / "demo"
     assert main(["demo", "--quick", "--out", str(out), "--quiet", "--jobs", "1", "--mcap", "--live", "0"]) == 0
     assert "ws://127.0.0.1:" in capsys.readouterr().out

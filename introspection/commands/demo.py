@@ -1,9 +1,9 @@
 """`introspect demo`: the whole system on the simulated snap assembly.
 
 1. record nominal trials by running the executor on the simulated world;
-2. train a skill library on them (one sticky HDP VAR(2) HMM per skill); with
-   `--calibration-trials N`, record N further nominal trials that train nothing and calibrate the
-   threshold on them, scored by the deployed models (`SkillLibrary.calibrate_on`);
+2. train a skill library on them (one sticky HDP VAR(2) HMM per skill); record further nominal
+   trials that train nothing (`--calibration-trials`, 80 by default, none with --quick) and
+   calibrate the threshold on them, scored by the deployed models (`SkillLibrary.calibrate_on`);
    record labelled anomalous trials of each kind (seeds apart from the test trials') and learn
    the kinds from them (`demo_kinds`; `--holdout-kind` leaves one out);
 3. run nominal and anomalous trials with live introspection as the only anomaly detector: an
@@ -68,12 +68,16 @@ class Plan:
     # variation (a held-out wedged window scored 1e5 nats per frame below the others)
     kind_train: int = 20
     collisions: int = 40
+    # further nominal trials that train nothing and calibrate the threshold, scored by the
+    # deployed models (0: on the training trials' inner folds)
+    calibration: int = 80
 
 
 # 40 training trials: at a 5% false-alarm rate the skills form floor(41 x 0.05) = 2 groups
 # (approach and align, insert and mate), each calibrated at 2.5% on its largest held-out statistic
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20)}
+         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20,
+                       calibration=0)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -92,10 +96,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="anomalous model frames in a row that raise an anomaly (default 3)")
     parser.add_argument("--false-alarm-rate", type=float, default=0.05, metavar="A",
                         help="share of nominal trials the calibrated threshold may flag (default 0.05)")
-    parser.add_argument("--calibration-trials", type=int, default=0, metavar="N",
+    parser.add_argument("--calibration-trials", type=int, metavar="N",
                         help="record N further nominal trials that train nothing and calibrate the "
-                             "threshold on them, scored by the deployed models (default 0: on the "
-                             "training trials' inner folds)")
+                             "threshold on them, scored by the deployed models (0: on the training "
+                             f"trials' inner folds; default {PLANS['default'].calibration}, with --quick "
+                             f"{PLANS['quick'].calibration})")
     parser.add_argument("--resolution", type=float, default=TrainingSettings.resolution, metavar="R",
                         help="every feature's scoring floor is at least R of its training spread "
                              f"(0: the noise floor alone; default {TrainingSettings.resolution:g})")
@@ -301,8 +306,9 @@ def run(args) -> int:
     plan = PLANS["quick" if args.quick else "default"]
     if args.consecutive < 1 or args.jobs < 1:
         raise ValueError("--consecutive and --jobs must be at least 1")
-    if args.calibration_trials < 0:
-        raise ValueError(f"--calibration-trials must be 0 or more, got {args.calibration_trials}")
+    calibration = plan.calibration if args.calibration_trials is None else args.calibration_trials
+    if calibration < 0:
+        raise ValueError(f"--calibration-trials must be 0 or more, got {calibration}")
     get_config(args.config)  # an unknown name fails now, not after the recording
     check_telemetry_options(args)
     out = args.out or Path("demo-output") / time.strftime("run-%Y%m%d-%H%M%S")
@@ -319,9 +325,9 @@ def run(args) -> int:
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
                                      progress=_progress(args), scheduler=args.scheduler)
-    if args.calibration_trials:
-        _say(args, f"recording {args.calibration_trials} nominal calibration trials and calibrating on them ...")
-        held_out = record_nominal(out / "calibration", args.calibration_trials,
+    if calibration:
+        _say(args, f"recording {calibration} nominal calibration trials and calibrating on them ...")
+        held_out = record_nominal(out / "calibration", calibration,
                                   world_seeds(args.seed) + CALIBRATION_SEED_OFFSET, _progress(args), "calibration")
         with warnings_on_stderr():
             library.calibrate_on(held_out)
@@ -358,7 +364,7 @@ def run(args) -> int:
                            "calibration_trials": cal.n_trials, "calibration_source": cal.source,
                            "kinds_from": args.kinds_from,
                            "holdout_kind": args.holdout_kind, "seed": args.seed,
-                           "resolution": args.resolution, **plan.__dict__}
+                           "resolution": args.resolution, **plan.__dict__, "calibration": calibration}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")
     if not args.quiet:
         print_summary(summary)
