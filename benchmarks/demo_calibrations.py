@@ -1,21 +1,22 @@
 """A demo run's detector under other calibrations, offline: false alarms on nominal trials it never
 saw and detection of its anomalies, with the thresholds as trained and refitted.
 
-    python benchmarks/demo_calibrations.py DEMO_OUT... [--split-trials 80] [--json OUT]
+    python benchmarks/demo_calibrations.py DEMO_OUT... [--split-trials 80] [--groups 1 ...] [--json OUT]
 
 Each DEMO_OUT is an `introspect demo --out` folder (library/, train/, runs/) of its own `--seed`.
 Nothing is retrained: each library's skill models score everything, and only the thresholds
 change:
 - "as trained": the library's own calibration (skill groups where its trials allow them);
-- "one threshold": the conformal threshold at the library's rate on the same held-out statistics,
-  one for every skill (with 40 trials the 39th of 40, which one odd trial cannot set);
+- "G groups" (`--groups G...`, default 1): the same statistics calibrated in G skill groups; one
+  group is one threshold for every skill (with 40 trials the 39th of 40, which one odd trial
+  cannot set);
 - "split N": split-conformal on N further nominal trials of the run's world, scored by the deployed
   chains themselves (`SkillLibrary.calibrate_on`, the groups formed for N trials): the trials and
   thresholds `introspect demo --calibration-trials N` uses.
 Every test run is replayed on its world seed with no detector and no recovery (into
 DEMO_OUT/replays, reused on a second call), so each calibration judges the whole of the same
-trials. False alarms: the library's own nominal test trials and the other folders' training
-trials and nominal test trials, each flagged when a skill's statistic passes its threshold or a
+trials. False alarms: the library's own nominal test trials and the other folders' training,
+calibration (if any) and nominal test trials, each flagged when a skill's statistic passes its threshold or a
 skill that another followed overran (`introspect evaluate`'s `alarms`). Detection: an alarm at or
 after the onset, as the demo counts it (`anomaly_kinds.alarm_window`).
 """
@@ -25,7 +26,6 @@ import argparse
 import copy
 import json
 import warnings
-from dataclasses import replace
 from pathlib import Path
 
 from introspection import SkillLibrary
@@ -33,7 +33,7 @@ from introspection.commands.demo import CALIBRATION_SEED_OFFSET, world_seeds
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials
 from introspection.skills.anomaly_kinds import AnomalyKinds, alarm_window
-from introspection.skills.calibration import Calibration, conformal_threshold
+from introspection.skills.calibration import Calibration
 
 
 def replayed(run: Path, out: Path):
@@ -73,10 +73,11 @@ def split_calibration(library: SkillLibrary, folder: Path, n: int) -> Calibratio
     return split.calibration
 
 
-def one_threshold(cal: Calibration) -> Calibration:
-    """The library's held-out statistics calibrated as one threshold for every skill."""
-    threshold, bound = conformal_threshold(cal.trial_statistics().values(), cal.false_alarm_rate)
-    return replace(cal, threshold=threshold, bound=bound, groups=[], thresholds={})
+def regrouped(library: SkillLibrary, groups: int) -> Calibration:
+    """The library's own statistics calibrated in `groups` skill groups (1: one threshold)."""
+    cal = library.calibration
+    return Calibration.fit("conformal", cal.scores, cal.consecutive, cal.false_alarm_rate, library.settings.k,
+                           cal.source, groups=groups)
 
 
 def figures(library: SkillLibrary, cal: Calibration, nominal: dict, anomalous) -> dict:
@@ -97,6 +98,8 @@ def main():
     parser.add_argument("runs", type=Path, nargs="+", help="introspect demo --out folders")
     parser.add_argument("--split-trials", type=int, default=80, metavar="N",
                         help="further nominal trials for the split calibration (0: none; default 80)")
+    parser.add_argument("--groups", type=int, nargs="*", default=[1], metavar="G",
+                        help="also calibrate the library's own statistics in G skill groups (default 1)")
     parser.add_argument("--json", type=Path, help="write the figures here")
     args = parser.parse_args()
     for r in args.runs:
@@ -108,16 +111,19 @@ def main():
     for folder in args.runs:
         runs = sorted(p for p in (folder / "runs").iterdir() if (p / "trial.json").exists())
         tests[folder] = [replayed(r, folder / "replays" / r.name) for r in runs]
-    train = {folder: load_trials(folder / "train") for folder in args.runs}
+    # the nominal trials each run recorded besides its tests: training and (if any) calibration
+    recorded = {folder: {part: load_trials(folder / part) for part in ("train", "calibration")
+                         if (folder / part).is_dir()} for folder in args.runs}
     results, totals = {}, {}
     for folder in args.runs:
         library = SkillLibrary.load(folder / "library")
         unseen = [(f"{folder.name}/runs/{t.name}", t) for t in tests[folder] if t.anomaly is None]
         unseen += [(f"{o.name}/{part}/{t.name}", t) for o in args.runs if o != folder
-                   for part, trials in (("train", train[o]), ("runs", tests[o])) for t in trials if t.anomaly is None]
+                   for part, trials in [*recorded[o].items(), ("runs", tests[o])] for t in trials if t.anomaly is None]
         nominal = {name: segment_statistics(library, t) for name, t in unseen}
         anomalous = [t for t in tests[folder] if t.anomaly is not None]
-        variants = {"as trained": library.calibration, "one threshold": one_threshold(library.calibration)}
+        variants = {"as trained": library.calibration}
+        variants.update({f"{g} group{'s' * (g > 1)}": regrouped(library, g) for g in args.groups})
         if args.split_trials:
             variants[f"split {args.split_trials}"] = split_calibration(library, folder / "split-calibration",
                                                                        args.split_trials)

@@ -86,13 +86,15 @@ def conditional_rate(n: int, rank: int, confidence: float) -> float:
     return float(beta.ppf(confidence, n + 1 - rank, rank))
 
 
-def skill_groups(skills, n_trials: int, false_alarm_rate: float) -> list[list[str]]:
-    """The skills, in task order, as G = min(skills, floor((n + 1) A)) (at least 1) runs of
-    consecutive skills of near-equal size: each run can then be calibrated at A / G."""
+def skill_groups(skills, n_trials: int, false_alarm_rate: float, count: int | None = None) -> list[list[str]]:
+    """The skills, in task order, as G = min(skills, floor((n + 1) A)) (at least 1; `count`, if
+    given, in place of the rule) runs of consecutive skills of near-equal size: each run can then
+    be calibrated at A / G."""
     skills = list(skills)
     if not skills:
         return []
-    G = max(1, min(len(skills), math.floor((n_trials + 1) * false_alarm_rate + 1e-9)))
+    G = count or math.floor((n_trials + 1) * false_alarm_rate + 1e-9)
+    G = max(1, min(len(skills), G))
     base, extra = divmod(len(skills), G)
     groups, start = [], 0
     for g in range(G):
@@ -148,7 +150,9 @@ class Calibration:
 
     @classmethod
     def fit(cls, scheme: str, scores: dict, consecutive: int, false_alarm_rate: float,
-            k: float, source: str = "inner folds") -> "Calibration":
+            k: float, source: str = "inner folds", groups: int | None = None) -> "Calibration":
+        """The operating point from held-out statistics `scores` (per skill, by trial); `groups`
+        sets the number of skill groups in place of `skill_groups`' rule (to compare others)."""
         if scheme not in SCHEMES:
             raise ValueError(f"threshold scheme {scheme!r}: choose from {', '.join(SCHEMES)}")
         cal = cls(scheme, float(k), int(consecutive), scores={s: dict(v) for s, v in scores.items()},
@@ -159,7 +163,7 @@ class Calibration:
             if not stats:
                 raise ValueError("conformal calibration needs held-out trials: train on two trials or more")
             cal.false_alarm_rate = float(false_alarm_rate)
-            groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate)
+            groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate, groups)
             if len(groups) == 1:
                 cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)
                 return cal
