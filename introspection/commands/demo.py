@@ -73,8 +73,9 @@ class Plan:
     calibration: int = 80
 
 
-# 40 training trials: at a 5% false-alarm rate the skills form floor(41 x 0.05) = 2 groups
-# (approach and align, insert and mate), each calibrated at 2.5% on its largest held-out statistic
+# 80 calibration trials at a 5% false-alarm rate: floor(81 x 0.05) = 4 skill groups, one per skill,
+# each at 1.25% on its largest statistic (on 40 training trials' inner folds: 2 groups, approach and
+# align, insert and mate); --quick calibrates on its 20 training trials' inner folds, one threshold
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
          "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20,
                        calibration=0)}
