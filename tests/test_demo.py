@@ -6,13 +6,20 @@ from introspection import cli
 from introspection.commands import demo
 
 
-def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
-    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2,
-                                                       kind_train=3, collisions=3, calibration=0))
+TINY = demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2, kind_train=3, collisions=3, calibration=0)
+
+
+def tiny_demo(tmp_path, monkeypatch, *options) -> tuple:
+    """(output folder, JSON summary) of `introspect demo --quick` on the tiny plan."""
+    monkeypatch.setitem(demo.PLANS, "quick", TINY)
     out, js = tmp_path / "demo", tmp_path / "demo.json"
     assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1",
-                     "--holdout-kind", "slip"]) == 0
-    summary = json.loads(js.read_text())
+                     *options]) == 0
+    return out, json.loads(js.read_text())
+
+
+def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
+    out, summary = tiny_demo(tmp_path, monkeypatch, "--holdout-kind", "slip")
     assert summary["settings"]["kinds_from"] == "learned" and summary["settings"]["holdout_kind"] == "slip"
     # 3 calibration trials, the largest as threshold: 9 libraries in 10 flag less than 1 - 0.1^(1/3)
     assert summary["settings"]["calibration_trials"] == 3 and summary["settings"]["calibration_source"] == "inner folds"
@@ -98,12 +105,8 @@ def test_labelled_collisions_strike_in_each_skill_in_turn(tmp_path):
 
 
 def test_demo_calibrates_on_held_out_trials(tmp_path, monkeypatch):
-    monkeypatch.setitem(demo.PLANS, "quick", demo.Plan(train=3, nominal=1, per_kind=1, sweeps=10, folds=2,
-                                                       kind_train=3, collisions=3, calibration=0))
-    out, js = tmp_path / "demo", tmp_path / "demo.json"
-    assert cli.main(["demo", "--quick", "--out", str(out), "--json", str(js), "--quiet", "--jobs", "1",
-                     "--calibration-trials", "4"]) == 0
-    settings = json.loads(js.read_text())["settings"]
+    out, summary = tiny_demo(tmp_path, monkeypatch, "--calibration-trials", "4")
+    settings = summary["settings"]
     assert settings["calibration_source"] == "held-out trials" and settings["calibration_trials"] == 4
     cal = json.loads((out / "library" / "library.json").read_text())["calibration"]
     assert sorted(cal["scores"]["approach"]) == [f"{i:04d}-nominal" for i in range(4)]
