@@ -77,7 +77,7 @@ def regrouped(library: SkillLibrary, groups: int) -> Calibration:
     """The library's own statistics calibrated in `groups` skill groups (1: one threshold)."""
     cal = library.calibration
     return Calibration.fit("conformal", cal.scores, cal.consecutive, cal.false_alarm_rate, library.settings.k,
-                           cal.source, groups=groups)
+                           cal.source, n_groups=groups)
 
 
 def figures(library: SkillLibrary, cal: Calibration, nominal: dict, anomalous) -> dict:

@@ -125,7 +125,7 @@ def test_grouped_calibration_by_hand():
     assert cal.bound == pytest.approx(0.05)     # 2.5% per group
     # one threshold for all would be the 39th smallest trial statistic: the insert's 130
     assert conformal_threshold(cal.trial_statistics().values(), 0.05)[0] == 130.0
-    one = Calibration.fit("conformal", scores, 3, 0.05, 3.0, groups=1)   # the group count asked
+    one = Calibration.fit("conformal", scores, 3, 0.05, 3.0, n_groups=1)   # the group count asked
     assert one.groups == [] and one.threshold == 130.0 and one.threshold_for("approach") == 130.0
     # three groups of 60 trials: each within its share of 5%, so the bound is 5% (not a rounded sum)
     sixty = {s: {f"t{i}": float(i) for i in range(60)} for s in SKILLS}

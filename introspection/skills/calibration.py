@@ -150,8 +150,8 @@ class Calibration:
 
     @classmethod
     def fit(cls, scheme: str, scores: dict, consecutive: int, false_alarm_rate: float,
-            k: float, source: str = "inner folds", groups: int | None = None) -> "Calibration":
-        """The operating point from held-out statistics `scores` (per skill, by trial); `groups`
+            k: float, source: str = "inner folds", n_groups: int | None = None) -> "Calibration":
+        """The operating point from held-out statistics `scores` (per skill, by trial); `n_groups`
         sets the number of skill groups in place of `skill_groups`' rule (to compare others)."""
         if scheme not in SCHEMES:
             raise ValueError(f"threshold scheme {scheme!r}: choose from {', '.join(SCHEMES)}")
@@ -163,7 +163,7 @@ class Calibration:
             if not stats:
                 raise ValueError("conformal calibration needs held-out trials: train on two trials or more")
             cal.false_alarm_rate = float(false_alarm_rate)
-            groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate, groups)
+            groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate, n_groups)
             if len(groups) == 1:
                 cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)
                 return cal
