@@ -1,4 +1,4 @@
-"""How close the simulated world is to the real one: six statistics of nominal trials, simulated
+"""How close the simulated world is to the real one: seven statistics of nominal trials, simulated
 beside the HIRO 2012 recordings, for each of HIRO's two 2012 protocols.
 
     python benchmarks/realism.py [--trials 8] [--seed 0] [--hiro DIR] [--json OUT]

@@ -1,4 +1,4 @@
-"""How a nominal snap-assembly trial looks in numbers: six statistics of its wrench, measured per
+"""How a nominal snap-assembly trial looks in numbers: seven statistics of its wrench, measured per
 trial from the wrench and the skill starts, to set simulated trials beside real ones.
 
     stats = trial_statistics(wrench, rate_hz, {"approach": (0, 1414), "insert": (...), "mate": (...)})
@@ -13,14 +13,15 @@ indices (end exclusive; approach, insert and mate are needed, align is not used)
 - lateral_axial: hypot(sd Fx, sd Fy) / sd Fz over the same window;
 - mate_level: abs(mean Fz) over that window [N];
 - torque_ratio: hypot(sd Mx, sd Mz) / sd My over that window;
-- insert_peak: the largest abs(Fz) in the insertion [N].
+- insert_peak: the largest abs(Fz) in the insertion [N];
+- insert_lateral: hypot(sd Fx, sd Fy) over the insertion [N].
 """
 from __future__ import annotations
 
 import numpy as np
 
 STATISTICS = ("free_noise", "mate_spread", "lateral_axial", "mate_level", "torque_ratio",
-              "insert_peak")
+              "insert_peak", "insert_lateral")
 LABELS = {
     "free_noise": "free-motion force noise, sd in the first 60% of the approach [N]",
     "mate_spread": "mating force spread, sd of Fz from 0.5 s into the mate [N]",
@@ -28,12 +29,13 @@ LABELS = {
     "mate_level": "mating force level, abs(mean Fz) from 0.5 s into the mate [N]",
     "torque_ratio": "off-axis torque spread in the mate, hypot(sd Mx, sd Mz) / sd My",
     "insert_peak": "insertion peak abs(Fz) [N]",
+    "insert_lateral": "lateral force spread in the insertion, hypot(sd Fx, sd Fy) [N]",
 }
 MATE_SKIP_S = 0.5
 
 
 def trial_statistics(wrench, rate_hz: float, skills: dict) -> dict:
-    """The six statistics of one trial (see the module docstring); raises ValueError naming a
+    """The seven statistics of one trial (see the module docstring); raises ValueError naming a
     missing skill or a window too short to measure."""
     w = np.asarray(wrench, float)
     if w.ndim != 2 or w.shape[1] < 6:
@@ -62,6 +64,7 @@ def trial_statistics(wrench, rate_hz: float, skills: dict) -> dict:
         "mate_level": float(abs(mate[:, 2].mean())),
         "torque_ratio": float(np.hypot(sd[3], sd[5]) / sd[4]),
         "insert_peak": float(np.max(np.abs(w[i0:i1, 2]))),
+        "insert_lateral": float(np.hypot(*w[i0:i1, :2].std(axis=0))),
     }
 
 

@@ -33,6 +33,8 @@ def test_trial_statistics_of_known_signals():
     w = np.zeros((1050, 6))
     w[:500, :3] = rng.normal(0.0, 0.05, size=(500, 3))         # approach: free-motion noise
     w[600:650, 2] = np.linspace(0.0, 30.0, 50)                  # insert, peak 30 N
+    w[600:650, 0] = np.tile([-3.0, 3.0], 25)                    # and a lateral spread of 5 N
+    w[600:650, 1] = np.tile([4.0, -4.0], 25)
     ring = 2 * np.pi * 2.0 * np.arange(400) / RATE              # mate: 2 Hz, 3 periods past 0.5 s
     w[650:, 2] = 20.0 + 2.0 * np.sin(ring)
     w[650:, 0] = 1.0 * np.sin(ring)
@@ -48,6 +50,7 @@ def test_trial_statistics_of_known_signals():
     assert s["mate_level"] == pytest.approx(20.0)
     assert s["torque_ratio"] == pytest.approx(0.5)
     assert s["insert_peak"] == pytest.approx(30.0)
+    assert s["insert_lateral"] == pytest.approx(5.0)
     with pytest.raises(ValueError, match="'mate'"):
         trial_statistics(w, RATE, {k: v for k, v in skills.items() if k != "mate"})
     with pytest.raises(ValueError, match="mate too short"):
