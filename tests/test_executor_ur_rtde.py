@@ -27,8 +27,10 @@ class AdvanceWorld(Plugin):
         self.world.advance()
 
 
-def run_floor(tmp_path, faults=None, hold_s=0.2):
-    """One floor-press trial over JR3 CAN + RTDE; returns (result, robot emulator, world)."""
+def run_floor(tmp_path, faults=None, hold_s=0.2, timeout=0.3):
+    """One floor-press trial over JR3 CAN + RTDE; returns (result, robot emulator, world).
+    timeout: the arm driver's, for a data package (a loaded machine can stall the emulator's
+    thread past 0.3 s, which is then the fault the driver reports)."""
     # a softer floor than the lockstep tests': the force loop closes through RTDE's delay here
     world = FakeWorld(stiffness=5000.0, start_pose=(0, 0, 0.004, 0, 0, 0))
     world.reading()  # compile the numba kernels now, not in an emulator's thread
@@ -37,7 +39,7 @@ def run_floor(tmp_path, faults=None, hold_s=0.2):
     with Jr3CanNode(source, channel=channel, node_id=1), \
             RtdeRobot(FakeArm(world), faults=faults) as robot:
         sensor = open_sensor("jr3-can", interface="virtual", channel=channel, node_id=1, period_us=1000)
-        arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1], timeout=0.3)
+        arm = open_arm("ur-rtde", host="127.0.0.1", port=robot.address[1], timeout=timeout)
         try:
             res = run_trial(sensor, arm, floor_task(hold_s=hold_s), plugins=[AdvanceWorld(world)],
                             recorder=trial_recorder(tmp_path / "t"), read_timeout=0.5)
@@ -64,7 +66,9 @@ def test_floor_press_succeeds_through_both_protocols(tmp_path):
     ("silence", "no data package for"),
 ])
 def test_every_rtde_fault_fails_the_trial_with_the_arm_stopped(tmp_path, kind, cause):
-    res, robot, world = run_floor(tmp_path, RtdeFaultPlan(kind, at=200), hold_s=3.0)
+    # the silence is found by the timeout; the other faults must be named whatever the load
+    res, robot, world = run_floor(tmp_path, RtdeFaultPlan(kind, at=200), hold_s=3.0,
+                                  timeout=0.3 if kind == "silence" else 2.0)
     assert res.outcome == "failure"
     assert res.reason.startswith("driver error: ur-rtde") and cause in res.reason
     assert res.duration_s < 1.0  # the fault came 0.4 s into the stream (silence: + 0.3 s timeout)
