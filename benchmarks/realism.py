@@ -26,11 +26,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from introspection.commands.sim_trials import run_sim_trial  # noqa: E402
 from introspection.datasets import load_trials  # noqa: E402
-from sim_drivers.realism import LABELS, STATISTICS, skill_bounds, trial_statistics  # noqa: E402
+from sim_drivers.realism import LABELS, STATISTICS, WALL_CONTACT_N, skill_bounds, trial_statistics  # noqa: E402
 
 SKILLS = ("approach", "align", "insert", "mate")
 LOW, HIGH = 0.67, 1.5
-WALL_N = 2.5   # N, insert_lateral above it: a hook pressed on its slot wall
 
 
 def default_hiro() -> Path:
@@ -123,13 +122,12 @@ def main(argv=None) -> int:
         print(f"  protocol {p} (sim / HIRO): {s}")
         report["durations"][str(p)] = {n: {"sim": _median(sim[p], n, 1), "hiro": _median(real[p], n, 1)}
                                        for n in SKILLS}
-    # protocol 1's insert (a straight push) is two-humped in lateral force in the simulated world:
-    # a hook pressed on its slot wall (the female part's offset and the part's own lateral error
-    # past the capture) or not; protocol 2's rotating insert carries more everywhere
-    walls = {name: sum(r[0]["insert_lateral"] > WALL_N for r in rows) for name, rows in (("sim", sim[1]), ("hiro", real[1]))}
-    print(f"protocol 1 inserts with a lateral force spread above {WALL_N:g} N: simulated {walls['sim']} "
+    # protocol 1's insert is two-humped in lateral force in the simulated world (WALL_CONTACT_N);
+    # protocol 2's rotating insert carries more everywhere
+    walls = {name: sum(r[0]["insert_lateral"] > WALL_CONTACT_N for r in rows) for name, rows in (("sim", sim[1]), ("hiro", real[1]))}
+    print(f"protocol 1 inserts with a lateral force spread above {WALL_CONTACT_N:g} N: simulated {walls['sim']} "
           f"of {len(sim[1])}, HIRO {walls['hiro']} of {len(real[1])}")
-    report["p1_inserts_above_wall_n"] = {"threshold_n": WALL_N, "sim": walls["sim"], "sim_trials": len(sim[1]),
+    report["p1_inserts_above_wall_n"] = {"threshold_n": WALL_CONTACT_N, "sim": walls["sim"], "sim_trials": len(sim[1]),
                                          "hiro": walls["hiro"], "hiro_trials": len(real[1])}
     print("every statistic within its target" if ok_all else "some statistics are outside their target")
     if args.json:

@@ -32,6 +32,10 @@ LABELS = {
     "insert_lateral": "lateral force spread in the insertion, hypot(sd Fx, sd Fy) [N]",
 }
 MATE_SKIP_S = 0.5
+# N: a protocol 1 insert whose insert_lateral exceeds this has a hook pressed on its slot wall
+# (the female part's offset and the part's own lateral error past the capture); the others push
+# straight down, their beams' lateral forces cancelling front against back
+WALL_CONTACT_N = 2.5
 
 
 def trial_statistics(wrench, rate_hz: float, skills: dict) -> dict:

@@ -1,0 +1,96 @@
+"""The demo's inserts whose hook presses on its slot wall: how many, which thresholds they set, and
+how the libraries identify them.
+
+    python benchmarks/demo_wall_contact.py RUN... [--score-with RUN]
+
+RUN: `introspect demo --out` folders (train/, calibration/, runs/, library/). A nominal trial is a
+wall contact when its insert's lateral force spread, hypot(sd Fx, sd Fy), exceeds
+`sim_drivers.realism.WALL_CONTACT_N` (a hook pressed on its slot wall; the others push straight
+down). Printed per run: the wall contacts among its training, calibration and nominal test
+trials; per skill, the calibration trial with the largest statistic (the skill's threshold when
+each skill is its own group) and whether it is a wall contact; and the identification of the
+nominal test inserts by the run's library (every skill model; the own model must lead at the
+segment's end), wall contacts apart. `--score-with RUN` scores the inserts of every RUN's test and
+calibration trials (no training trial of its own) with that run's library instead.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from introspection import SkillLibrary  # noqa: E402
+from introspection.datasets import load_trials  # noqa: E402
+from introspection.evaluation.metrics import identify  # noqa: E402
+from sim_drivers.realism import WALL_CONTACT_N, skill_bounds, trial_statistics  # noqa: E402
+
+
+def nominal(folder: Path) -> list:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return [t for t in load_trials(folder, skip_bad=True) if not t.anomaly] if folder.is_dir() else []
+
+
+def wall_contact(trial) -> bool:
+    return trial_statistics(trial.wrench, trial.rate_hz, skill_bounds(trial.skills))["insert_lateral"] > WALL_CONTACT_N
+
+
+def insert_identified(library: SkillLibrary, trial) -> bool:
+    seg = trial.segments("insert")[0]
+    curves = library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])
+    return identify(curves, "insert").correct
+
+
+def report_run(run: Path) -> None:
+    library = SkillLibrary.load(run / "library")
+    sets = {name: nominal(run / name) for name in ("train", "calibration", "runs")}
+    walls = {name: {t.name for t in trials if wall_contact(t)} for name, trials in sets.items()}
+    print(f"{run.name}: wall contacts: training {len(walls['train'])} of {len(sets['train'])}, "
+          f"calibration {len(walls['calibration'])} of {len(sets['calibration'])}, "
+          f"nominal test {len(walls['runs'])} of {len(sets['runs'])}")
+    cal = library.calibration
+    for skill, stats in (cal.scores or {}).items():
+        if stats:
+            top = max(stats, key=stats.get)
+            print(f"  {skill:>8}: threshold {cal.threshold_for(skill):7.1f}; largest calibration statistic "
+                  f"{stats[top]:7.1f} ({top}{', a wall contact' if top in walls['calibration'] else ''})")
+    tally(library, [(t, t.name in walls["runs"]) for t in sets["runs"]], "  test inserts identified")
+
+
+def tally(library: SkillLibrary, trials, label: str) -> None:
+    counts = {True: [0, 0], False: [0, 0]}
+    for trial, wall in trials:
+        counts[wall][0] += insert_identified(library, trial)
+        counts[wall][1] += 1
+    print(f"{label}: wall contacts {counts[True][0]} of {counts[True][1]}, "
+          f"the others {counts[False][0]} of {counts[False][1]}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+", help="introspect demo --out folders")
+    parser.add_argument("--score-with", type=Path, metavar="RUN",
+                        help="score every run's test and calibration inserts with this run's library")
+    args = parser.parse_args(argv)
+    missing = [str(r) for r in [*args.runs, *([args.score_with] if args.score_with else [])]
+               if not (r / "library" / "library.json").is_file()]
+    if missing:
+        print(f"demo_wall_contact: not a demo output folder (no library/library.json): {', '.join(missing)}",
+              file=sys.stderr)
+        return 2
+    if args.score_with:
+        library = SkillLibrary.load(args.score_with / "library")
+        trials = [(t, wall_contact(t)) for run in args.runs for name in ("runs", "calibration")
+                  for t in nominal(run / name)]
+        tally(library, trials, f"inserts of {len(args.runs)} runs' test and calibration trials, "
+                               f"identified by {args.score_with.name}'s library")
+        return 0
+    for run in args.runs:
+        report_run(run)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
