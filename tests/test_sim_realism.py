@@ -13,7 +13,7 @@ from introspection.cli import main
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials
 from sim_drivers.params import WorldParams
-from sim_drivers.realism import STATISTICS, skill_bounds, trial_statistics
+from sim_drivers.realism import STATISTICS, WALL_CONTACT_N, skill_bounds, trial_statistics
 from sim_drivers.scenario import Scenario
 from sim_drivers.scripted import run_scripted_trial
 from sim_drivers.tolerances import Tolerances
@@ -55,6 +55,21 @@ def test_trial_statistics_of_known_signals():
         trial_statistics(w, RATE, {k: v for k, v in skills.items() if k != "mate"})
     with pytest.raises(ValueError, match="mate too short"):
         trial_statistics(w, RATE, {**skills, "mate": (650, 700)})
+
+
+def test_a_hook_pressed_on_its_slot_wall_shows_as_lateral_force_in_the_insert(tmp_path):
+    # world seed 10012 (the demo's seed 0 test trial 12): the female part's offset and the part's
+    # own lateral error add up past the capture; 10011, drawn from the same tolerances, stays inside
+    stats = {}
+    for seed in (10011, 10012):
+        result, _, trial = _recorded(tmp_path, seed, name=str(seed))
+        assert result.outcome == "success"
+        stats[seed] = trial_statistics(trial.wrench, RATE, skill_bounds(trial.skills))["insert_lateral"]
+        insert = trial.segments("insert")[-1]
+        stats[seed, "fy"] = float(np.abs(trial.wrench[insert.slice, 1]).max())
+    assert stats[10012] > WALL_CONTACT_N > 2 * stats[10011]
+    # the engaged beams push along x only: a lateral force along y is the slot wall's
+    assert stats[10012, "fy"] > 1.0 > stats[10011, "fy"]
 
 
 def test_the_structure_rings_at_one_to_three_hz_after_the_snap():
