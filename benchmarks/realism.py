@@ -124,11 +124,13 @@ def main(argv=None) -> int:
                                        for n in SKILLS}
     # protocol 1's insert is two-humped in lateral force in the simulated world (WALL_CONTACT_N);
     # protocol 2's rotating insert carries more everywhere
-    walls = {name: sum(r[0]["insert_lateral"] > WALL_CONTACT_N for r in rows) for name, rows in (("sim", sim[1]), ("hiro", real[1]))}
-    print(f"protocol 1 inserts with a lateral force spread above {WALL_CONTACT_N:g} N: simulated {walls['sim']} "
-          f"of {len(sim[1])}, HIRO {walls['hiro']} of {len(real[1])}")
-    report["p1_inserts_above_wall_n"] = {"threshold_n": WALL_CONTACT_N, "sim": walls["sim"], "sim_trials": len(sim[1]),
-                                         "hiro": walls["hiro"], "hiro_trials": len(real[1])}
+    walls = {name: sum(r[0]["insert_lateral"] > WALL_CONTACT_N for r in rows)
+             for name, rows in (("sim", sim[1]), ("hiro", real[1]))}
+    print(f"protocol 1 inserts with a lateral force spread above {WALL_CONTACT_N:g} N: "
+          f"simulated {walls['sim']} of {len(sim[1])}, HIRO {walls['hiro']} of {len(real[1])}")
+    report["p1_inserts_above_wall_n"] = {"threshold_n": WALL_CONTACT_N, "sim": walls["sim"],
+                                         "sim_trials": len(sim[1]), "hiro": walls["hiro"],
+                                         "hiro_trials": len(real[1])}
     print("every statistic within its target" if ok_all else "some statistics are outside their target")
     if args.json:
         args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
