@@ -28,9 +28,13 @@ from sim_drivers.realism import WALL_CONTACT_N, skill_bounds, trial_statistics  
 
 
 def nominal(folder: Path) -> list:
+    """The nominal trials of a folder that ran approach, insert and mate (none if it is missing)."""
+    if not folder.is_dir():
+        return []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return [t for t in load_trials(folder, skip_bad=True) if not t.anomaly] if folder.is_dir() else []
+        trials = load_trials(folder, skip_bad=True)
+    return [t for t in trials if not t.anomaly and all(t.segments(s) for s in ("approach", "insert", "mate"))]
 
 
 def wall_contact(trial) -> bool:
