@@ -8,7 +8,8 @@ wall contact when its insert's lateral force spread, hypot(sd Fx, sd Fy), exceed
 `sim_drivers.realism.WALL_CONTACT_N` (a hook pressed on its slot wall; the others push straight
 down). Printed per run: the wall contacts among its training, calibration and nominal test
 trials; per skill, the calibration trial with the largest statistic (the skill's threshold when
-each skill is its own group) and whether it is a wall contact; and the identification of the
+each skill is its own group; of the training trials' inner folds when the library calibrated on
+them) and whether it is a wall contact; and the identification of the
 nominal test inserts by the run's library (every skill model; the own model must lead at the
 segment's end), wall contacts apart. `--score-with RUN` scores the inserts of every RUN's test and
 calibration trials (no training trial of its own) with that run's library instead.
@@ -55,11 +56,13 @@ def report_run(run: Path) -> None:
           f"calibration {len(walls['calibration'])} of {len(sets['calibration'])}, "
           f"nominal test {len(walls['runs'])} of {len(sets['runs'])}")
     cal = library.calibration
+    # the statistics are of the calibration trials, or of the training trials' inner folds
+    scored = walls["calibration"] if cal.source == "held-out trials" else walls["train"]
     for skill, stats in (cal.scores or {}).items():
         if stats:
             top = max(stats, key=stats.get)
             print(f"  {skill:>8}: threshold {cal.threshold_for(skill):7.1f}; largest calibration statistic "
-                  f"{stats[top]:7.1f} ({top}{', a wall contact' if top in walls['calibration'] else ''})")
+                  f"{stats[top]:7.1f} ({top}{', a wall contact' if top in scored else ''})")
     tally(library, [(t, t.name in walls["runs"]) for t in sets["runs"]], "  test inserts identified")
 
 
