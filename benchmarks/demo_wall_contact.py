@@ -8,10 +8,10 @@ wall contact when its insert's lateral force spread, hypot(sd Fx, sd Fy), exceed
 `sim_drivers.realism.WALL_CONTACT_N` (a hook pressed on its slot wall; the others push straight
 down). Printed per run: the wall contacts among its training, calibration and nominal test
 trials; per skill, the calibration trial with the largest statistic (the skill's threshold when
-each skill is its own group; of the training trials' inner folds when the library calibrated on
-them) and whether it is a wall contact; and the identification of the
-nominal test inserts by the run's library (every skill model; the own model must lead at the
-segment's end), wall contacts apart. `--score-with RUN` scores the inserts of every RUN's test and
+each skill is its own group; a training trial when the library calibrated on the inner folds)
+and whether it is a wall contact; and the identification of the nominal test inserts by the
+run's library (every skill model; the own model must lead at the segment's end), wall contacts
+apart. `--score-with RUN` scores the inserts of every RUN's test and
 calibration trials (no training trial of its own) with that run's library instead.
 """
 from __future__ import annotations
@@ -27,6 +27,8 @@ from introspection.datasets import load_trials  # noqa: E402
 from introspection.evaluation.metrics import identify  # noqa: E402
 from sim_drivers.realism import WALL_CONTACT_N, skill_bounds, trial_statistics  # noqa: E402
 
+SKILLS_MEASURED = ("approach", "insert", "mate")   # what trial_statistics needs
+
 
 def nominal(folder: Path) -> list:
     """The nominal trials of a folder that ran approach, insert and mate (none if it is missing)."""
@@ -35,11 +37,13 @@ def nominal(folder: Path) -> list:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         trials = load_trials(folder, skip_bad=True)
-    return [t for t in trials if not t.anomaly and all(t.segments(s) for s in ("approach", "insert", "mate"))]
+    return [t for t in trials if not t.anomaly and all(t.segments(s) for s in SKILLS_MEASURED)]
 
 
 def wall_contact(trial) -> bool:
-    return trial_statistics(trial.wrench, trial.rate_hz, skill_bounds(trial.skills))["insert_lateral"] > WALL_CONTACT_N
+    """Whether the trial's first insert (the one identified, as in the demo) is a wall contact."""
+    first = skill_bounds([trial.segments(name)[0] for name in SKILLS_MEASURED])
+    return trial_statistics(trial.wrench, trial.rate_hz, first)["insert_lateral"] > WALL_CONTACT_N
 
 
 def insert_identified(library: SkillLibrary, trial) -> bool:
