@@ -6,13 +6,13 @@ how the libraries identify them.
 RUN: `introspect demo --out` folders (train/, calibration/, runs/, library/). A nominal trial is a
 wall contact when its insert's lateral force spread, hypot(sd Fx, sd Fy), exceeds
 `sim_drivers.realism.WALL_CONTACT_N` (a hook pressed on its slot wall; the others push straight
-down). Printed per run: the wall contacts among its training, calibration and nominal test
-trials; per skill, the calibration trial with the largest statistic (the skill's threshold when
-each skill is its own group; a training trial when the library calibrated on the inner folds)
-and whether it is a wall contact; and the identification of the nominal test inserts by the
-run's library (every skill model; the own model must lead at the segment's end), wall contacts
-apart. `--score-with RUN` scores the inserts of every RUN's test and
-calibration trials (no training trial of its own) with that run's library instead.
+down). Printed per run: the wall contacts among its training, calibration and nominal test trials;
+per skill, the calibration trial with the largest statistic (the skill's threshold when each skill
+is its own group; a training trial when the library calibrated on the inner folds) and whether it
+is a wall contact; and the identification of the nominal test inserts by the run's library (every
+skill model, as `evaluate` identifies a segment), wall contacts apart. `--score-with RUN` scores
+the inserts of every RUN's test and calibration trials (no training trial of its own) with that
+run's library instead.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from introspection import SkillLibrary  # noqa: E402
 from introspection.datasets import load_trials  # noqa: E402
-from introspection.evaluation.metrics import identify  # noqa: E402
+from introspection.evaluation.protocol import identify_segment  # noqa: E402
 from sim_drivers.realism import WALL_CONTACT_N, skill_bounds, trial_statistics  # noqa: E402
 
 SKILLS_MEASURED = ("approach", "insert", "mate")   # what trial_statistics needs
@@ -49,7 +49,7 @@ def wall_contact(trial) -> bool:
 def insert_identified(library: SkillLibrary, trial) -> bool:
     seg = trial.segments("insert")[0]
     curves = library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])
-    return identify(curves, "insert").correct
+    return identify_segment(library, trial, seg, curves).correct
 
 
 def report_run(run: Path) -> None:

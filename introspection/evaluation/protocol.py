@@ -81,6 +81,15 @@ def _segment_curves(library: SkillLibrary, trial, seg):
     return curves
 
 
+def identify_segment(library: SkillLibrary, trial, seg, curves) -> Identification:
+    """The identification of one nominal segment from its `curves` under every model."""
+    # models that every frame eludes alike tie on the outlier floor: the uncontaminated
+    # likelihood then says which is least wrong
+    if tied_at_end(curves):
+        curves = library.curves(trial.wrench[seg.slice], trial.pose[seg.slice], outliers=False)
+    return identify(curves, seg.name)
+
+
 def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Iterable = (),
                  out: Scored | None = None) -> Scored:
     """Identify the nominal trials' segments and score every trial; adds to ``out`` if given."""
@@ -103,11 +112,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                     continue
                 own = curves[seg.name]
                 if is_nominal:
-                    # models that every frame eludes alike tie on the outlier floor: the
-                    # uncontaminated likelihood then says which is least wrong
-                    deciding = (library.curves(trial.wrench[seg.slice], trial.pose[seg.slice], outliers=False)
-                                if tied_at_end(curves) else curves)
-                    result = identify(deciding, seg.name)
+                    result = identify_segment(library, trial, seg, curves)
                     out.identifications.append(result)
                     out.identified.setdefault(trial.name, {})[seg.name] = result.identified
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
