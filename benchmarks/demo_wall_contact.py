@@ -25,25 +25,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from introspection import SkillLibrary  # noqa: E402
 from introspection.datasets import load_trials  # noqa: E402
 from introspection.evaluation.protocol import identify_segment  # noqa: E402
-from sim_drivers.realism import WALL_CONTACT_N, skill_bounds, trial_statistics  # noqa: E402
-
-SKILLS_MEASURED = ("approach", "insert", "mate")   # what trial_statistics needs
-
+from sim_drivers.realism import WALL_CONTACT_N, lateral_spread  # noqa: E402
 
 def nominal(folder: Path) -> list:
-    """The nominal trials of a folder that ran approach, insert and mate (none if it is missing)."""
+    """The nominal trials of a folder that reached the insert (none if the folder is missing)."""
     if not folder.is_dir():
         return []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         trials = load_trials(folder, skip_bad=True)
-    return [t for t in trials if not t.anomaly and all(t.segments(s) for s in SKILLS_MEASURED)]
+    return [t for t in trials if not t.anomaly and t.segments("insert")]
 
 
 def wall_contact(trial) -> bool:
     """Whether the trial's first insert (the one identified, as in the demo) is a wall contact."""
-    first = skill_bounds([trial.segments(name)[0] for name in SKILLS_MEASURED])
-    return trial_statistics(trial.wrench, trial.rate_hz, first)["insert_lateral"] > WALL_CONTACT_N
+    return lateral_spread(trial.wrench[trial.segments("insert")[0].slice]) > WALL_CONTACT_N
 
 
 def insert_identified(library: SkillLibrary, trial) -> bool:

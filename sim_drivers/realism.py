@@ -68,8 +68,13 @@ def trial_statistics(wrench, rate_hz: float, skills: dict) -> dict:
         "mate_level": float(abs(mate[:, 2].mean())),
         "torque_ratio": float(np.hypot(sd[3], sd[5]) / sd[4]),
         "insert_peak": float(np.max(np.abs(w[i0:i1, 2]))),
-        "insert_lateral": float(np.hypot(*w[i0:i1, :2].std(axis=0))),
+        "insert_lateral": lateral_spread(w[i0:i1]),
     }
+
+
+def lateral_spread(wrench) -> float:
+    """hypot(sd Fx, sd Fy) [N] of a stretch of wrench samples (T, 6): `insert_lateral` of an insert."""
+    return float(np.hypot(*np.asarray(wrench, float)[:, :2].std(axis=0)))
 
 
 def skill_bounds(segments) -> dict:
