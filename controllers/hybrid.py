@@ -39,7 +39,10 @@ class Setpoint:
     (None: zero);
     force_axes: six booleans, True where the axis is force-controlled (task frame);
     frame: task-frame orientation in the base (3x3), None for the base axes;
-    max_speed: a tighter linear speed bound for this skill [m/s], None for the controller's.
+    max_speed: a tighter linear speed bound for this skill [m/s], None for the controller's;
+    push_speed: a bound on the speed along the task frame's z alone [m/s] (a push's descent), None
+    for none: unlike max_speed it leaves the other axes their own speed, so a push that complies
+    sideways gives way at the speed its lateral force error asks.
     """
 
     pose: np.ndarray
@@ -47,6 +50,7 @@ class Setpoint:
     force_axes: tuple = _NO_FORCE
     frame: np.ndarray | None = None
     max_speed: float | None = None
+    push_speed: float | None = None
 
 
 @dataclass(frozen=True)
@@ -159,7 +163,7 @@ class HybridController:
             np.asarray(setpoint.force_axes, np.bool_),
             _ZERO_WRENCH if setpoint.wrench is None else np.asarray(setpoint.wrench, float),
             self._ramp, self._fresh, self._integral, self._gains, self._limits,
-            setpoint.max_speed or self.limits.max_speed, self.period_s)
+            setpoint.max_speed or self.limits.max_speed, setpoint.push_speed or 0.0, self.period_s)
         self._fresh = False
         self._reference = next_pose
         return Command(next_pose, twist, w_task, self._ramp.copy(), saturated)

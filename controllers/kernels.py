@@ -31,13 +31,14 @@ def _scale_to(v, bound):
 
 @njit(cache=True)
 def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force_axes,
-                wrench_target, ramp, fresh, integral, gains, limits, max_speed, dt):
+                wrench_target, ramp, fresh, integral, gains, limits, max_speed, push_speed, dt):
     """One control period. `ramp` and `integral` (6,) are updated in place.
 
     reference: the previous command (or the measured pose at the start), pulled to within
     `max_lead` m of the measured position before it is integrated from.
     gains: pose, rotation, force_p, force_i, torque_p, torque_i;
-    limits: max_force, max_torque, max_force_rate, max_torque_rate, max_angular_speed.
+    limits: max_force, max_torque, max_force_rate, max_torque_rate, max_angular_speed;
+    push_speed: bound on the task z speed alone (<= 0: none), before the norm bound max_speed.
     Returns (next pose, twist, wrench in task frame, saturated).
     """
     ref_pose = reference.copy()
@@ -74,13 +75,16 @@ def hybrid_step(reference, measured, max_lead, target_pose, w_base, frame, force
         else:
             integral[i] = 0.0
             v_task[i] = (gains[0] if i < 3 else gains[1]) * pose_err[i]
+    sat_push = push_speed > 0.0 and abs(v_task[2]) > push_speed
+    if sat_push:
+        v_task[2] = push_speed if v_task[2] > 0.0 else -push_speed
     twist = np.empty(6)
     twist[:3], sat_v = _scale_to(mat_vec(frame, v_task[:3]), max_speed)
     twist[3:], sat_w = _scale_to(mat_vec(frame, v_task[3:]), limits[4])
-    saturated = sat_v or sat_w
-    if not saturated:  # conditional integration: no windup while the output is clipped
+    saturated = sat_v or sat_w or sat_push
+    if not (sat_v or sat_w):  # conditional integration: no windup while the output is clipped
         for i in range(6):
-            if force_axes[i]:
+            if force_axes[i] and not (i == 2 and sat_push):
                 integral[i] += force_err[i] * dt
     next_pose = np.empty(6)
     next_pose[:3] = ref_pose[:3] + twist[:3] * dt

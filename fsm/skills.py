@@ -139,15 +139,18 @@ class PushUntilSnap(Skill):
     most at `speed` m/s until a snap: the force against the motion, having exceeded `min_peak` N,
     drops by `drop` (a fraction of its peak), or the tool has travelled `depth` metres. While the
     force is well below the target the speed bound holds, so the push is a slow constant-speed
-    descent capped at `force`."""
+    descent capped at `force`. With `comply_laterally` the two axes across the push are force
+    controlled to zero as well: the tool gives way to a side wall (a peg pressed on its hole's
+    wall slides to the centre) instead of holding its start position against it."""
 
     def __init__(self, name, direction=(0, 0, -1), force=20.0, min_peak=10.0, drop=0.3,
-                 depth=None, speed=None, timeout_s=30.0):
+                 depth=None, speed=None, comply_laterally=False, timeout_s=30.0):
         _positive(f"PushUntilSnap {name!r}", force=force, min_peak=min_peak, drop=drop)
         self.name, self.direction = name, _unit(f"PushUntilSnap {name!r}", direction)
         self.frame = _frame_with_z(-self.direction)
         self.force, self.min_peak, self.drop, self.depth = force, min_peak, drop, depth
         self.speed, self.timeout_s = speed, timeout_s
+        self.force_axes = (comply_laterally, comply_laterally, True, False, False, False)
 
     def start(self, obs):
         super().start(obs)
@@ -155,8 +158,7 @@ class PushUntilSnap(Skill):
 
     def setpoint(self, obs):
         return Setpoint(pose=self.start_pose, wrench=np.array([0, 0, self.force, 0, 0, 0.0]),
-                        force_axes=(False, False, True, False, False, False), frame=self.frame,
-                        max_speed=self.speed)
+                        force_axes=self.force_axes, frame=self.frame, push_speed=self.speed)
 
     def done(self, obs):
         push = -float(obs.wrench[:3] @ self.direction)

@@ -18,7 +18,10 @@ the protocol's pose (`sim_drivers.geometry.start_pose(protocol)`).
 Geometry and levels follow the simulated part (see the `sim_drivers` documentation): the tool
 starts `contact_distance` above the female part's rim at a 22.5 deg pitch, approaches straight
 down, rotates the pitch to 0 in contact, pushes until the snaps release (peak about 30 to 40 N)
-and holds the mating force. The rim height is taken from where the first approach of a trial
+and holds the mating force. The push complies sideways (`insert_compliance`: its two lateral axes
+force-controlled to zero): the female part's offset and the part's own lateral error can add up
+past the slots' clearance and press a hook on its slot wall, and a push held at its start
+position would drive the hook along that wall. The rim height is taken from where the first approach of a trial
 starts (`rim_z`), so the task does not depend on absolute coordinates.
 
 Recoveries by kind (what the world needs). The kind comes with the anomaly event: from the learned
@@ -53,6 +56,7 @@ APPROACH_PITCH = np.deg2rad(22.5)
 # at about 20 N, S-01..21 at about 28 N)
 PROTOCOLS = {1: (0.05, 0.01, 25.0), 2: (0.055, 0.0105, 20.0)}
 UNRECOVERABLE = ("missing_part", "slip")
+_PUSH_ONLY = (False, False, True, False, False, False)
 
 
 class SnapGuard(Plugin):
@@ -289,9 +293,10 @@ class RotateAndInsert(SnapInsert):
         pose[self.angle_index] = a0 - np.sign(a0) * min(abs(a0), self.rate * obs.t_skill)
         rotating = self._rotating(obs.t)
         force = self.press_force if rotating else self.force
+        # the rotation holds its lateral position (HIRO's rotation pressed laterally as it turned)
         return Setpoint(pose=pose, wrench=np.array([0, 0, force, 0, 0, 0.0]),
-                        force_axes=(False, False, True, False, False, False), frame=self.frame,
-                        max_speed=None if rotating else self.speed)
+                        force_axes=_PUSH_ONLY if rotating else self.force_axes, frame=self.frame,
+                        push_speed=None if rotating else self.speed)
 
     def pushing(self) -> bool:
         return self._upright_since is not None and not self._rotating(self._t)
@@ -313,8 +318,8 @@ class SnapAssembly:
     force default to the protocol's)."""
 
     def __init__(self, contact_distance=None, approach_speed=None, align_force=8.0,
-                 insert_force=60.0, insert_speed=0.004, mate_force=None, mate_hold_s=1.0,
-                 max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True,
+                 insert_force=60.0, insert_speed=0.004, insert_compliance=True, mate_force=None,
+                 mate_hold_s=1.0, max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True,
                  protocol=1):
         if protocol not in PROTOCOLS:
             raise ValueError(f"SnapAssembly: protocol {protocol!r}, expected one of {sorted(PROTOCOLS)}")
@@ -326,7 +331,8 @@ class SnapAssembly:
         self.guard = SnapGuard(contact_distance=contact_distance, detect=detect)
         approach = GuardedMove("approach", (0, 0, -1), speed=approach_speed, contact_force=3.0,
                                max_travel=contact_distance + 0.01, timeout_s=15.0)
-        insert = dict(force=insert_force, min_peak=20.0, drop=0.4, speed=insert_speed)
+        insert = dict(force=insert_force, min_peak=20.0, drop=0.4, speed=insert_speed,
+                      comply_laterally=insert_compliance)
         mate = HoldForce("mate", force=mate_force, tolerance=5.0, hold_s=mate_hold_s, timeout_s=8.0)
         if protocol == 1:
             skills = [approach,
@@ -345,7 +351,7 @@ class SnapAssembly:
             "protocol": protocol, "contact_distance": contact_distance,
             "approach_speed": approach_speed, "align_force": align_force,
             "insert_force": insert_force, "insert_speed": insert_speed,
-            "mate_force": mate_force, "mate_hold_s": mate_hold_s}})
+            "insert_compliance": insert_compliance, "mate_force": mate_force, "mate_hold_s": mate_hold_s}})
         self.recoveries = snap_recoveries(self.task, self.guard)
         self.tool = ToolLoad(tool_mass, tuple(tool_com))
 

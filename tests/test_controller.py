@@ -154,3 +154,29 @@ def test_bad_gains_and_tool_name_the_field():
         ToolLoad(mass=-1)
     with pytest.raises(ValueError, match="output"):
         HybridController(output="torque")
+
+
+def test_a_push_speed_bounds_the_push_alone_and_leaves_a_compliant_side_its_speed():
+    """Pushing down with 60 N asked and 0 N felt, and 5 N felt sideways on a force-controlled
+    side: push_speed clips the descent to 4 mm/s and the side moves at its own 5 mm/s
+    (force_p x 5 N); max_speed would scale both down together, the side to a crawl."""
+    from controllers.kernels import hybrid_step
+    pose = np.zeros(6)
+    wrench = np.array([5.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    gains = np.array([20.0, 10.0, 1e-3, 0.0, 0.05, 0.2])
+    limits = Limits().as_array()
+
+    def twist(max_speed, push_speed):
+        ramp = np.array([0.0, 0.0, 60.0, 0.0, 0.0, 0.0])   # the ramp already at the target
+        _, tw, _, saturated = hybrid_step(pose, pose, 1.0, pose, wrench, np.eye(3),
+                                          np.array([True, True, True, False, False, False]),
+                                          ramp.copy(), ramp, False, np.zeros(6), gains, limits,
+                                          max_speed, push_speed, 0.001)
+        return tw[:3], saturated
+
+    side, saturated = twist(max_speed=0.05, push_speed=0.004)
+    assert saturated
+    assert side == pytest.approx([5e-3, 0.0, -0.004], abs=1e-12)
+    scaled, _ = twist(max_speed=0.004, push_speed=0.0)
+    assert np.linalg.norm(scaled) == pytest.approx(0.004)
+    assert scaled[0] < 0.5e-3

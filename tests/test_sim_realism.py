@@ -3,6 +3,7 @@ tolerance model, HIRO's second 2012 protocol, and the statistics beside the HIRO
 import json
 import math
 import warnings
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from fsm.snap import SnapAssembly
 from introspection.cli import main
+from introspection.commands import sim_trials
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials
 from sim_drivers.params import WorldParams
@@ -57,19 +59,27 @@ def test_trial_statistics_of_known_signals():
         trial_statistics(w, RATE, {**skills, "mate": (650, 700)})
 
 
-def test_a_hook_pressed_on_its_slot_wall_shows_as_lateral_force_in_the_insert(tmp_path):
+def _insert_lateral(tmp_path, seed, compliance):
+    result, _, trial = _recorded(tmp_path, seed, name=f"{seed}-{compliance}")
+    assert result.outcome == "success"
+    insert = trial.segments("insert")[-1]
+    return (trial_statistics(trial.wrench, RATE, skill_bounds(trial.skills))["insert_lateral"],
+            float(np.abs(trial.wrench[insert.slice, 1]).max()))
+
+
+def test_a_hook_pressed_on_its_slot_wall_shows_as_lateral_force_unless_the_insert_complies(
+        tmp_path, monkeypatch):
     # world seed 10012 (the demo's seed 0 test trial 12): the female part's offset and the part's
     # own lateral error add up past the capture; 10011, drawn from the same tolerances, stays inside
-    stats = {}
-    for seed in (10011, 10012):
-        result, _, trial = _recorded(tmp_path, seed, name=str(seed))
-        assert result.outcome == "success"
-        stats[seed] = trial_statistics(trial.wrench, RATE, skill_bounds(trial.skills))["insert_lateral"]
-        insert = trial.segments("insert")[-1]
-        stats[seed, "fy"] = float(np.abs(trial.wrench[insert.slice, 1]).max())
-    assert stats[10012] > WALL_CONTACT_N > 2 * stats[10011]
+    complying = {seed: _insert_lateral(tmp_path, seed, True) for seed in (10011, 10012)}
+    monkeypatch.setattr(sim_trials, "SnapAssembly", partial(SnapAssembly, insert_compliance=False))
+    stiff = {seed: _insert_lateral(tmp_path, seed, False) for seed in (10011, 10012)}
+    assert stiff[10012][0] > WALL_CONTACT_N > 2 * stiff[10011][0]
     # the engaged beams push along x only: a lateral force along y is the slot wall's
-    assert stats[10012, "fy"] > 1.0 > stats[10011, "fy"]
+    assert stiff[10012][1] > 1.0 > stiff[10011][1]
+    # an insert force-controlled to zero across the push gives way to the wall
+    assert complying[10012][0] < min(WALL_CONTACT_N, 0.3 * stiff[10012][0])
+    assert complying[10011][0] < WALL_CONTACT_N
 
 
 def test_the_structure_rings_at_one_to_three_hz_after_the_snap():
