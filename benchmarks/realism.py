@@ -1,11 +1,12 @@
 """How close the simulated world is to the real one: seven statistics of nominal trials, simulated
 beside the HIRO 2012 recordings, for each of HIRO's two 2012 protocols.
 
-    python benchmarks/realism.py [--trials 8] [--seed 0] [--hiro DIR] [--json OUT]
+    python benchmarks/realism.py [--trials 8] [--seed 0] [--hiro DIR] [--json OUT] [--stiff-insert]
 
 Simulated: `--trials` nominal trials of each protocol (`introspect simulate --protocol 1|2`: the
 executor, controller and guard on the world drawn from its tolerances, seeds seed .. seed + n - 1),
-200 Hz. Real: `success_2012` under DIR (default ../shared/data/hiro beside the checkout); a trial
+200 Hz (`--stiff-insert`: the insert held at its lateral position, the default before it complied
+sideways). Real: `success_2012` under DIR (default ../shared/data/hiro beside the checkout); a trial
 whose align lasts one sample is of the second protocol (S-22 on), the others of the first. The
 statistics are those of `sim_drivers.realism`. Printed per statistic: the simulated median, the
 HIRO range of the same protocol, and whether the median of all simulated trials lies within
@@ -43,12 +44,13 @@ def measure(trial) -> tuple[dict, dict]:
     return trial_statistics(trial.wrench, trial.rate_hz, bounds), durations
 
 
-def simulated(protocol: int, n: int, seed: int) -> list[tuple[dict, dict]]:
+def simulated(protocol: int, n: int, seed: int, task_options: dict) -> list[tuple[dict, dict]]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(n):
             folder = Path(tmp) / f"{i:04d}"
-            result, _ = run_sim_trial(None, seed + i, 200.0, out=folder, protocol=protocol)
+            result, _ = run_sim_trial(None, seed + i, 200.0, out=folder, protocol=protocol,
+                                      task_options=task_options)
             if result.outcome != "success":
                 raise RuntimeError(f"simulated nominal trial (protocol {protocol}, seed {seed + i}) "
                                    f"did not succeed: {result.reason}")
@@ -81,6 +83,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--hiro", type=Path, default=default_hiro(), help="folder holding success_2012")
     ap.add_argument("--json", type=Path, help="write the figures as JSON")
+    ap.add_argument("--stiff-insert", action="store_true",
+                    help="the insert holds its lateral position (SnapAssembly(insert_compliance=False)) "
+                         "instead of complying sideways")
     args = ap.parse_args(argv)
     if args.trials < 1:
         print(f"realism: --trials must be >= 1, got {args.trials}", file=sys.stderr)
@@ -90,7 +95,8 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as e:
         print(f"realism: {e}", file=sys.stderr)
         return 2
-    sim = {p: simulated(p, args.trials, args.seed) for p in (1, 2)}
+    task_options = {"insert_compliance": not args.stiff_insert}
+    sim = {p: simulated(p, args.trials, args.seed, task_options) for p in (1, 2)}
     all_sim = sim[1] + sim[2]
     all_real = real[1] + real[2]
     print(f"simulated: {args.trials} nominal trials per protocol (seeds {args.seed}.."

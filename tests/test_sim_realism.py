@@ -3,7 +3,6 @@ tolerance model, HIRO's second 2012 protocol, and the statistics beside the HIRO
 import json
 import math
 import warnings
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,6 @@ import pytest
 
 from fsm.snap import SnapAssembly
 from introspection.cli import main
-from introspection.commands import sim_trials
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.datasets import load_trials
 from sim_drivers.params import WorldParams
@@ -25,8 +23,9 @@ HIRO = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "hiro"
 RATE = 200.0
 
 
-def _recorded(tmp_path, seed, protocol=1, name="t"):
-    result, truth = run_sim_trial(None, seed, RATE, out=tmp_path / name, protocol=protocol)
+def _recorded(tmp_path, seed, protocol=1, name="t", task_options=None):
+    result, truth = run_sim_trial(None, seed, RATE, out=tmp_path / name, protocol=protocol,
+                                  task_options=task_options)
     return result, truth, load_trials(tmp_path / name)[0]
 
 
@@ -60,19 +59,18 @@ def test_trial_statistics_of_known_signals():
 
 
 def _insert_lateral(tmp_path, seed, compliance):
-    result, _, trial = _recorded(tmp_path, seed, name=f"{seed}-{compliance}")
+    result, _, trial = _recorded(tmp_path, seed, name=f"{seed}-{compliance}",
+                                 task_options={"insert_compliance": compliance})
     assert result.outcome == "success"
     insert = trial.segments("insert")[-1]
     return (trial_statistics(trial.wrench, RATE, skill_bounds(trial.skills))["insert_lateral"],
             float(np.abs(trial.wrench[insert.slice, 1]).max()))
 
 
-def test_a_hook_pressed_on_its_slot_wall_shows_as_lateral_force_unless_the_insert_complies(
-        tmp_path, monkeypatch):
+def test_a_hook_pressed_on_its_slot_wall_shows_as_lateral_force_unless_the_insert_complies(tmp_path):
     # world seed 10012 (the demo's seed 0 test trial 12): the female part's offset and the part's
     # own lateral error add up past the capture; 10011, drawn from the same tolerances, stays inside
     complying = {seed: _insert_lateral(tmp_path, seed, True) for seed in (10011, 10012)}
-    monkeypatch.setattr(sim_trials, "SnapAssembly", partial(SnapAssembly, insert_compliance=False))
     stiff = {seed: _insert_lateral(tmp_path, seed, False) for seed in (10011, 10012)}
     assert stiff[10012][0] > WALL_CONTACT_N > 2 * stiff[10011][0]
     # the engaged beams push along x only: a lateral force along y is the slot wall's

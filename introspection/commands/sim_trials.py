@@ -158,15 +158,16 @@ def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = No
                   detect: bool = True, realtime: bool = False, max_duration_s: float = 60.0,
                   meta: dict | None = None, onset_s: float | None = None, protocol: int = 1,
                   driver: str = "sim", driver_options: dict | None = None, arm: str | None = None,
-                  arm_options: dict | None = None):
+                  arm_options: dict | None = None, task_options: dict | None = None):
     """One snap-assembly trial on a fresh simulated world; returns (TrialResult, ground truth).
     onset_s: when the anomaly is armed (a collision: when it strikes); the world's default if None.
     protocol: 1, or 2 for HIRO's second 2012 protocol (task and start pose, `fsm.snap`).
     driver: "sim" (lockstep with the world at `rate_hz`) or a sensor driver whose protocol
     emulator streams the world (at 1 kHz, which paces the loop), so that a recording sees the
     signal path the robot will; arm: None (the world's arm driven directly) or an arm driver whose
-    robot emulator serves the world's arm ("ur-rtde")."""
-    kit = SnapAssembly(detect=detect, protocol=protocol)
+    robot emulator serves the world's arm ("ur-rtde"); task_options: further `SnapAssembly`
+    arguments (e.g. insert_compliance)."""
+    kit = SnapAssembly(detect=detect, protocol=protocol, **(task_options or {}))
     scenario = Scenario(anomaly=kind, onset_s=onset_s, protocol=protocol)
     emulator, clock = None, None
     if driver == "sim":
