@@ -27,6 +27,7 @@ from introspection.datasets import load_trials  # noqa: E402
 from introspection.evaluation.protocol import identify_segment  # noqa: E402
 from sim_drivers.realism import WALL_CONTACT_N, lateral_spread  # noqa: E402
 
+
 def nominal(folder: Path) -> list:
     """The nominal trials of a folder that reached the insert (none if the folder is missing)."""
     if not folder.is_dir():

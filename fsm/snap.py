@@ -21,8 +21,8 @@ down, rotates the pitch to 0 in contact, pushes until the snaps release (peak ab
 and holds the mating force. The push complies sideways (`insert_compliance`: its two lateral axes
 force-controlled to zero): the female part's offset and the part's own lateral error can add up
 past the slots' clearance and press a hook on its slot wall, and a push held at its start
-position would drive the hook along that wall. The rim height is taken from where the first approach of a trial
-starts (`rim_z`), so the task does not depend on absolute coordinates.
+position would drive the hook along that wall. The rim height is taken from where the first
+approach of a trial starts (`rim_z`), so the task does not depend on absolute coordinates.
 
 Recoveries by kind (what the world needs). The kind comes with the anomaly event: from the learned
 kind models through the introspection plugin, or from the guard; `diagnose` names it only for an
@@ -293,7 +293,8 @@ class RotateAndInsert(SnapInsert):
         pose[self.angle_index] = a0 - np.sign(a0) * min(abs(a0), self.rate * obs.t_skill)
         rotating = self._rotating(obs.t)
         force = self.press_force if rotating else self.force
-        # the rotation holds its lateral position (HIRO's rotation pressed laterally as it turned)
+        # the rotation holds its lateral position: HIRO's long inserts carry 2.4 to 3.3 N of lateral
+        # force spread, which a rotation complying sideways would give away
         return Setpoint(pose=pose, wrench=np.array([0, 0, force, 0, 0, 0.0]),
                         force_axes=_PUSH_ONLY if rotating else self.force_axes, frame=self.frame,
                         push_speed=None if rotating else self.speed)
@@ -315,12 +316,13 @@ class RotateAndInsert(SnapInsert):
 class SnapAssembly:
     """The snap-assembly task with its guard, recoveries and a controller tuned for the part;
     `protocol` 1 or 2 (see the module docstring; contact distance, approach speed and mating
-    force default to the protocol's)."""
+    force default to the protocol's); `insert_compliance=False` holds the insert's lateral position
+    instead of complying sideways (the stiff insert of commits before 41cfde3)."""
 
     def __init__(self, contact_distance=None, approach_speed=None, align_force=8.0,
                  insert_force=60.0, insert_speed=0.004, insert_compliance=True, mate_force=None,
-                 mate_hold_s=1.0, max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04), detect=True,
-                 protocol=1):
+                 mate_hold_s=1.0, max_retries=3, tool_mass=0.62, tool_com=(0.0, 0.0, -0.04),
+                 detect=True, protocol=1):
         if protocol not in PROTOCOLS:
             raise ValueError(f"SnapAssembly: protocol {protocol!r}, expected one of {sorted(PROTOCOLS)}")
         default_distance, default_speed, default_mate = PROTOCOLS[protocol]
@@ -351,7 +353,8 @@ class SnapAssembly:
             "protocol": protocol, "contact_distance": contact_distance,
             "approach_speed": approach_speed, "align_force": align_force,
             "insert_force": insert_force, "insert_speed": insert_speed,
-            "insert_compliance": insert_compliance, "mate_force": mate_force, "mate_hold_s": mate_hold_s}})
+            "insert_compliance": insert_compliance, "mate_force": mate_force,
+            "mate_hold_s": mate_hold_s}})
         self.recoveries = snap_recoveries(self.task, self.guard)
         self.tool = ToolLoad(tool_mass, tuple(tool_com))
 
