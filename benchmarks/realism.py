@@ -99,8 +99,9 @@ def main(argv=None) -> int:
     sim = {p: simulated(p, args.trials, args.seed, task_options) for p in (1, 2)}
     all_sim = sim[1] + sim[2]
     all_real = real[1] + real[2]
+    insert = "stiff" if args.stiff_insert else "complying sideways"
     print(f"simulated: {args.trials} nominal trials per protocol (seeds {args.seed}.."
-          f"{args.seed + args.trials - 1}); HIRO 2012: {len(real[1])} trials of protocol 1, "
+          f"{args.seed + args.trials - 1}, insert {insert}); HIRO 2012: {len(real[1])} trials of protocol 1, "
           f"{len(real[2])} of protocol 2")
     head = (f"{'statistic':<15} {'sim P1':>8} {'HIRO P1':>15} {'sim P2':>8} {'HIRO P2':>15} "
             f"{'sim all':>8} {'target (HIRO 2012)':>20}  within")

@@ -34,9 +34,7 @@ def widened(run: Path, resolution: float) -> SkillLibrary:
     extra = np.sqrt(np.maximum(resolution ** 2 - floor ** 2, 0.0))
     if (extra > 0).any():
         for model in library.skills.values():
-            scorer = model.scorer.with_noise_floor(extra)
-            scorer.outlier_rate = model.scorer.outlier_rate
-            model.scorer = scorer
+            model.scorer = model.scorer.with_noise_floor(extra)   # keeps the outlier rate
     return library
 
 
@@ -63,10 +61,12 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     bad = [str(r) for r in args.runs if not (r / "library" / "library.json").is_file()
            or not (r / args.trials).is_dir()]
-    if bad or any(not r >= 0 for r in args.resolution):
-        print(f"resolution_identification: not a demo output folder with {args.trials}/ and library/: "
-              f"{', '.join(bad)}" if bad else "resolution_identification: --resolution must be >= 0",
-              file=sys.stderr)
+    if bad:
+        print(f"resolution_identification: not a demo output folder with {args.trials}/ and "
+              f"library/: {', '.join(bad)}", file=sys.stderr)
+        return 2
+    if any(not r >= 0 for r in args.resolution):
+        print(f"resolution_identification: --resolution must be >= 0, got {args.resolution}", file=sys.stderr)
         return 2
     for run in args.runs:
         with warnings.catch_warnings():
