@@ -196,15 +196,27 @@ def _engaged_force(st, hk, h, p, ex, ey, r, d, vh, t, f):
 @njit(cache=True)
 def _surface_force(p, ex, ey, r, height, vh, f):
     """Penalty contact of a free hook with the female top: the slot's edge at the rim (a tilted
-    hook over its slot), the lead-in funnel or the plateau."""
+    hook over its slot), the lead-in funnel or the plateau.
+
+    Where the funnel meets the rim (u = r - capture = 0) the surface has a valley. A hook below
+    both faces is pushed out towards the nearest free point: straight up over the rim (u <= 0),
+    normal to the funnel (u > 0, u + height >= 0), or towards the valley's edge in between, its
+    normal turning from vertical to 45 deg. Penetration and normal are continuous there: chosen
+    face by face instead, a hook resting at the capture radius switched faces every physics
+    step and the sensed force jumped by several newtons at the physics rate."""
     cap, cham = p[P_CAP], p[P_CHAM]
     nx, ny, nz, pen = 0.0, 0.0, 1.0, 0.0
-    if r <= cap:
+    u = r - cap
+    if u <= 0.0:
         pen = -height
-    elif r < cap + cham:
-        s = 1.0 / math.sqrt(2.0)
-        nx, ny, nz = -ex / r * s, -ey / r * s, s
-        pen = (r - cap - height) * s
+    elif u < cham:
+        if u + height >= 0.0:
+            s = 1.0 / math.sqrt(2.0)
+            nx, ny, nz = -ex / r * s, -ey / r * s, s
+            pen = (u - height) * s
+        else:   # under the valley's edge: pushed out towards it
+            pen = math.sqrt(u * u + height * height)
+            nx, ny, nz = -ex / r * (u / pen), -ey / r * (u / pen), -height / pen
     elif r < p[P_TOPR]:
         pen = cham - height
     if pen <= 0.0:

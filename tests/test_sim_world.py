@@ -150,3 +150,36 @@ def test_finer_physics_steps_give_the_same_trial_shape():
         assert abs(a["start"] - b["start"]) <= 20
     peak_fine, peak = np.max(fine["wrench"][:, 2]), np.max(nominal["wrench"][:, 2])
     assert abs(peak_fine - peak) < 0.15 * peak
+
+
+def test_a_hook_below_the_rim_meets_a_continuous_surface_at_the_capture_radius():
+    # the valley where the lead-in funnel meets the slot's edge: force and its direction turn
+    # smoothly across r = capture (chosen face by face, they jumped by several newtons)
+    from sim_drivers import physics as ph
+
+    p = WorldParams().as_array()
+    cap, height = WorldParams().capture, -5e-5      # 0.05 mm below the rim
+    forces = []
+    for r in cap + np.arange(-20e-6, 60e-6, 1e-6):
+        f = np.zeros(3)
+        ph._surface_force(p, r, 0.0, r, height, np.zeros(3), f)
+        forces.append(f.copy())
+    forces = np.array(forces)
+    assert forces[0] == pytest.approx([0.0, 0.0, WorldParams().contact_stiffness * -height])
+    assert forces[-1][0] < 0 and forces[-1][0] == pytest.approx(-forces[-1][2])   # the funnel's 45 deg
+    assert np.abs(np.diff(forces, axis=0)).max() < 0.5                               # N per micrometre
+
+
+def test_a_world_at_the_tolerance_edge_aligns_without_contact_chatter(tmp_path):
+    # world seed 1760043 is drawn 0.6 mm off: its front hooks rest at the capture radius while
+    # the align turns. Its sensed lateral force must move as the contact does, not jump at the
+    # physics rate (the 99th percentile of |second difference| of Fy was 6.8 N, 0.15 N on a
+    # world whose hooks stay inside the slot)
+    from introspection.commands.sim_trials import run_sim_trial
+    from introspection.datasets import load_trials
+
+    result, _ = run_sim_trial(None, 1760043, 200.0, detect=False, out=tmp_path / "edge")
+    trial = load_trials(tmp_path / "edge")[0]
+    assert result.outcome == "success"
+    fy = trial.wrench[trial.segments("align")[0].slice, 1]
+    assert np.percentile(np.abs(np.diff(fy, 2)), 99) < 1.5
