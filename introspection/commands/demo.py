@@ -2,7 +2,7 @@
 
 1. record nominal trials by running the executor on the simulated world;
 2. train a skill library on them (one sticky HDP VAR(2) HMM per skill); record further nominal
-   trials that train nothing (`--calibration-trials`, 80 by default, none with --quick) and
+   trials that train nothing (`--calibration-trials`, 80 by default, with --quick too) and
    calibrate the threshold on them, scored by the deployed models (`SkillLibrary.calibrate_on`);
    record labelled anomalous trials of each kind (seeds apart from the test trials') and learn
    the kinds from them (`demo_kinds`; `--holdout-kind` leaves one out);
@@ -75,16 +75,17 @@ class Plan:
 
 # 80 calibration trials at a 5% false-alarm rate: floor(81 x 0.05) = 4 skill groups, one per skill,
 # each at 1.25% on its largest statistic (on 40 training trials' inner folds: 2 groups, approach and
-# align, insert and mate); --quick calibrates on its 20 training trials' inner folds, one threshold
+# align, insert and mate). --quick calibrates on 80 too: on its 20 training trials' inner folds (one
+# threshold, the largest statistic of models that saw 13 trials for 60 sweeps) it called 8 of 10
+# kinds right on average against 9 (seeds 0 to 9, README), for about 40 s more
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20,
-                       calibration=0)}
+         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true",
-                        help="fewer trials and sweeps (one to two minutes; 20 training trials, "
-                             "enough to bound the false-alarm rate at 5%%)")
+                        help="fewer trials and sweeps (about two minutes: 20 training trials, 60 "
+                             "sweeps, the threshold still calibrated on 80 further trials)")
     parser.add_argument("--out", type=Path,
                         help="a new folder for recordings, the library and plots "
                              "(default demo-output/run-DATE-TIME)")
