@@ -171,10 +171,10 @@ def test_a_hook_below_the_rim_meets_a_continuous_surface_at_the_capture_radius()
 
 
 def test_a_world_at_the_tolerance_edge_aligns_without_contact_chatter(tmp_path):
-    # world seed 1760043 is drawn 0.6 mm off: its front hooks rest at the capture radius while
-    # the align turns. Its sensed lateral force must move as the contact does, not jump at the
-    # physics rate (the 99th percentile of |second difference| of Fy was 6.8 N, 0.15 N on a
-    # world whose hooks stay inside the slot)
+    # world seed 1760043 (female part 0.42 mm off, plus the arm's own error): its front hooks rest
+    # at the capture radius, below the rim, while the align turns. Its sensed lateral force must
+    # move as the contact does, not jump at the physics rate (the 99th percentile of |second
+    # difference| of Fy was 6.8 N, 0.15 N on a world whose hooks stay inside the slot)
     from introspection.commands.sim_trials import run_sim_trial
     from introspection.datasets import load_trials
 
@@ -182,4 +182,5 @@ def test_a_world_at_the_tolerance_edge_aligns_without_contact_chatter(tmp_path):
     trial = load_trials(tmp_path / "edge")[0]
     assert result.outcome == "success"
     fy = trial.wrench[trial.segments("align")[0].slice, 1]
+    assert np.abs(fy).max() > 5.0     # the hooks do press on the lead-in: the case is still met
     assert np.percentile(np.abs(np.diff(fy, 2)), 99) < 1.5
