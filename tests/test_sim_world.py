@@ -1,9 +1,13 @@
-"""The simulated world: nominal signature, determinism, lockstep time, limits and bad input."""
+"""The simulated world: nominal signature, determinism, lockstep time, limits, bad input, and the
+contact where the lead-in meets the slot's edge."""
 import math
 
 import numpy as np
 import pytest
 
+from introspection.commands.sim_trials import run_sim_trial
+from introspection.datasets import load_trials
+from sim_drivers import physics as ph
 from sim_drivers.geometry import START_POSE
 from sim_drivers.params import WorldParams
 from sim_drivers.scenario import Scenario
@@ -155,8 +159,6 @@ def test_finer_physics_steps_give_the_same_trial_shape():
 def test_a_hook_below_the_rim_meets_a_continuous_surface_at_the_capture_radius():
     # the valley where the lead-in funnel meets the slot's edge: force and its direction turn
     # smoothly across r = capture (chosen face by face, they jumped by several newtons)
-    from sim_drivers import physics as ph
-
     p = WorldParams().as_array()
     cap, height = WorldParams().capture, -5e-5      # 0.05 mm below the rim
     forces = []
@@ -175,9 +177,6 @@ def test_a_world_at_the_tolerance_edge_aligns_without_contact_chatter(tmp_path):
     # at the capture radius, below the rim, while the align turns. Its sensed lateral force must
     # move as the contact does, not jump at the physics rate (the 99th percentile of |second
     # difference| of Fy was 6.8 N, 0.15 N on a world whose hooks stay inside the slot)
-    from introspection.commands.sim_trials import run_sim_trial
-    from introspection.datasets import load_trials
-
     result, _ = run_sim_trial(None, 1760043, 200.0, detect=False, out=tmp_path / "edge")
     trial = load_trials(tmp_path / "edge")[0]
     assert result.outcome == "success"

@@ -76,8 +76,8 @@ class Plan:
 # 80 calibration trials at a 5% false-alarm rate: floor(81 x 0.05) = 4 skill groups, one per skill,
 # each at 1.25% on its largest statistic (on 40 training trials' inner folds: 2 groups, approach and
 # align, insert and mate). --quick calibrates on 80 too: on its 20 training trials' inner folds (one
-# threshold, the largest statistic of models that saw 13 trials for 60 sweeps) it called 8 of 10
-# kinds right on average against 9 (seeds 0 to 9, README), for about 40 s more
+# threshold, the largest statistic of models that saw 13 trials for 60 sweeps) it called 79 of 100
+# kinds right against 89 (seeds 0 to 9, README), for a median 30 s more a run
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
          "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20)}
 
