@@ -8,8 +8,9 @@ wall contact when its insert's lateral force spread, hypot(sd Fx, sd Fy), exceed
 `sim_drivers.realism.WALL_CONTACT_N` (a hook pressed on its slot wall; the others push straight
 down). Printed per run: the wall contacts among its training, calibration and nominal test trials;
 per skill, the calibration trial with the largest statistic (the skill's threshold when each skill
-is its own group; a training trial when the library calibrated on the inner folds) and whether it
-is a wall contact; and the identification of the nominal test inserts by the run's library (every
+is its own group; a training trial when the library calibrated on the inner folds), whether it is a
+wall contact, and its align's peak |Fy| (a tilted part's front hooks pressing on the lead-in at
+the female tolerance's edge show there: 4 to 11 N against about 2 N); and the identification of the nominal test inserts by the run's library (every
 skill model, as `evaluate` identifies a segment), wall contacts apart. `--score-with RUN` scores
 the inserts of every RUN's test and calibration trials (no training trial of its own) with that
 run's library instead.
@@ -43,6 +44,12 @@ def wall_contact(trial) -> bool:
     return lateral_spread(trial.wrench[trial.segments("insert")[0].slice]) > WALL_CONTACT_N
 
 
+def align_peak_fy(trial) -> float:
+    """The largest |Fy| of the trial's first align (0 when it has none)."""
+    segments = trial.segments("align")
+    return float(abs(trial.wrench[segments[0].slice, 1]).max()) if segments else 0.0
+
+
 def insert_identified(library: SkillLibrary, trial) -> bool:
     seg = trial.segments("insert")[0]
     curves = library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])
@@ -58,12 +65,15 @@ def report_run(run: Path) -> None:
           f"nominal test {len(walls['runs'])} of {len(sets['runs'])}")
     cal = library.calibration
     # the statistics are of the calibration trials, or of the training trials' inner folds
-    scored = walls["calibration"] if cal.source == "held-out trials" else walls["train"]
+    source = "calibration" if cal.source == "held-out trials" else "train"
+    by_name = {t.name: t for t in sets[source]}
     for skill, stats in (cal.scores or {}).items():
         if stats:
             top = max(stats, key=stats.get)
+            wall = ", a wall contact" if top in walls[source] else ""
+            fy = f", align peak |Fy| {align_peak_fy(by_name[top]):.1f} N" if top in by_name else ""
             print(f"  {skill:>8}: threshold {cal.threshold_for(skill):7.1f}; largest calibration statistic "
-                  f"{stats[top]:7.1f} ({top}{', a wall contact' if top in scored else ''})")
+                  f"{stats[top]:7.1f} ({top}{wall}{fy})")
     tally(library, [(t, t.name in walls["runs"]) for t in sets["runs"]], "  test inserts identified")
 
 
