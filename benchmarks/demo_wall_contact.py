@@ -9,11 +9,12 @@ wall contact when its insert's lateral force spread, hypot(sd Fx, sd Fy), exceed
 down). Printed per run: the wall contacts among its training, calibration and nominal test trials;
 per skill, the calibration trial with the largest statistic (the skill's threshold when each skill
 is its own group; a training trial when the library calibrated on the inner folds), whether it is a
-wall contact, and its align's peak |Fy| (a tilted part's front hooks pressing on the lead-in at
-the female tolerance's edge show there: 4 to 11 N against about 2 N); and the identification of the nominal test inserts by the run's library (every
-skill model, as `evaluate` identifies a segment), wall contacts apart. `--score-with RUN` scores
-the inserts of every RUN's test and calibration trials (no training trial of its own) with that
-run's library instead.
+wall contact, and its align's peak |Fy| (a tilted part's front hooks pressing on the lead-in, where
+the female offset and the arm's error add up to the capture, show there: 4 to 11 N against about 2
+N); and the identification of the nominal test inserts by the run's library (every skill model, as
+`evaluate` identifies a segment), wall contacts apart. `--score-with RUN` scores the inserts of
+every RUN's test and calibration trials (no training trial of its own) with that run's library
+instead.
 """
 from __future__ import annotations
 
