@@ -1,19 +1,22 @@
-"""Skill identification of a demo run's nominal trials with the scoring floor raised, without
-retraining: what a larger `--resolution` would do to identification alone.
+"""Skill identification of a demo run's nominal trials with the scoring floor raised or the
+frame evidence capped otherwise, without retraining: what a larger `--resolution` or another
+`--frame-evidence-cap` would do to identification alone.
 
     python benchmarks/resolution_identification.py RUN... [--resolution 0.05 0.1 0.2 0.3]
-                                                   [--trials calibration|runs]
+                                                   [--evidence-cap C...] [--trials calibration|runs]
 
 RUN: `introspect demo --out` folders. Each library's scorers were widened at training by its
 scoring floor f0 (per standardised feature, the noise floor raised to the library's resolution);
 for each R they are widened further to max(f0, R), and every skill's first segment of every
 nominal trial of RUN/calibration (trials that trained nothing; `--trials runs`: the test trials)
-is identified as `evaluate` does. Printed per run and R: the misidentified segments by skill.
-The thresholds are not recalibrated, so this says nothing of false alarms or detection.
+is identified as `evaluate` does, with each cap C given (default: the library's own). Printed per
+run, R and C: the misidentified segments by skill. The thresholds are not recalibrated, so this
+says nothing of false alarms or detection.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import warnings
 from pathlib import Path
@@ -38,8 +41,9 @@ def widened(run: Path, resolution: float) -> SkillLibrary:
     return library
 
 
-def misidentified(library: SkillLibrary, trials) -> tuple[int, dict]:
-    segments, wrong = 0, {}
+def misidentified(library: SkillLibrary, trials, caps) -> tuple[int, dict]:
+    """Segments identified, and per cap the misidentified ones by skill."""
+    segments, wrong = 0, {c: {} for c in caps}
     for trial in trials:
         for name in library.skills:
             found = trial.segments(name)
@@ -48,8 +52,10 @@ def misidentified(library: SkillLibrary, trials) -> tuple[int, dict]:
             seg = found[0]
             segments += 1
             curves = library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])
-            if not identify_segment(library, trial, seg, curves).correct:
-                wrong[name] = wrong.get(name, 0) + 1
+            for cap in caps:
+                library.settings = dataclasses.replace(library.settings, frame_evidence_cap=cap)
+                if not identify_segment(library, trial, seg, curves).correct:
+                    wrong[cap][name] = wrong[cap].get(name, 0) + 1
     return segments, wrong
 
 
@@ -57,6 +63,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+", help="introspect demo --out folders")
     parser.add_argument("--resolution", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.3])
+    parser.add_argument("--evidence-cap", type=float, nargs="+", metavar="C",
+                        help="frame evidence caps to identify with (0: uncapped; default: the library's)")
     parser.add_argument("--trials", choices=("calibration", "runs"), default="calibration")
     args = parser.parse_args(argv)
     bad = [str(r) for r in args.runs if not (r / "library" / "library.json").is_file()
@@ -65,18 +73,22 @@ def main(argv=None) -> int:
         print(f"resolution_identification: not a demo output folder with {args.trials}/ and "
               f"library/: {', '.join(bad)}", file=sys.stderr)
         return 2
-    if any(not r >= 0 for r in args.resolution):
-        print(f"resolution_identification: --resolution must be >= 0, got {args.resolution}", file=sys.stderr)
-        return 2
+    for flag, values in (("--resolution", args.resolution), ("--evidence-cap", args.evidence_cap or [])):
+        if any(not v >= 0 for v in values):
+            print(f"resolution_identification: {flag} must be >= 0, got {values}", file=sys.stderr)
+            return 2
     for run in args.runs:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             trials = [t for t in load_trials(run / args.trials, skip_bad=True) if not t.anomaly]
         for r in args.resolution:
-            segments, wrong = misidentified(widened(run, r), trials)
-            detail = ", ".join(f"{k} {v}" for k, v in wrong.items()) or "none"
-            print(f"{run.name} {args.trials} R {r:g}: {sum(wrong.values())} of {segments} segments "
-                  f"misidentified ({detail})", flush=True)
+            library = widened(run, r)
+            caps = args.evidence_cap or [library.settings.frame_evidence_cap]
+            segments, wrong = misidentified(library, trials, caps)
+            for cap in caps:
+                detail = ", ".join(f"{k} {v}" for k, v in wrong[cap].items()) or "none"
+                print(f"{run.name} {args.trials} R {r:g} cap {cap:g}: {sum(wrong[cap].values())} of "
+                      f"{segments} segments misidentified ({detail})", flush=True)
     return 0
 
 

@@ -58,6 +58,8 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
         if row["kind"] in ("missing_part", "slip"):
             assert row["outcome"] == "failure"
     assert (out / "library" / "library.json").is_file()
+    stored = json.loads((out / "library" / "library.json").read_text())["settings"]
+    assert stored["frame_evidence_cap"] == TINY.evidence_cap == summary["settings"]["evidence_cap"]
     assert {p.name for p in (out / "plots").iterdir()} >= {"loglik.png", "trial-nominal.png", "kind-confusion.png"}
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from introspection import SkillLibrary, TrainingSettings
 from introspection.datasets import Segment
-from introspection.evaluation.metrics import tied_at_end
+from introspection.evaluation.metrics import capped_evidence, tied_at_end
 from introspection.evaluation.protocol import crossval, evaluate, fold_settings, outer_folds
 
 from skill_trials import SKILLS, make_trial
@@ -135,8 +135,9 @@ def test_crossval_input_errors(trials):
 
 def test_a_segment_every_model_misses_alike_is_identified_by_the_clean_likelihood(library, trials):
     """Wrench far outside the training range: under every model every frame falls to the outlier
-    floor, the contaminated curves tie, and the uncontaminated likelihood names the skill (here
-    a scaled copy of a held-out trial, whose shape each skill model still tells)."""
+    floor, the contaminated curves tie, and the uncontaminated likelihood (each frame's evidence
+    capped as ever) names the skill (here a scaled copy of a held-out trial, whose shape each
+    skill model still tells)."""
     trial = trials[4]
     far = replace(trial, wrench=trial.wrench * 1e4, name="far")
     ties = 0
@@ -147,7 +148,8 @@ def test_a_segment_every_model_misses_alike_is_identified_by_the_clean_likelihoo
     out = evaluate(library, [far])
     clean = {}
     for seg in far.skills:
-        c = library.curves(far.wrench[seg.slice], far.pose[seg.slice], outliers=False)
+        c = capped_evidence(library.curves(far.wrench[seg.slice], far.pose[seg.slice], outliers=False),
+                            library.settings.frame_evidence_cap)
         clean[seg.name] = max(c, key=lambda n: c[n][-1])
     assert out["identified"]["far"] == clean
     assert len(set(clean.values())) > 1          # the clean likelihood tells the segments apart

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from introspection.evaluation.metrics import (ExpectedCurve, aggregate_identification, anomaly_score,
-                                              anomaly_score_curve, auc, expected_curve, first_alarm,
-                                              identify, roc_auc, roc_curve)
+                                              anomaly_score_curve, auc, capped_evidence, expected_curve,
+                                              first_alarm, identify, roc_auc, roc_curve)
 
 
 def test_identify_decision_time():
@@ -36,6 +36,30 @@ def test_identify_tie_at_end_is_wrong():
         identify({"a": z, "b": np.zeros(3)}, "a")
     with pytest.raises(KeyError, match="mate"):
         identify({"a": z}, "mate")
+
+
+def test_capped_evidence_counts_at_most_the_cap_of_a_frame_against_a_model():
+    a = np.cumsum([0.0, -1.0, -30.0, -2.0])       # frame increments 0, -1, -30, -2
+    b = np.cumsum([0.0, -3.0, -4.0, -2.5])
+    capped = capped_evidence({"a": a, "b": b}, 5.0)
+    # frame 2: a's -30 is raised to the best (-4) minus 5; every other gap is within the cap
+    np.testing.assert_allclose(capped["a"], np.cumsum([0.0, -1.0, -9.0, -2.0]))
+    np.testing.assert_allclose(capped["b"], b)
+    assert capped_evidence({"a": a, "b": b}, 0.0)["a"] is a
+    with pytest.raises(ValueError, match="different lengths"):
+        capped_evidence({"a": a, "b": b[:3]}, 5.0)
+
+
+def test_a_brief_event_one_model_never_saw_does_not_outweigh_the_frames_it_explains():
+    """The true model leads by 1 nat a frame over 100 frames, then a 10-frame blip it never saw
+    costs it 50 nats a frame against a model that happens to cover it."""
+    steps_true = np.r_[np.full(100, -1.0), np.full(10, -60.0)]
+    steps_other = np.r_[np.full(100, -2.0), np.full(10, -10.0)]
+    curves = {"insert": np.cumsum(steps_true), "mate": np.cumsum(steps_other)}
+    assert identify(curves, "insert").identified == "mate"          # uncapped: 100 - 500 nats
+    r = identify(curves, "insert", evidence_cap=5.0)                 # capped: 100 - 10 x 5
+    assert r.correct and r.decision_index == 0
+    assert identify(curves, "mate", evidence_cap=5.0).identified == "insert"
 
 
 def test_aggregate():

@@ -1,11 +1,12 @@
 """The skill library and the online introspector on small synthetic trials."""
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
 from introspection import Introspector, SkillLibrary, TrainingSettings
-from introspection.evaluation.metrics import identify
+from introspection.evaluation.metrics import capped_evidence, identify
 
 from skill_trials import SKILLS, make_trial
 
@@ -69,6 +70,33 @@ def test_online_introspector_reproduces_the_offline_curves(config, relative, tri
             np.testing.assert_allclose(online, np.column_stack([offline[n] for n in intro.names]),
                                        rtol=1e-9, atol=1e-9)
             assert [v.t for v in verdicts if v.fresh] == list(range(1, len(online) + 1))
+
+
+@pytest.mark.parametrize("cap", [0.0, 0.5, 10.0])
+def test_online_identification_caps_each_frames_evidence_as_offline(library, trials, cap):
+    saved = library.settings
+    library.settings = dataclasses.replace(saved, frame_evidence_cap=cap)
+    try:
+        intro = Introspector(library)
+        changed = False
+        for skill in SKILLS:
+            _, verdicts = online_curves(intro, trials[5], skill)
+            fresh = [v for v in verdicts if v.fresh]
+            offline = library.curves(*segment(trials[5], skill))
+            evidence = np.column_stack([capped_evidence(offline, cap)[n] for n in intro.names])
+            plain = np.column_stack([offline[n] for n in intro.names])
+            for v, row, raw in zip(fresh, evidence, plain):
+                if v.t <= library.config.order:
+                    continue
+                assert v.identified == intro.names[int(np.argmax(row))]
+                posterior = np.exp(row - row.max()) / np.exp(row - row.max()).sum()
+                assert v.confidence == pytest.approx(posterior.max(), rel=1e-9, abs=1e-12)
+                uncapped = np.exp(raw - raw.max()) / np.exp(raw - raw.max()).sum()
+                changed |= abs(uncapped.max() - posterior.max()) > 1e-6
+        if cap != 10.0:   # a small cap moves the confidence; 0 leaves the raw evidence
+            assert changed == (cap == 0.5)
+    finally:
+        library.settings = saved
 
 
 def test_spread_forward_steps_share_the_work_over_the_next_block(library, trials):
@@ -157,6 +185,16 @@ def test_save_and_load_give_identical_curves(library, trials, tmp_path):
             np.testing.assert_array_equal(a[name], b[name])
     assert loaded.config == library.config and loaded.settings == library.settings
     assert not any(p.name.endswith(".tmp") for p in (tmp_path / "lib").iterdir())
+
+
+def test_a_library_saved_before_the_evidence_cap_identifies_uncapped(library, tmp_path):
+    library.save(tmp_path / "lib")
+    assert SkillLibrary.load(tmp_path / "lib").settings.frame_evidence_cap == 10.0   # the default
+    path = tmp_path / "lib" / "library.json"
+    doc = json.loads(path.read_text())
+    del doc["settings"]["frame_evidence_cap"]
+    path.write_text(json.dumps(doc))
+    assert SkillLibrary.load(tmp_path / "lib").settings.frame_evidence_cap == 0.0
 
 
 def test_load_errors_name_the_problem(library, tmp_path):

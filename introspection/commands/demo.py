@@ -71,15 +71,21 @@ class Plan:
     # further nominal trials that train nothing and calibrate the threshold, scored by the
     # deployed models (0: on the training trials' inner folds)
     calibration: int = 80
+    # identification's frame evidence cap (TrainingSettings.frame_evidence_cap)
+    evidence_cap: float = TrainingSettings.frame_evidence_cap
 
 
 # 80 calibration trials at a 5% false-alarm rate: floor(81 x 0.05) = 4 skill groups, one per skill,
 # each at 1.25% on its largest statistic (on 40 training trials' inner folds: 2 groups, approach and
 # align, insert and mate). --quick calibrates on 80 too: on its 20 training trials' inner folds (one
 # threshold, the largest statistic of models that saw 13 trials for 60 sweeps) it called 79 of 100
-# kinds right against 89 (seeds 0 to 9, README), for a median 30 s more a run
+# kinds right against 89 (seeds 0 to 9, README), for a median 30 s more a run. --quick keeps
+# identification uncapped: its mate models (20 trials, 60 sweeps) explain some mates' ordinary
+# frames worse than the align model does and lead on the mates' ringing alone, which the cap
+# discounts (25 of its 3,200 calibration segments misidentified at 10 nats against 14 uncapped)
 PLANS = {"default": Plan(train=40, nominal=20, per_kind=4, sweeps=300, folds=4),
-         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20)}
+         "quick": Plan(train=20, nominal=4, per_kind=2, sweeps=60, folds=3, kind_train=10, collisions=20,
+                       evidence_cap=0.0)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -145,9 +151,10 @@ def record_nominal(out: Path, n: int, seed: int, progress: bool, what: str = "tr
     return load_trials(out)
 
 
-def segment_identification(history) -> list:
+def segment_identification(history, evidence_cap: float) -> list:
     """Per skill segment of a trial (first run of each skill), the identification result from
-    the verdicts: the cumulative log-likelihoods at each model frame."""
+    the verdicts: the cumulative log-likelihoods at each model frame, each frame's evidence
+    capped at `evidence_cap` nats as the introspector caps it."""
     out, seen = [], set()
     runs: list[tuple[str, list]] = []
     last_t = 0
@@ -162,7 +169,7 @@ def segment_identification(history) -> list:
             continue
         seen.add(skill)
         curves = {n: np.array([v.loglik[n] for v in verdicts]) for n in verdicts[0].loglik}
-        out.append((identify(curves, skill), curves))
+        out.append((identify(curves, skill, evidence_cap), curves))
     return out
 
 
@@ -187,7 +194,7 @@ def run_tests(args, plan: Plan, library_path: Path, out: Path, task_s: float, te
         alarms = [a for a, _, _ in plugin.alarms]
         onset = truth["anomaly"][1] if truth["anomaly"] else None
         if kind is None:
-            segments.extend(segment_identification(plugin.history))
+            segments.extend(segment_identification(plugin.history, library.settings.frame_evidence_cap))
         call = demo_kinds.first_call(plugin, result, onset, ONSET_TOLERANCE_S, args.kinds_from) if kind else None
         detected = call is not None
         rows.append({"trial": folder.name, "seed": seed, "kind": kind, "outcome": result.outcome,
@@ -319,7 +326,7 @@ def run(args) -> int:
     # bad settings are refused before any trial is recorded
     settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
                                 consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
-                                resolution=args.resolution)
+                                resolution=args.resolution, frame_evidence_cap=plan.evidence_cap)
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_nominal(out / "train", plan.train, world_seeds(args.seed), _progress(args))

@@ -56,6 +56,9 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--outlier-rate", type=float, default=d.outlier_rate, metavar="EPS",
                         help="share of frames scored as outliers, uniform over the feature range, "
                              f"so one odd frame costs a bounded number of nats (0: off; default {d.outlier_rate:g})")
+    parser.add_argument("--frame-evidence-cap", type=float, default=d.frame_evidence_cap, metavar="NATS",
+                        help="identification counts at most NATS of one model frame against a model, "
+                             f"behind that frame's best model (0: uncapped; default {d.frame_evidence_cap:g})")
     parser.add_argument("--robust-expected", action="store_true",
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
@@ -85,7 +88,7 @@ def settings_from(args) -> TrainingSettings:
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
                             noise_floor=args.noise_floor, resolution=args.resolution, outlier_rate=args.outlier_rate,
                             window_s=args.window, max_segment_s=args.max_segment_seconds,
-                            chunk_s=args.chunk_seconds)
+                            chunk_s=args.chunk_seconds, frame_evidence_cap=args.frame_evidence_cap)
 
 
 def skills_from(args) -> list[str] | None:

@@ -1,8 +1,10 @@
 """Evaluation metrics on cumulative log-likelihood curves (docs/algorithm.md section 6), pure numpy.
 
 - Skill identification: the skill's true model must have the strictly largest cumulative
-  log-likelihood at the end of the segment. Decision time: the earliest frame from which it stays
-  strictly largest to the end, as a percentage of the segment's length (0 = from the first frame).
+  log-likelihood at the end of the segment, each frame's evidence against a model capped at
+  `evidence_cap` nats behind that frame's best model (`capped_evidence`). Decision time: the
+  earliest frame from which it stays strictly largest to the end, as a percentage of the
+  segment's length (0 = from the first frame).
 - Expected curve: mu(t), sigma(t) over a set of curves of different lengths. A curve shorter than
   the longest is extended past its end at its own recent slope (mean per-frame log-likelihood over
   its last quarter), so every t averages all curves and mu(t) does not jump when a short curve ends.
@@ -41,16 +43,38 @@ class Identification:
     length: int
 
 
-def identify(curves: Mapping[str, np.ndarray], true_skill: str) -> Identification:
-    """Identification of one segment from its curve under every skill model (same length)."""
-    if true_skill not in curves:
-        raise KeyError(f"identify: no curve for the true skill {true_skill!r} (have {list(curves)})")
+def _stack(curves: Mapping[str, np.ndarray], what: str) -> np.ndarray:
     names = list(curves)
     arrays = [_curve(curves[n], f"curve of model {n!r}") for n in names]
     if len({len(a) for a in arrays}) != 1:
-        raise ValueError(f"identify: curves have different lengths {[len(a) for a in arrays]} "
+        raise ValueError(f"{what}: curves have different lengths {[len(a) for a in arrays]} "
                          f"for models {names}")
-    stack = np.vstack(arrays)
+    return np.vstack(arrays)
+
+
+def capped_evidence(curves: Mapping[str, np.ndarray], cap: float) -> dict[str, np.ndarray]:
+    """The cumulative log-likelihoods with each frame's increment under a model raised to at
+    least the frame's best increment minus `cap` (0: the curves as they are).
+
+    A censored log-likelihood ratio (Huber's robust test against contaminated hypotheses): one
+    frame can count at most `cap` nats against a model, so a brief event that one model never
+    saw and another happens to cover does not outweigh the frames the first explains best.
+    """
+    if not cap:
+        return dict(curves)
+    stack = _stack(curves, "capped_evidence")
+    steps = np.diff(stack, axis=1, prepend=0.0)
+    steps = np.maximum(steps, steps.max(axis=0) - cap)
+    return dict(zip(curves, np.cumsum(steps, axis=1)))
+
+
+def identify(curves: Mapping[str, np.ndarray], true_skill: str, evidence_cap: float = 0.0) -> Identification:
+    """Identification of one segment from its curve under every skill model (same length), each
+    frame's evidence capped at `evidence_cap` nats (`capped_evidence`; 0: uncapped)."""
+    if true_skill not in curves:
+        raise KeyError(f"identify: no curve for the true skill {true_skill!r} (have {list(curves)})")
+    names = list(curves)
+    stack = _stack(capped_evidence(curves, evidence_cap), "identify")
     k = names.index(true_skill)
     T = stack.shape[1]
     if len(names) == 1:

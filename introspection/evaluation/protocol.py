@@ -67,7 +67,7 @@ class NoPose(ValueError):
     """A segment without the pose that the library's configuration needs."""
 
 
-def _segment_curves(library: SkillLibrary, trial, seg):
+def segment_curves(library: SkillLibrary, trial, seg):
     """Curves of one segment under every model, or None when it is too short to score."""
     if seg.name not in library.skills or len(seg) < library.q * (library.config.lag + 2):
         return None
@@ -87,7 +87,7 @@ def identify_segment(library: SkillLibrary, trial, seg, curves) -> Identificatio
     # likelihood then says which is least wrong
     if tied_at_end(curves):
         curves = library.curves(trial.wrench[seg.slice], trial.pose[seg.slice], outliers=False)
-    return identify(curves, seg.name)
+    return identify(curves, seg.name, library.settings.frame_evidence_cap)
 
 
 def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Iterable = (),
@@ -101,7 +101,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
             scores, alarm = [], False
             for seg in trial.skills:
                 try:
-                    curves = _segment_curves(library, trial, seg)
+                    curves = segment_curves(library, trial, seg)
                 except NoPose:
                     if is_nominal:
                         raise

@@ -100,7 +100,12 @@ class TrainingSettings:
     every seed (whole segments: 81.9% on average; 2 s chunks 94.3%) with the same flagged trials
     and the same AUC on average as whole segments, and every 2012 S-22..S-30 segment (2 s chunks
     lost S-26's mate), but later decisions on the mate in some seeds (README); the first 10 s alone
-    had lost a mate whose late frames the mate model never saw.
+    had lost a mate whose late frames the mate model never saw; frame_evidence_cap: identification
+    counts at most this many nats of one model frame against a model, behind the frame's best
+    model (a censored log-likelihood ratio, `evaluation.metrics.capped_evidence`), so that a brief
+    event one model never saw (a hook brushing its wall for 0.2 s of an insert) does not outweigh
+    the seconds that model explains best (0: uncapped, the paper's); it changes identification
+    alone, not the anomaly score.
     """
 
     sweeps: int = 500
@@ -124,6 +129,7 @@ class TrainingSettings:
     window_s: float = 0.1
     max_segment_s: float = 10.0
     chunk_s: float = 1.0
+    frame_evidence_cap: float = 10.0
     seed: int = 0
 
     def __post_init__(self):
@@ -156,6 +162,8 @@ class TrainingSettings:
             raise ValueError(f"resolution must be >= 0, not {self.resolution!r}")
         if not self.max_segment_s >= 0:
             raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
+        if not self.frame_evidence_cap >= 0:
+            raise ValueError(f"frame_evidence_cap must be >= 0, not {self.frame_evidence_cap!r}")
         if not self.chunk_s > 0:
             raise ValueError(f"chunk_s must be positive, not {self.chunk_s!r}")
 

@@ -25,7 +25,10 @@ class Verdict:
 
     skill: the skill the executor is running; t: model frames since it started; loglik: the
     cumulative log-likelihood of those frames under every skill model; identified: the model with
-    the largest; confidence: its posterior probability over the library's skills (uniform prior);
+    the largest, each frame's evidence against a model capped at the library's
+    `frame_evidence_cap` nats behind that frame's best (`evaluation.metrics.capped_evidence`);
+    confidence: its posterior probability over the library's skills from that capped evidence
+    (uniform prior);
     expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill; score:
     (mu(t) - c(t)) / sigma(t); anomaly: c(t) below the threshold; skipped: this tick held no
     finite signal and was left out; fresh: the models advanced on this tick; overtime: the skill
@@ -211,6 +214,7 @@ class Introspector:
                                 for n, e in self.expected.items()}
         self._window_lists = {n: (e.window, e.wmu.tolist(), e.wsigma.tolist()) if e.window else (0, None, None)
                               for n, e in self.expected.items()}
+        self._cap = library.settings.frame_evidence_cap
         factor = library.settings.overtime
         self.max_frames = {n: factor * len(e.mu) if factor > 0 else np.inf for n, e in self.expected.items()}
         self.kinds = library.kinds if library.kinds is not None and library.kinds.models else None
@@ -247,6 +251,7 @@ class Introspector:
         self._frames = 0        # frames taken in; the verdicts' t counts the finished ones
         self._finished = 0
         self._mix = [0.0] * len(self.names)
+        self._evidence = self._mix    # the capped cumulative evidence identification reads
         self._alarm = None      # frame index of an alarm whose kind is not decided yet
         self._decided = None    # the kind decision of this segment's alarm, on its verdict
         self.verdict = self._idle = self._verdict(fresh=False, skipped=False)
@@ -334,7 +339,14 @@ class Introspector:
         if self._done < len(self.chunks) - 1:
             return None
         self._pending = None
-        self._mix = _mixtures(self._cum, self.n_samples).tolist()
+        mix = _mixtures(self._cum, self.n_samples).tolist()
+        if self._cap:
+            steps = [new - old for new, old in zip(mix, self._mix)]
+            floor = max(steps) - self._cap
+            self._evidence = [e + max(s, floor) for e, s in zip(self._evidence, steps)]
+        else:
+            self._evidence = mix
+        self._mix = mix
         return self._publish()
 
     def _publish(self) -> Verdict:
@@ -348,12 +360,12 @@ class Introspector:
         return v
 
     def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
-        t, mix = self._finished, self._mix
+        t, mix, evidence = self._finished, self._mix, self._evidence
         loglik = dict(zip(self.names, mix))
         if t > self.order:
-            top = max(mix)
-            identified = self.names[mix.index(top)]
-            confidence = 1.0 / sum([math.exp(m - top) for m in mix])
+            top = max(evidence)
+            identified = self.names[evidence.index(top)]
+            confidence = 1.0 / sum([math.exp(e - top) for e in evidence])
         else:
             identified, confidence = None, 1.0 / len(self.names)
         mu, sigma = _expected_at(self._mu, self._sigma, self._slope, self._slope_sd, t)
