@@ -43,6 +43,9 @@ class SilenceAt(Plugin):
     def on_tick(self, obs):
         if obs.index == self.tick:
             self.emulator.set_silent(True)
+            # samples the emulator had sent that the executor had not read yet (a loop that fell
+            # behind the stream, as on a loaded machine, reads its backlog after the silence)
+            self.in_flight = self.emulator.sent - 1 - obs.sample.seq
 
 
 def check_recording(path, res):
@@ -82,7 +85,8 @@ def test_executor_over_udp_emulator_and_a_sensor_that_falls_silent(tmp_path):
             world.pose[:] = START
             world.target[:] = START
             world.stopped = False
-            silent = run_trial(sensor, arm, floor_task(), plugins=[SilenceAt(server, 150)],
+            silence = SilenceAt(server, 150)
+            silent = run_trial(sensor, arm, floor_task(), plugins=[silence],
                                recorder=trial_recorder(tmp_path / "t"),
                                read_timeout=0.05)
         finally:
@@ -90,7 +94,8 @@ def test_executor_over_udp_emulator_and_a_sensor_that_falls_silent(tmp_path):
     assert ok.outcome == "success", ok.reason
     assert silent.outcome == "failure" and silent.reason.startswith("sensor timeout")
     assert world.stopped
-    # the tick that silenced the server is the last one; samples already in flight may follow
-    assert 151 <= silent.ticks <= 160
+    # the tick that silenced the server is the last one; the samples sent before it may follow,
+    # and a few that the server's thread sent while the flag was being set
+    assert 151 <= silent.ticks <= 160 + silence.in_flight
     trial = check_recording(tmp_path / "t", silent)
     assert "sensor timeout" in trial.meta["failure_reason"]
