@@ -61,6 +61,16 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
     table = (tmp_path / "plots" / "table.md").read_text()
     assert "| shdp-var1-wrench |" in table and "paper: shdp-var2-wrench-pose" in table
     assert "overall accuracy" in capsys.readouterr().out
+    # over the trials' first second alone: the JSON says so, and a skill past it is not scored
+    short = tmp_path / "short.json"
+    assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
+                 "--json", str(short), "--first-seconds", "1.0"]) == 0
+    cut = json.loads(short.read_text())
+    assert cut["first_seconds"] == 1.0 and res["first_seconds"] is None
+    assert [s for s in SKILLS if cut["skills"][s]["n"]] == [SKILLS[0]]   # 150 samples of approach at 100 Hz
+    assert "--first-seconds must be positive" in _error(capsys, [
+        "evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
+        "--json", str(short), "--first-seconds", "0"])
 
 
 def test_crossval_writes_one_result_per_configuration(data, tmp_path):

@@ -124,6 +124,13 @@ def test_crossval_scores_each_trial_with_a_library_that_did_not_see_it(trials):
     expected = evaluate(lib, [trials[0]])["scores"]["nominal"][trials[0].name]
     assert res["configs"]["shdp-var1-wrench"]["scores"]["nominal"][trials[0].name] == expected
     assert res["configs"]["shdp-var1-wrench"]["anomaly"] is None
+    # scored over the first seconds alone: as evaluate scores the cut trial, with the same libraries
+    seconds = 0.1 * trials[0].t[-1]          # within the approach, before its largest score
+    cut = crossval(trials, [], folds=len(trials), configs=["shdp-var1-wrench"], settings=SETTINGS,
+                   progress=False, first_seconds=seconds)
+    shorter = evaluate(lib, [trials[0].first(seconds)])["scores"]["nominal"][trials[0].name]
+    assert shorter != expected and cut["first_seconds"] == seconds
+    assert cut["configs"]["shdp-var1-wrench"]["scores"]["nominal"][trials[0].name] == shorter
 
 
 def test_crossval_input_errors(trials):
@@ -131,6 +138,8 @@ def test_crossval_input_errors(trials):
         crossval(trials, folds=2, configs=["var9"], settings=SETTINGS)
     with pytest.raises(ValueError, match="folds must be"):
         crossval(trials, folds=6, configs=["hmm-wrench"], settings=SETTINGS)
+    with pytest.raises(ValueError, match="first_seconds must be positive"):
+        crossval(trials, folds=2, configs=["hmm-wrench"], settings=SETTINGS, first_seconds=0.0)
 
 
 def test_a_segment_every_model_misses_alike_is_identified_by_the_clean_likelihood(library, trials):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from introspection.datasets import Segment, TrialError, TrialWriter, load_trials, read_trial
+from introspection.datasets import Segment, Trial, TrialError, TrialWriter, load_trials, read_trial
 
 
 def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100), ("insert", 180)),
@@ -27,6 +27,21 @@ def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100),
     if finish:
         writer.finish(finish)
     return writer, w, p
+
+
+def test_the_first_seconds_of_a_trial_cut_its_skills_as_if_the_recording_ended_there():
+    n = 100
+    t = 5.0 + np.arange(n) / 100.0                     # a clock that does not start at 0
+    trial = Trial("t", 100.0, t, np.ones((n, 6)), np.zeros((n, 6)),
+                  [Segment("approach", 0, 30), Segment("insert", 30, 80), Segment("mate", 80, 100)],
+                  extra={"gap": np.arange(n, dtype=float)})
+    head = trial.first(0.5)
+    assert len(head) == 50 and head.t[-1] == pytest.approx(5.49)
+    assert head.skills == [Segment("approach", 0, 30), Segment("insert", 30, 50)]
+    assert head.extra["gap"].tolist() == list(range(50)) and head.validate() is head
+    assert trial.first(10.0).skills == trial.skills and len(trial.first(10.0)) == n
+    with pytest.raises(ValueError, match="positive"):
+        trial.first(0.0)
 
 
 def test_round_trip_exact(tmp_path):

@@ -10,8 +10,9 @@ from pathlib import Path
 from introspection.checkpoint import Checkpoint
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
-from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
-                                                  settings_from, show_progress, skills_from)
+from introspection.commands.trial_options import (add_data_options, add_first_seconds_option,
+                                                  add_training_options, load_all, settings_from,
+                                                  show_progress, skills_from)
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
 
@@ -33,6 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "inputs runs only the chains not finished (for long protocols)")
     parser.add_argument("--plots", type=Path, help="folder for the Fig. 3 curves (first fold), the ROC and table.md")
     add_training_options(parser)
+    add_first_seconds_option(parser)
     add_data_options(parser)
     add_topic_options(parser)
 
@@ -49,7 +51,8 @@ def run(args) -> int:
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
                         progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler,
-                        checkpoint=Checkpoint(args.checkpoint) if args.checkpoint else None)
+                        checkpoint=Checkpoint(args.checkpoint) if args.checkpoint else None,
+                        first_seconds=args.first_seconds)
     write_json(args.json, run_.result)
     if args.plots:
         panels = {c: curve_panels(run_.first_fold_scored[c], run_.first_fold_expected[c]) for c in configs}

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
-from introspection.commands.trial_options import load_all
+from introspection.commands.trial_options import add_first_seconds_option, first_seconds, load_all
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
 
@@ -24,19 +24,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-skill-samples", type=int, default=2, metavar="N",
                         help="drop skills shorter than N samples (HIRO's one-sample align); default 2")
     parser.add_argument("--skip-bad", action="store_true", help="leave out unreadable trials with a warning")
+    add_first_seconds_option(parser)
     add_topic_options(parser)
 
 
 def run(args) -> int:
     topics = topics_from(args, args.nominal, args.anomalous)
     lib = SkillLibrary.load(args.library)
-    nominal = load_all(args.nominal, args, "--nominal", topics)
-    anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
+    nominal = first_seconds(load_all(args.nominal, args, "--nominal", topics), args)
+    anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
     scored = score_trials(lib, nominal, anomalous)
     if not scored.identifications:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")
     result = result_json(scored, list(lib.skills))
     result["config"] = lib.config.name
+    result["first_seconds"] = args.first_seconds
     result["calibration"] = {k: v for k, v in lib.calibration.to_dict().items() if k != "scores"}
     write_json(args.json, result)
     if args.plots:

@@ -73,6 +73,23 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     add_scheduler_option(parser)
 
 
+def add_first_seconds_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--first-seconds", type=float, metavar="S",
+                        help="score each evaluated trial over its first S seconds alone, as if its "
+                             "recording ended there: for nominal and anomalous recordings of "
+                             "different lengths, whose longer ones would otherwise have more frames "
+                             "to reach a large score in (default: whole recordings)")
+
+
+def first_seconds(trials, args) -> list:
+    """The trials cut to their first --first-seconds (all of them without the option)."""
+    if args.first_seconds is None:
+        return list(trials)
+    if not args.first_seconds > 0:
+        raise ValueError(f"--first-seconds must be positive, got {args.first_seconds:g}")
+    return [t.first(args.first_seconds) for t in trials]
+
+
 def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run the training jobs on the Dask scheduler at ADDRESS (tcp://HOST:PORT; "

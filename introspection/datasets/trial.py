@@ -82,6 +82,17 @@ class Trial:
         sl = self.segment(name)
         return self.t[sl], self.wrench[sl], self.pose[sl]
 
+    def first(self, seconds: float) -> "Trial":
+        """The trial as if its recording had ended ``seconds`` after its first sample: the samples
+        before then, each skill cut there, the skills that start later dropped."""
+        if not seconds > 0:
+            raise ValueError(f"trial {self.name!r}: a window of {seconds!r} s holds no sample; give a positive length")
+        end = int(np.searchsorted(self.t - self.t[0], seconds, side="left")) if len(self.t) else 0
+        skills = [Segment(s.name, s.start, min(s.end, end)) for s in self.skills if s.start < end]
+        extra = {k: v[:end] for k, v in self.extra.items()}
+        return replace(self, t=self.t[:end], wrench=self.wrench[:end], pose=self.pose[:end],
+                       skills=skills, extra=extra)
+
     def without_short_skills(self, min_samples: int) -> "Trial":
         """A copy without the skills shorter than ``min_samples`` (HIRO's one-sample align)."""
         return replace(self, skills=[s for s in self.skills if len(s) >= min_samples])

@@ -209,25 +209,29 @@ class CrossvalRun:
 def crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
              settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
              skills: Sequence[str] | None = None, scheduler: str | None = None,
-             checkpoint: Checkpoint | None = None) -> dict:
+             checkpoint: Checkpoint | None = None, first_seconds: float | None = None) -> dict:
     """The crossval JSON: ``{"configs": {name: evaluate JSON}, "folds", "anomalous_folds",
-    "settings", "seconds" (per configuration, the chains' fitting time summed), "wall_seconds"}``;
-    see the module docstring."""
+    "settings", "first_seconds", "seconds" (per configuration, the chains' fitting time summed),
+    "wall_seconds"}``; see the module docstring."""
     return run_crossval(trials, anomalous, folds, configs, settings, n_jobs, progress, skills,
-                        scheduler, checkpoint).result
+                        scheduler, checkpoint, first_seconds).result
 
 
 def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = ("shdp-var2-wrench-pose",),
                  settings: TrainingSettings | None = None, n_jobs: int = 1, progress: bool | None = None,
                  skills: Sequence[str] | None = None, scheduler: str | None = None,
-                 checkpoint: Checkpoint | None = None) -> CrossvalRun:
+                 checkpoint: Checkpoint | None = None, first_seconds: float | None = None) -> CrossvalRun:
     """``crossval`` keeping the curves and the first fold's expected curves for plots.
 
     Two rounds of jobs, in `n_jobs` local processes or on the Dask scheduler at `scheduler`: every
     chain of every (configuration, fold) library, then the scoring of each fold's held-out trials.
     With a `checkpoint` every finished chain's result is kept there, and a rerun runs only the
-    chains not in it (the scoring, a small share of the work, runs again)."""
+    chains not in it (the scoring, a small share of the work, runs again). With `first_seconds`
+    the held-out and anomalous trials are scored over that many seconds from their start alone
+    (`Trial.first`); the libraries train on whole recordings."""
     trials, anomalous = list(trials), sorted(anomalous, key=lambda t: t.name)
+    if first_seconds is not None and not first_seconds > 0:
+        raise ValueError(f"crossval: first_seconds must be positive, not {first_seconds!r}")
     settings = settings or TrainingSettings()
     configs = list(dict.fromkeys(configs))
     if not configs:
@@ -255,7 +259,10 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
         warnings.simplefilter("ignore")
         for lib, chains, first in libraries:
             lib.finish_training(chains, chain_results[first:first + len(chains.jobs)])
-    score_jobs = [(_score_job, (lib, [trials[i] for i in held], anomalous[f::k]))
+    def scored_part(group):
+        return [t.first(first_seconds) for t in group] if first_seconds else list(group)
+
+    score_jobs = [(_score_job, (lib, scored_part(trials[i] for i in held), scored_part(anomalous[f::k])))
                   for (lib, _, _), (_, f, held) in zip(libraries, folds_)]
     results = run_jobs(score_jobs, n_jobs, scheduler, show, "crossval scoring")
     elapsed = time.perf_counter() - start
@@ -264,7 +271,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
         fit_seconds[c] += sum(r[1]["seconds"] for r in chain_results[first:first + len(chains.jobs)])
     out = {"configs": {}, "folds": [[trials[i].name for i in held] for held in plan],
            "anomalous_folds": [[t.name for t in anomalous[f::k]] for f in range(k)],
-           "settings": settings.to_dict(), "seconds": {}}
+           "settings": settings.to_dict(), "first_seconds": first_seconds, "seconds": {}}
     scored_all, first_expected, first_scored, rate = {}, {}, {}, None
     for c in configs:
         total, calibrations = Scored(), []
