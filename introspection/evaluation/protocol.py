@@ -259,6 +259,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
         warnings.simplefilter("ignore")
         for lib, chains, first in libraries:
             lib.finish_training(chains, chain_results[first:first + len(chains.jobs)])
+
     def scored_part(group):
         return [t.first(first_seconds) for t in group] if first_seconds else list(group)
 
