@@ -349,3 +349,27 @@ def test_online_frame_scores_equal_the_offline_ones_with_the_window(library):
                                          replace(library.skills[seg.name].expected, window=0))
         led += int(np.sum(offline > cumulative + 1.0))
     assert led > 0                      # the windowed score decided some frames
+
+
+def test_online_frame_scores_equal_the_offline_ones_far_outside_the_outlier_box(library):
+    """A collision far outside every training range: the tails of the outlier density count its
+    distance, online as offline, to 1e-9."""
+    from introspection.skills.scorer import outlier_excess
+
+    assert library.skills["insert"].scorer.outlier_tail == library.settings.outlier_tail > 0
+    trial = make_trial(81, length=240, name="collision")
+    seg = trial.skills[2]
+    trial.wrench[seg.start + 150:seg.start + 156] += 400.0
+    y = library.segment_features(trial.wrench[seg.slice], trial.pose[seg.slice])
+    assert outlier_excess(y, 1.0).max() > 10      # frames well outside the box
+    offline = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
+                                  library.skills[seg.name].expected)
+    intro = Introspector(library, spread=False)
+    intro.reset(seg.name)
+    online = {}
+    for i in range(seg.start, seg.end):
+        v = intro.update(np.r_[trial.wrench[i], trial.pose[i]], skill=seg.name)
+        if v.fresh:
+            online[v.t] = v.score
+    ts = sorted(t for t in online if t > library.config.lag)
+    np.testing.assert_allclose([online[t] for t in ts], offline[np.array(ts) - 1], rtol=1e-9, atol=1e-9)

@@ -86,6 +86,39 @@ def test_outlier_contamination_is_the_exact_mixture_and_bounds_a_frame():
         SkillScorer.from_arrays(0, {**sc.to_arrays(), "outlier_rate": np.asarray(1.5)}, "here")
 
 
+def test_outlier_tails_are_the_exact_normalised_mixture_and_rank_deviations_by_size():
+    from scipy.integrate import quad
+
+    from introspection.skills.scorer import OUTLIER_BOX, outlier_excess
+
+    B, s, eps = OUTLIER_BOX, 0.5, 1e-3
+    # one feature's outlier density: flat over the box, exponential tails of scale s, total mass 1
+    u1 = lambda v: np.exp(-max(abs(v) - B, 0.0) / s) / (2 * B + 2 * s)
+    assert quad(u1, -np.inf, -B)[0] + quad(u1, -B, B)[0] + quad(u1, B, np.inf)[0] == pytest.approx(1.0, rel=1e-9)
+    S = np.diag([0.01, 0.02])
+    A = np.zeros((2, 1))
+    sc = var_scorer(A, S, 0)
+    sc.outlier_rate, sc.outlier_tail = eps, s
+    y = np.array([[0.05, -0.1], [6.0, -7.0], [15.0, 0.0], [40.0, -12.0], [0.0, 0.1]])
+    steps = [np.log((1 - eps) * multivariate_normal(np.zeros(2), S).pdf(v) + eps * u1(v[0]) * u1(v[1])) for v in y]
+    np.testing.assert_allclose(sc.cumulative(y), np.cumsum(steps), rtol=1e-10)
+    np.testing.assert_allclose(outlier_excess(y, s), [0, 0, 10, 64, 0])
+    cost = -np.diff(sc.cumulative(y), prepend=0.0)
+    assert cost[1] < cost[2] < cost[3]                    # farther outside the box costs more
+    flat = var_scorer(A, S, 0)
+    flat.outlier_rate = eps                               # no tails: every far frame costs the same
+    flat_cost = -np.diff(flat.cumulative(y), prepend=0.0)
+    assert flat_cost[2] == pytest.approx(flat_cost[3], rel=1e-9)
+    arrays = sc.to_arrays()
+    assert SkillScorer.from_arrays(0, arrays, "here").outlier_tail == s
+    old = {k: v for k, v in arrays.items() if k != "outlier_tail"}   # saved before the tails
+    assert SkillScorer.from_arrays(0, old, "here").outlier_tail == 0.0
+    with pytest.raises(ValueError, match="outlier_tail"):
+        SkillScorer.from_arrays(0, {**arrays, "outlier_tail": np.asarray(-1.0)}, "here")
+    with pytest.raises(ValueError, match="outlier_tail"):
+        TrainingSettings(outlier_tail=-0.5)
+
+
 def test_resolution_keeps_the_sharpest_model_from_winning_on_a_noiseless_channel():
     """Channel 0 is noiseless (both models predict it exactly, one with a far smaller variance);
     channel 1 carries the skill: the data follow model `right`. Scored raw, the sharper model wins

@@ -56,6 +56,10 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--outlier-rate", type=float, default=d.outlier_rate, metavar="EPS",
                         help="share of frames scored as outliers, uniform over the feature range, "
                              f"so one odd frame costs a bounded number of nats (0: off; default {d.outlier_rate:g})")
+    parser.add_argument("--outlier-tail", type=float, default=d.outlier_tail, metavar="SCALE",
+                        help="outside the feature range the outlier density falls off with this scale "
+                             "(standardised units), so a frame far outside costs more than one just outside "
+                             f"(0: a bounded cost; default {d.outlier_tail:g})")
     parser.add_argument("--frame-evidence-cap", type=float, default=d.frame_evidence_cap, metavar="NATS",
                         help="identification counts at most NATS of one model frame against a model, "
                              f"behind that frame's best model (0: uncapped; default {d.frame_evidence_cap:g})")
@@ -104,6 +108,7 @@ def settings_from(args) -> TrainingSettings:
                             threshold="paper" if args.paper_threshold else "conformal",
                             false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
                             noise_floor=args.noise_floor, resolution=args.resolution, outlier_rate=args.outlier_rate,
+                            outlier_tail=args.outlier_tail,
                             window_s=args.window, max_segment_s=args.max_segment_seconds,
                             chunk_s=args.chunk_seconds, frame_evidence_cap=args.frame_evidence_cap)
 

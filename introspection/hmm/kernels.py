@@ -156,7 +156,8 @@ def forward_cumulative(ll, log_pi0, log_Pi, log_keep, log_out):
     """Prefix log-likelihoods log p(y_1..t) of one sequence, in log space: (T,).
 
     One forward pass; the running sum of the log normalisers gives every prefix. log_keep,
-    log_out: the outlier contamination of `forward_step` (0 and -inf for none).
+    log_out: the outlier contamination of `forward_step` (0 and -inf for none), log_out (T,) one
+    value per frame (an outlier density that depends on the frame).
     """
     T, L = ll.shape
     out = np.empty(T)
@@ -164,7 +165,7 @@ def forward_cumulative(ll, log_pi0, log_Pi, log_keep, log_out):
     nxt = np.empty(L)
     total = 0.0
     for t in range(T):
-        total += forward_step(la, log_pi0, log_Pi, ll[t], L, t == 0, nxt, log_keep, log_out)
+        total += forward_step(la, log_pi0, log_Pi, ll[t], L, t == 0, nxt, log_keep, log_out[t])
         out[t] = total
     return out
 

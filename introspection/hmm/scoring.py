@@ -14,14 +14,15 @@ from introspection.hmm.kernels import forward_cumulative, state_loglik
 
 
 def sample_cumulative(W, lognorm, log_pi0, log_Pi, order, y, log_keep: float = 0.0,
-                      log_out: float = -np.inf) -> np.ndarray:
+                      log_out=-np.inf) -> np.ndarray:
     """Prefix log-likelihoods of y under every sample: (S, T - order).
 
     W: (S, L, d, p), lognorm: (S, L), log_pi0: (S, L), log_Pi: (S, L, L); y: (T, d), T > order.
     log_keep, log_out: an outlier density mixed into every state's emission (none by default;
-    `kernels.contaminated`).
+    `kernels.contaminated`), log_out one value or one per design row (T - order,).
     """
     X = design(y, order)
+    log_out = np.ascontiguousarray(np.broadcast_to(np.asarray(log_out, dtype=np.float64), X.shape[:1]))
     S, L, d, p = W.shape
     P = X @ W.reshape(S * L * d, p).T
     out = np.empty((S, X.shape[0]))

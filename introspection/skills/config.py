@@ -85,7 +85,10 @@ class TrainingSettings:
     held rotation) otherwise lets the sharpest model win on every frame that all models predict
     alike, whatever the skill (0: the noise floor alone); outlier_rate: the share eps of frames scored as
     outliers, uniform over the standardised feature box (`SkillScorer`): one frame no state
-    explains costs a bounded number of nats (0: none, the paper's); window_s: a frame's score is
+    explains costs a bounded number of nats (0: none, the paper's); outlier_tail: that density
+    falls off outside the box exponentially with this scale (standardised units), so that a frame
+    far outside every training range costs more than one just outside it and the anomaly score
+    ranks deviations by size (0: the box's value everywhere, a bounded cost); window_s: a frame's score is
     also taken on the log-likelihood of the last window_s seconds of frames against the held-out
     spread of such windows, so that a brief event late in a long skill (a collision) is not
     diluted by the spread the cumulative curve has grown over seconds (0: the cumulative score
@@ -126,6 +129,7 @@ class TrainingSettings:
     noise_floor: float = 1.0
     resolution: float = 0.05
     outlier_rate: float = 1e-3
+    outlier_tail: float = 1.0
     window_s: float = 0.1
     max_segment_s: float = 10.0
     chunk_s: float = 1.0
@@ -156,6 +160,8 @@ class TrainingSettings:
             raise ValueError(f"window_s must be >= 0, not {self.window_s!r}")
         if not 0 <= self.outlier_rate < 1:
             raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
+        if not self.outlier_tail >= 0:
+            raise ValueError(f"outlier_tail must be >= 0, not {self.outlier_tail!r}")
         if not self.noise_floor >= 0:
             raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
         if not self.resolution >= 0:

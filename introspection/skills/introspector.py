@@ -16,6 +16,7 @@ from introspection.evaluation.metrics import sigma_past_end
 from introspection.hmm.kernels import forward_step, lse
 from introspection.skills.anomaly_kinds import alarm_key
 from introspection.skills.library import SkillLibrary
+from introspection.skills.scorer import outlier_excess
 from introspection.skills.signals import TickFeatures, decimation
 
 
@@ -66,7 +67,8 @@ def _forward_filters(x, W, row0, lognorm, log_pi0, log_Pi, n_states, pairs, lo, 
     W: (R, p) the whitening rows of every reachable state of every sample, stacked in the order
     of `pairs`; row0[m, s]: where sample s of model m begins in W (its states' d rows follow one
     another), so the filters of a range own one block of rows: one matrix-vector product.
-    log_keep[m], log_out[m]: model m's outlier contamination (`SkillScorer.contamination`).
+    log_keep[m], log_out[m]: model m's outlier contamination at this frame
+    (`SkillScorer.outlier_log_density`).
     """
     L = lognorm.shape[2]
     d = W.shape[0] // max(1, n_states.sum())
@@ -189,6 +191,10 @@ class Introspector:
         self.n_states = np.zeros((M, S), dtype=np.int64)
         self.n_samples = np.array([len(s) for s in scorers], dtype=np.int64)
         self.log_keep, self.log_out = (np.array(c) for c in zip(*(sc.contamination for sc in scorers)))
+        # the outlier density's tails: each frame's log_out is its value in the box less the
+        # frame's distance outside it over the model's tail scale (`scorer.outlier_excess`)
+        tails = np.array([sc.outlier_tail for sc in scorers], dtype=float)
+        self._inverse_tails = np.divide(1.0, tails, out=np.zeros_like(tails), where=tails > 0)
         for m, sc in enumerate(scorers):
             n, l = sc.W.shape[:2]
             self.lognorm[m, :n, :l] = sc.lognorm
@@ -322,20 +328,22 @@ class Introspector:
         # previous frame becomes lag 1, older lags move right
         x = self._x = np.concatenate((x[r * d:], x[:(r - 1) * d], f)) if r else np.concatenate((x[:1], f))
         if self._frames > r:
-            self._pending = (x, self._frames == r + 1)
+            outside = float(outlier_excess(f, 1.0))   # distance outside the box
+            log_out = self.log_out - outside * self._inverse_tails if outside else self.log_out
+            self._pending = (x, self._frames == r + 1, log_out)
             self._done = 0
 
     def _advance(self, everything: bool = False) -> Verdict | None:
         """Advance the next chunk of filters of the pending frame (all that remain with
         `everything`); its verdict once all have moved."""
-        x, first = self._pending
+        x, first, log_out = self._pending
         lo = self.chunks[self._done]
         self._done = len(self.chunks) - 1 if everything else self._done + 1
         hi = self.chunks[self._done]
         if hi > lo:
             _forward_filters(x, self.W, self.row0, self.lognorm, self.log_pi0, self.log_Pi,
                              self.n_states, self.pairs, lo, hi, self._la, self._cum, first,
-                             self.log_keep, self.log_out)
+                             self.log_keep, log_out)
         if self._done < len(self.chunks) - 1:
             return None
         self._pending = None

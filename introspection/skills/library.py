@@ -423,10 +423,10 @@ class SkillLibrary:
             raise ValueError(f"{path}: format {doc.get('format')!r}, this version reads {FORMAT!r}")
         try:
             config = get_config(doc["config"])
-            # a library saved before the resolution floor or the evidence cap existed keeps
-            # scoring and identifying as it did
+            # a library saved before the resolution floor, the evidence cap or the outlier
+            # density's tails existed keeps scoring and identifying as it did
             settings = TrainingSettings.from_dict({"resolution": 0.0, "frame_evidence_cap": 0.0,
-                                                   **doc["settings"]})
+                                                   "outlier_tail": 0.0, **doc["settings"]})
             calibration = doc.get("calibration")
             floor = doc.get("noise_floor")
             lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],

@@ -13,6 +13,16 @@ _FIELDS = ("W", "lognorm", "log_pi0", "log_Pi")
 OUTLIER_BOX = 10.0
 
 
+def outlier_excess(y: np.ndarray, tail: float) -> np.ndarray:
+    """Per frame (rows of y, standardised), the nats the outlier density's exponential tails of
+    scale `tail` take off its value in the box: the summed distance outside the box / tail (0
+    everywhere for tail 0, no tails)."""
+    y = np.asarray(y, dtype=float)
+    if not tail:
+        return np.zeros(y.shape[:-1])
+    return np.maximum(np.abs(y) - OUTLIER_BOX, 0.0).sum(axis=-1) / tail
+
+
 def _evenly(n: int, k: int) -> np.ndarray:
     """Up to k of the indices 0..n-1, evenly spaced from the first (the last is among them only
     when k >= 2)."""
@@ -29,7 +39,12 @@ class SkillScorer:
     emission is scored as (1 - eps) p(y | k) + eps u(y), u uniform over the box of +-OUTLIER_BOX
     standardised units: a frame no state explains costs at most -log(eps u) nats instead of
     thousands, so a brief event no training segment had (a snap releasing a little late) moves
-    the curve by a bounded step while a sustained anomaly still sinks it frame after frame.
+    the curve by a bounded step while a sustained anomaly still sinks it frame after frame. With
+    `outlier_tail` s > 0, u falls off exponentially outside the box, by exp(-distance outside / s)
+    in each feature (normalised over all of R^d): a frame far outside every training range (a
+    15 N collision where the skill never exceeded 2 N) costs more than a moderate one, so the
+    anomaly score still ranks deviations by size; within the box nothing changes but the density's
+    normaliser (2 B + 2 s per feature in place of 2 B).
     """
 
     order: int
@@ -38,6 +53,7 @@ class SkillScorer:
     log_pi0: np.ndarray  # (S, L)
     log_Pi: np.ndarray   # (S, L, L)
     outlier_rate: float = 0.0
+    outlier_tail: float = 0.0
 
     @property
     def dim(self) -> int:
@@ -45,11 +61,18 @@ class SkillScorer:
 
     @property
     def contamination(self) -> tuple[float, float]:
-        """(log(1 - eps), log(eps u)) for the forward recursion; (0, -inf) without outliers."""
+        """(log(1 - eps), log(eps u)) for the forward recursion, u's value in the box (a frame
+        outside it: less `outlier_excess`); (0, -inf) without outliers."""
         eps = float(self.outlier_rate)
         if eps <= 0:
             return 0.0, -np.inf
-        return float(np.log1p(-eps)), float(np.log(eps) - self.dim * np.log(2 * OUTLIER_BOX))
+        width = 2 * OUTLIER_BOX + 2 * float(self.outlier_tail)
+        return float(np.log1p(-eps)), float(np.log(eps) - self.dim * np.log(width))
+
+    def outlier_log_density(self, y: np.ndarray) -> np.ndarray:
+        """log(eps u(y)) of each frame (row) of standardised features y (-inf without outliers)."""
+        log_out = self.contamination[1]
+        return log_out - outlier_excess(y, self.outlier_tail) if np.isfinite(log_out) else np.full(len(y), log_out)
 
     def __len__(self) -> int:
         return self.W.shape[0]
@@ -60,7 +83,7 @@ class SkillScorer:
         if len(y) <= self.order:
             return np.zeros(len(y))
         per_sample = sample_cumulative(self.W, self.lognorm, self.log_pi0, self.log_Pi, self.order, y,
-                                       *self.contamination)
+                                       self.contamination[0], self.outlier_log_density(y[self.order:]))
         return mixture_cumulative(per_sample, self.order)
 
     @classmethod
@@ -98,7 +121,8 @@ class SkillScorer:
                 W[s, k, :, :-d] = Wy_new @ np.linalg.solve(Wy, Wpsi)
                 W[s, k, :, -d:] = Wy_new
                 lognorm[s, k] = -np.log(np.diag(L)).sum() - 0.5 * d * np.log(2 * np.pi)
-        return SkillScorer(self.order, W, lognorm, self.log_pi0.copy(), self.log_Pi.copy(), self.outlier_rate)
+        return SkillScorer(self.order, W, lognorm, self.log_pi0.copy(), self.log_Pi.copy(), self.outlier_rate,
+                           self.outlier_tail)
 
     @classmethod
     def _stack(cls, order: int, samples) -> "SkillScorer":
@@ -138,7 +162,8 @@ class SkillScorer:
 
     def to_arrays(self) -> dict:
         return {**{name: getattr(self, name) for name in _FIELDS},
-                "outlier_rate": np.asarray(self.outlier_rate, dtype=float)}
+                "outlier_rate": np.asarray(self.outlier_rate, dtype=float),
+                "outlier_tail": np.asarray(self.outlier_tail, dtype=float)}
 
     @classmethod
     def from_arrays(cls, order: int, arrays: dict, where: str) -> "SkillScorer":
@@ -158,4 +183,8 @@ class SkillScorer:
         outlier = float(np.asarray(arrays.get("outlier_rate", 0.0)))
         if not 0 <= outlier < 1:
             raise ValueError(f"{where}: outlier_rate {outlier} must lie in [0, 1)")
-        return cls(order, W, lognorm, log_pi0, log_Pi, outlier)
+        # a library saved before the tails: the box's density everywhere, as it was scored
+        tail = float(np.asarray(arrays.get("outlier_tail", 0.0)))
+        if not tail >= 0:
+            raise ValueError(f"{where}: outlier_tail {tail} must be >= 0")
+        return cls(order, W, lognorm, log_pi0, log_Pi, outlier, tail)

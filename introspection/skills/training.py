@@ -37,6 +37,7 @@ def fit_scorer(config: ModelConfig, settings: TrainingSettings, segments: list[n
     if noise_floor is not None:
         scorer = scorer.with_noise_floor(noise_floor)
     scorer.outlier_rate = settings.outlier_rate
+    scorer.outlier_tail = settings.outlier_tail
     info.update(frames=int(sum(len(y) for y in usable)), segments=len(usable),
                 seconds=round(time.perf_counter() - start, 3))
     return scorer, info
