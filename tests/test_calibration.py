@@ -326,6 +326,22 @@ def test_overtime_flags_a_skill_that_ran_long_but_not_the_open_ended_last_one(li
     assert scored.nominal_alarms["long-mate"] == (scored.nominal_scores["long-mate"] > library.threshold)
 
 
+def _assert_online_scores_equal_offline(library, intro, trial, seg) -> np.ndarray:
+    """Each fresh verdict's score over one segment equals the offline frame score to 1e-9; returns
+    the offline scores."""
+    offline = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
+                                  library.skills[seg.name].expected)
+    intro.reset(seg.name)
+    online = {}
+    for i in range(seg.start, seg.end):
+        v = intro.update(np.r_[trial.wrench[i], trial.pose[i]], skill=seg.name)
+        if v.fresh:
+            online[v.t] = v.score
+    ts = sorted(t for t in online if t > library.config.lag)
+    np.testing.assert_allclose([online[t] for t in ts], offline[np.array(ts) - 1], rtol=1e-9, atol=1e-9)
+    return offline
+
+
 def test_online_frame_scores_equal_the_offline_ones_with_the_window(library):
     """Each fresh verdict's score is the offline frame score (cumulative and windowed) to 1e-9."""
     assert library.window == 5 and library.skills["insert"].expected.window == 5
@@ -335,16 +351,7 @@ def test_online_frame_scores_equal_the_offline_ones_with_the_window(library):
     intro = Introspector(library, spread=False)
     led = 0
     for seg in trial.skills:
-        offline = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
-                                      library.skills[seg.name].expected)
-        intro.reset(seg.name)
-        online = {}
-        for i in range(seg.start, seg.end):
-            v = intro.update(np.r_[trial.wrench[i], trial.pose[i]], skill=seg.name)
-            if v.fresh:
-                online[v.t] = v.score
-        ts = sorted(t for t in online if t > library.config.lag)
-        np.testing.assert_allclose([online[t] for t in ts], offline[np.array(ts) - 1], rtol=1e-9, atol=1e-9)
+        offline = _assert_online_scores_equal_offline(library, intro, trial, seg)
         cumulative = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
                                          replace(library.skills[seg.name].expected, window=0))
         led += int(np.sum(offline > cumulative + 1.0))
@@ -362,14 +369,4 @@ def test_online_frame_scores_equal_the_offline_ones_far_outside_the_outlier_box(
     trial.wrench[seg.start + 150:seg.start + 156] += 400.0
     y = library.segment_features(trial.wrench[seg.slice], trial.pose[seg.slice])
     assert outlier_excess(y, 1.0).max() > 10      # frames well outside the box
-    offline = anomaly_score_curve(library.curves(trial.wrench[seg.slice], trial.pose[seg.slice])[seg.name],
-                                  library.skills[seg.name].expected)
-    intro = Introspector(library, spread=False)
-    intro.reset(seg.name)
-    online = {}
-    for i in range(seg.start, seg.end):
-        v = intro.update(np.r_[trial.wrench[i], trial.pose[i]], skill=seg.name)
-        if v.fresh:
-            online[v.t] = v.score
-    ts = sorted(t for t in online if t > library.config.lag)
-    np.testing.assert_allclose([online[t] for t in ts], offline[np.array(ts) - 1], rtol=1e-9, atol=1e-9)
+    _assert_online_scores_equal_offline(library, Introspector(library, spread=False), trial, seg)
