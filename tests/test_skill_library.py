@@ -197,6 +197,31 @@ def test_a_library_saved_before_the_evidence_cap_identifies_uncapped(library, tm
     assert SkillLibrary.load(tmp_path / "lib").settings.frame_evidence_cap == 0.0
 
 
+def test_a_library_saved_before_the_outlier_tails_scores_with_a_flat_outlier_density(library, tmp_path):
+    library.save(tmp_path / "lib")
+    path = tmp_path / "lib" / "library.json"
+    doc = json.loads(path.read_text())
+    del doc["settings"]["outlier_tail"]
+    path.write_text(json.dumps(doc))
+    for npz in (tmp_path / "lib").glob("skill-*.npz"):
+        with np.load(npz) as arrays:
+            old = {k: arrays[k] for k in arrays.files if k != "outlier_tail"}
+        np.savez(npz, **old)
+    loaded = SkillLibrary.load(tmp_path / "lib")
+    assert library.settings.outlier_tail > 0 and loaded.settings.outlier_tail == 0.0
+    trial = make_trial(90, name="far")
+    wrench, pose = segment(trial, "insert")
+    wrench = wrench.copy()
+    wrench[40:46] += 400.0                               # frames far outside the feature box
+    flat = {n: dataclasses.replace(m.scorer, outlier_tail=0.0).cumulative(library.segment_features(wrench, pose))
+            for n, m in library.skills.items()}
+    got, tailed = loaded.curves(wrench, pose), library.curves(wrench, pose)
+    for name in SKILLS:
+        assert loaded.skills[name].scorer.outlier_tail == 0.0
+        np.testing.assert_allclose(got[name], flat[name], rtol=1e-12)
+        assert tailed[name][-1] < got[name][-1] - 100   # the tails charge those frames' distance
+
+
 def test_load_errors_name_the_problem(library, tmp_path):
     with pytest.raises(FileNotFoundError, match="no library.json"):
         SkillLibrary.load(tmp_path)
