@@ -32,7 +32,7 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     assert a["holdout"]["kind"] == "slip" and a["holdout"]["trials"] == 1
     # over the four trials of learned kinds: right calls / trials (the undetected collision counts
     # wrong; since the outlier density's tails the misaligned trial alarms early, in its align,
-    # where none of the 4 labelled windows of its kind fell, and is called unknown)
+    # where 1 of the 4 labelled windows of its kind fell, too few to learn it there: unknown)
     right = sum(a["by_kind"][k]["classified"].get(k, 0) for k in ("misaligned", "wedged", "missing_part", "collision"))
     assert a["kind_accuracy"] == right / 4 and right >= 2
     for kind, k in a["by_kind"].items():
