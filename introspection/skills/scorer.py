@@ -72,7 +72,9 @@ class SkillScorer:
     def outlier_log_density(self, y: np.ndarray) -> np.ndarray:
         """log(eps u(y)) of each frame (row) of standardised features y (-inf without outliers)."""
         log_out = self.contamination[1]
-        return log_out - outlier_excess(y, self.outlier_tail) if np.isfinite(log_out) else np.full(len(y), log_out)
+        if not np.isfinite(log_out):
+            return np.full(len(y), log_out)
+        return log_out - outlier_excess(y, self.outlier_tail)
 
     def __len__(self) -> int:
         return self.W.shape[0]
