@@ -99,7 +99,7 @@ def main():
         ax.set_xlabel("recorded duration (s)")
         ax.set_title(f"{label}\nAUC {auc:.3f}", fontsize=9)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("trial statistic (largest z over its frames)")
+    axes[0][0].set_ylabel("trial statistic (crossval scores)")
     axes[0][0].legend(fontsize=8)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110, bbox_inches="tight")
