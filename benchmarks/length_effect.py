@@ -43,6 +43,8 @@ def panel_data(path: Path, config: str | None):
     if name not in configs:
         raise SystemExit(f"{path}: no configuration {name!r} (it holds {', '.join(configs)})")
     entry = configs[name]
+    if "scores" not in entry:
+        raise SystemExit(f"{path}: {name} has no anomaly scores (run crossval with --anomalous)")
     window = doc.get("settings", {}).get("window_s")
     label = f"{name}, window {window:g} s" if window is not None else f"{path.stem}: {name}"
     return label, entry["scores"], entry.get("alarms")
@@ -65,7 +67,7 @@ def main():
 
     seconds = durations(args.nominal + args.anomalous, args.skip_bad)
     panels = [panel_data(p, args.config) for p in args.runs]
-    names = sorted({n for _, s, _ in panels for side in s.values() for n in side})
+    names = sorted({n for _, s, _ in panels for by_trial in s.values() for n in by_trial})
     missing = [n for n in names if n not in seconds]
     if missing:
         raise SystemExit(f"no recording found for {', '.join(missing)}: pass its folder")
