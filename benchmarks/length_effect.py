@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
-from introspection.datasets import load_trials
+from introspection.datasets import TrialError, load_trials
 from introspection.evaluation.metrics import roc_auc
 
 
@@ -30,7 +30,11 @@ def durations(folders, skip_bad: bool) -> dict[str, float]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for folder in folders:
-            for trial in load_trials(folder, skip_bad=skip_bad):
+            try:
+                trials = load_trials(folder, skip_bad=skip_bad)
+            except TrialError as exc:
+                raise SystemExit(f"{exc} (--skip-bad skips such trials)") from None
+            for trial in trials:
                 out[trial.name] = float(len(trial.t) / trial.rate_hz)
     return out
 
@@ -43,8 +47,9 @@ def panel_data(path: Path, config: str | None):
     if name not in configs:
         raise SystemExit(f"{path}: no configuration {name!r} (it holds {', '.join(configs)})")
     entry = configs[name]
-    if "scores" not in entry:
-        raise SystemExit(f"{path}: {name} has no anomaly scores (run crossval with --anomalous)")
+    if not all(entry.get("scores", {}).get(side) for side in ("nominal", "anomalous")):
+        raise SystemExit(f"{path}: {name} holds no scores of nominal and anomalous trials both "
+                         "(run crossval with --anomalous)")
     window = doc.get("settings", {}).get("window_s")
     label = f"{name}, window {window:g} s" if window is not None else f"{path.stem}: {name}"
     return label, entry["scores"], entry.get("alarms")
@@ -65,8 +70,8 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    seconds = durations(args.nominal + args.anomalous, args.skip_bad)
     panels = [panel_data(p, args.config) for p in args.runs]
+    seconds = durations(args.nominal + args.anomalous, args.skip_bad)
     names = sorted({n for _, s, _ in panels for by_trial in s.values() for n in by_trial})
     missing = [n for n in names if n not in seconds]
     if missing:
