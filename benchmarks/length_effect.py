@@ -35,7 +35,7 @@ def durations(folders, skip_bad: bool) -> dict[str, float]:
             except TrialError as exc:
                 raise SystemExit(f"{exc} (--skip-bad skips such trials)") from None
             for trial in trials:
-                out[trial.name] = float(len(trial.t) / trial.rate_hz)
+                out[trial.name] = len(trial) / trial.rate_hz
     return out
 
 

@@ -195,6 +195,7 @@ class Introspector:
         # frame's distance outside it over the model's tail scale (`scorer.outlier_excess`)
         tails = np.array([sc.outlier_tail for sc in scorers], dtype=float)
         self._inverse_tails = np.divide(1.0, tails, out=np.zeros_like(tails), where=tails > 0)
+        self._tailed = bool(tails.any())   # libraries saved before the tails skip it per tick
         for m, sc in enumerate(scorers):
             n, l = sc.W.shape[:2]
             self.lognorm[m, :n, :l] = sc.lognorm
@@ -328,7 +329,8 @@ class Introspector:
         # previous frame becomes lag 1, older lags move right
         x = self._x = np.concatenate((x[r * d:], x[:(r - 1) * d], f)) if r else np.concatenate((x[:1], f))
         if self._frames > r:
-            outside = float(outlier_excess(f, 1.0))   # distance outside the box
+            # the frame's distance outside the box
+            outside = float(outlier_excess(f, 1.0)) if self._tailed else 0.0
             log_out = self.log_out - outside * self._inverse_tails if outside else self.log_out
             self._pending = (x, self._frames == r + 1, log_out)
             self._done = 0
