@@ -63,6 +63,10 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frame-evidence-cap", type=float, default=d.frame_evidence_cap, metavar="NATS",
                         help="identification counts at most NATS of one model frame against a model, "
                              f"behind that frame's best model (0: uncapped; default {d.frame_evidence_cap:g})")
+    parser.add_argument("--dynamics-precision", type=float, default=d.dynamics_precision, metavar="K",
+                        help="column precision K of the VAR models' prior on their dynamics, "
+                             "A ~ MN(0, Sigma, K I): larger shrinks them harder towards zero "
+                             f"(default {d.dynamics_precision:g}, the paper's)")
     parser.add_argument("--robust-expected", action="store_true",
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")
@@ -110,7 +114,8 @@ def settings_from(args) -> TrainingSettings:
                             noise_floor=args.noise_floor, resolution=args.resolution, outlier_rate=args.outlier_rate,
                             outlier_tail=args.outlier_tail,
                             window_s=args.window, max_segment_s=args.max_segment_seconds,
-                            chunk_s=args.chunk_seconds, frame_evidence_cap=args.frame_evidence_cap)
+                            chunk_s=args.chunk_seconds, frame_evidence_cap=args.frame_evidence_cap,
+                            dynamics_precision=args.dynamics_precision)
 
 
 def skills_from(args) -> list[str] | None:

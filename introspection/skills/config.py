@@ -108,7 +108,10 @@ class TrainingSettings:
     model (a censored log-likelihood ratio, `evaluation.metrics.capped_evidence`), so that a brief
     event one model never saw (a hook brushing its wall for 0.2 s of an insert) does not outweigh
     the seconds that model explains best (0: uncapped, the paper's); it changes identification
-    alone, not the anomaly score.
+    alone, not the anomaly score; dynamics_precision: K of the VAR models' matrix-normal prior
+    A ~ MN(0, Sigma, K I), a column precision in standardised units (the paper's 10): the prior
+    counts as K frames of unit-scale regressors, so it shrinks a skill's dynamics the more, the
+    fewer and the smoother its training frames are.
     """
 
     sweeps: int = 500
@@ -134,6 +137,7 @@ class TrainingSettings:
     max_segment_s: float = 10.0
     chunk_s: float = 1.0
     frame_evidence_cap: float = 10.0
+    dynamics_precision: float = 10.0
     seed: int = 0
 
     def __post_init__(self):
@@ -170,6 +174,8 @@ class TrainingSettings:
             raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
         if not self.frame_evidence_cap >= 0:
             raise ValueError(f"frame_evidence_cap must be >= 0, not {self.frame_evidence_cap!r}")
+        if not self.dynamics_precision > 0:
+            raise ValueError(f"dynamics_precision must be positive, not {self.dynamics_precision!r}")
         if not self.chunk_s > 0:
             raise ValueError(f"chunk_s must be positive, not {self.chunk_s!r}")
 

@@ -27,7 +27,8 @@ def fit_scorer(config: ModelConfig, settings: TrainingSettings, segments: list[n
         scorer, info = _fit_parametric(usable, settings, seed)
     else:
         model = StickyHDPHMM("ar" if config.kind == "ar" else "gaussian", order=max(config.order, 1),
-                             truncation=settings.truncation, seed=seed, progress=False)
+                             truncation=settings.truncation, seed=seed, progress=False,
+                             K=settings.dynamics_precision)
         model.fit(usable, sweeps=settings.sweeps)
         min_frames = max(2, int(np.ceil(settings.stray_frames_per_segment * len(usable))))
         scorer = SkillScorer.from_sticky(model, settings.scoring_samples, min_frames)
