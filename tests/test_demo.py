@@ -31,8 +31,7 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     a = summary["anomalous"]
     assert a["holdout"]["kind"] == "slip" and a["holdout"]["trials"] == 1
     # over the four trials of learned kinds: right calls / trials (the undetected collision counts
-    # wrong; since the outlier density's tails the misaligned trial alarms early, in its align,
-    # where 1 of the 4 labelled windows of its kind fell, too few to learn it there: unknown)
+    # wrong)
     right = sum(a["by_kind"][k]["classified"].get(k, 0) for k in ("misaligned", "wedged", "missing_part", "collision"))
     assert a["kind_accuracy"] == right / 4 and right >= 2
     for kind, k in a["by_kind"].items():
@@ -46,16 +45,17 @@ def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
     for kind in ("misaligned", "wedged", "missing_part", "collision", "slip"):
         assert set(summary["anomalous"]["by_kind"][kind]) >= {"trials", "detected", "recovered"}
     # the figures of this fixed seed and plan (a regression: each fails on a broken detector,
-    # identifier or kind model): no false alarm, every segment identified, the misaligned, wedged,
-    # missing part and slip trials detected (the tiny plan's 3 labelled collisions are too few to
-    # learn their kind, and its collision goes unnoticed), the wedged and missing part trials
-    # called right, the misaligned one unknown (it alarms in its align, see above)
+    # identifier or kind model): no false alarm, three of the four segments identified (models of
+    # 10 sweeps on 3 trials: the insert goes to another model here; over seeds 0 to 7 such a
+    # plan identifies 2 to 4 of 4, with the paper's prior on the dynamics as with the default),
+    # the misaligned, wedged, missing part and slip trials detected (the tiny plan's 3 labelled
+    # collisions are too few to learn their kind, and its collision goes unnoticed), and the
+    # misaligned, wedged and missing part trials called right
     assert summary["nominal"]["false_alarms"] == 0 and summary["nominal"]["completed"] == 1
-    assert summary["skill_accuracy"] == 1.0
+    assert summary["skill_accuracy"] == 0.75
     assert a["detected"] >= 4
-    for kind in ("wedged", "missing_part"):
+    for kind in ("misaligned", "wedged", "missing_part"):
         assert a["by_kind"][kind]["classified"] == {kind: 1}, kind
-    assert a["by_kind"]["misaligned"]["classified"] == {"unknown": 1}
     assert summary["tick_us"]["p50"] > 0 and summary["tick_us"]["p99"] >= summary["tick_us"]["p50"]
     # unrecoverable kinds never end as a success
     for row in summary["trials"]:

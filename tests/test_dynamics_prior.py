@@ -49,11 +49,11 @@ def test_dynamics_precision_is_checked():
 def test_the_option_reaches_the_settings():
     parser = argparse.ArgumentParser()
     add_training_options(parser)
-    assert settings_from(parser.parse_args([])).dynamics_precision == 10.0   # the paper's K
+    assert settings_from(parser.parse_args([])).dynamics_precision == 0.1
     assert settings_from(parser.parse_args(["--dynamics-precision", "0.5"])).dynamics_precision == 0.5
 
 
-def test_the_library_stores_it_and_one_saved_before_it_loads_with_the_paper_value(tmp_path):
+def test_the_library_stores_it_and_one_saved_before_it_loads_with_the_papers_k(tmp_path):
     trials = [make_trial(seed, length=120) for seed in range(2)]
     settings = TrainingSettings(sweeps=5, folds=2, truncation=3, scoring_samples=1, model_rate_hz=50.0,
                                 dynamics_precision=0.5)

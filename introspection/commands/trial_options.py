@@ -66,7 +66,7 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dynamics-precision", type=float, default=d.dynamics_precision, metavar="K",
                         help="column precision K of the VAR models' prior on their dynamics, "
                              "A ~ MN(0, Sigma, K I): larger shrinks them harder towards zero "
-                             f"(default {d.dynamics_precision:g}, the paper's)")
+                             f"(default {d.dynamics_precision:g}; the paper's: 10)")
     parser.add_argument("--robust-expected", action="store_true",
                         help="expected curves from the median and median absolute deviation of the "
                              "held-out curves, not their mean and standard deviation")

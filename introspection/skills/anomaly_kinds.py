@@ -62,6 +62,11 @@ UNKNOWN = "unknown"
 MIN_WINDOWS = 3
 # held-out values of a model needed beside each one for its score to join the pooled calibration
 POOLED_FROM = 4
+# the VAR kind models' prior precision on their dynamics: the paper's K, not the skills' weaker
+# `dynamics_precision`. A kind has a handful of windows of tens of frames; with the skills' K =
+# 0.1 its models overfit them, their held-out windows score lower, the thresholds fall with them,
+# and a kind never trained (the tests' "buzz") passes for a known one
+KIND_DYNAMICS_PRECISION = 10.0
 
 
 @dataclass
@@ -177,7 +182,8 @@ class AnomalyKinds:
         from joblib import Parallel, delayed
 
         windows = [w for w, _ in pairs]
-        settings, lag = dataclasses.replace(library.settings, outlier_rate=0.0), library.config.lag
+        settings = dataclasses.replace(library.settings, outlier_rate=0.0, dynamics_precision=KIND_DYNAMICS_PRECISION)
+        lag = library.config.lag
         seed = int(np.random.SeedSequence([settings.seed, 0x6B696E64, zlib.crc32(name.encode()),
                                            zlib.crc32(where.encode())]).generate_state(1)[0])
         floor = None if library.noise_floor is None or settings.noise_floor == 0 else library.noise_floor

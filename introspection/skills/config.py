@@ -109,9 +109,12 @@ class TrainingSettings:
     event one model never saw (a hook brushing its wall for 0.2 s of an insert) does not outweigh
     the seconds that model explains best (0: uncapped, the paper's); it changes identification
     alone, not the anomaly score; dynamics_precision: K of the VAR models' matrix-normal prior
-    A ~ MN(0, Sigma, K I), a column precision in standardised units (the paper's 10): the prior
-    counts as K frames of unit-scale regressors, so it shrinks a skill's dynamics the more, the
-    fewer and the smoother its training frames are.
+    A ~ MN(0, Sigma, K I), a column precision in standardised units: the prior counts as K frames
+    of unit-scale regressors, so it shrinks a skill's dynamics the more, the fewer and the
+    smoother its training frames are; the paper's K = 10 left the 2012 inserts (0.94 s at 200 Hz)
+    so little of their motion that the align model explained them better and took every one
+    under the wrench-only VAR models; the default, 0.1, identifies 18 of those 20 (docs,
+    algorithm.md section 1).
     """
 
     sweeps: int = 500
@@ -137,7 +140,7 @@ class TrainingSettings:
     max_segment_s: float = 10.0
     chunk_s: float = 1.0
     frame_evidence_cap: float = 10.0
-    dynamics_precision: float = 10.0
+    dynamics_precision: float = 0.1
     seed: int = 0
 
     def __post_init__(self):

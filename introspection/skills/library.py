@@ -424,9 +424,11 @@ class SkillLibrary:
         try:
             config = get_config(doc["config"])
             # a library saved before the resolution floor, the evidence cap or the outlier
-            # density's tails existed keeps scoring and identifying as it did
+            # density's tails existed keeps scoring and identifying as it did; one saved before
+            # the dynamics prior was a setting was trained with the paper's K
             settings = TrainingSettings.from_dict({"resolution": 0.0, "frame_evidence_cap": 0.0,
-                                                   "outlier_tail": 0.0, **doc["settings"]})
+                                                   "outlier_tail": 0.0, "dynamics_precision": 10.0,
+                                                   **doc["settings"]})
             calibration = doc.get("calibration")
             floor = doc.get("noise_floor")
             lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],
