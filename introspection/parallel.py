@@ -74,12 +74,19 @@ def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
     finished = (() if not pending else _on_cluster(pending, scheduler) if scheduler
                 else _in_processes(pending, int(n_jobs)))
     shown = JobProgress([costs[i] for i in todo] if costs is not None else [1.0] * len(todo), desc, progress)
+    done = 0
     try:
         for j, result in finished:
             out[todo[j]] = result
             if checkpoint:
                 checkpoint.save(keys[todo[j]], result)
+            done += 1
             shown.finished(j)
+    except SchedulerError as exc:
+        if not checkpoint:
+            raise
+        raise SchedulerError(f"{exc}; {len(jobs) - len(todo) + done} of {len(jobs)} jobs' results are "
+                             f"kept in {checkpoint.folder}, a rerun with it runs the rest") from None
     finally:
         shown.close()
     return out
@@ -114,6 +121,10 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
         try:
             with client.as_current():
                 for future, result in as_completed(futures, with_results=True):
+                    if future.status != "finished":
+                        # a future the scheduler cancelled (it dropped this client, say, after
+                        # missed heartbeats) comes back with its exception as its result
+                        raise result if isinstance(result, BaseException) else CancelledError(future.status)
                     yield index[future.key], result
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "

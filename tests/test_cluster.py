@@ -4,12 +4,14 @@ import json
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
 import pytest
 
 from introspection import SkillLibrary, TrainingSettings, parallel
+from introspection.checkpoint import MISSING, Checkpoint
 from introspection.cli import main
 from introspection.evaluation.protocol import crossval
 
@@ -105,6 +107,32 @@ def test_crossval_on_the_cluster_equals_the_serial_run(scheduler, trials):
     remote = crossval(trials, anomalous, scheduler=scheduler, **kw)
     assert without_timings(serial) == without_timings(remote)
     assert serial["configs"]["shdp-var1-wrench"]["anomaly"]["n_anomalous"] == 2
+
+
+def _drop_clients_once_checkpointed(address: str, folder, stored: int) -> None:
+    """When `folder` holds `stored` results, have the scheduler drop every other client, as it
+    does one whose heartbeats stopped (its process suspended, its network gone)."""
+    while len(list(folder.glob("*.pkl"))) < stored:
+        time.sleep(0.02)
+    with distributed.Client(address) as own:
+        def drop(dask_scheduler, keep=own.id):
+            for client in [c for c in dask_scheduler.clients if c != keep and c != "fire-and-forget"]:
+                dask_scheduler.remove_client(client)
+        own.run_on_scheduler(drop)
+
+
+def test_jobs_the_scheduler_cancels_raise_and_are_not_checkpointed(scheduler, tmp_path):
+    checkpoint = Checkpoint(tmp_path / "ck")
+    jobs = [(time.sleep, (0.05,)), (time.sleep, (3.0,)), (time.sleep, (3.0,))]
+    dropper = threading.Thread(target=_drop_clients_once_checkpointed,
+                               args=(scheduler, checkpoint.folder, 1), daemon=True)
+    dropper.start()
+    with pytest.raises(parallel.SchedulerError, match="cancelled.*1 of 3 jobs. results are kept"):
+        parallel.run_jobs(jobs, scheduler=scheduler, checkpoint=checkpoint)
+    dropper.join(10)
+    keys = [checkpoint.key(fn, args) for fn, args in jobs]
+    assert [checkpoint.load(k) for k in keys] == [None, MISSING, MISSING]   # the finished job only
+    assert parallel.run_jobs(jobs, scheduler=scheduler, checkpoint=checkpoint) == [None, None, None]
 
 
 @pytest.fixture(scope="module")
