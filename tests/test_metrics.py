@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from introspection.evaluation.metrics import (ExpectedCurve, aggregate_identification, anomaly_score,
-                                              anomaly_score_curve, auc, capped_evidence, expected_curve,
-                                              first_alarm, identify, roc_auc, roc_curve)
+                                              anomaly_score_curve, auc, auc_interval, auc_standard_error,
+                                              capped_evidence, expected_curve, first_alarm, identify, roc_auc,
+                                              roc_curve)
 
 
 def test_identify_decision_time():
@@ -185,6 +186,49 @@ def test_roc_auc_matches_mann_whitney_with_ties():
         assert roc_auc(neg, pos)["auc"] == pytest.approx(_mann_whitney(neg, pos))
         fpr, tpr, _ = roc_curve(neg, pos)
         assert (np.diff(fpr) >= 0).all() and (np.diff(tpr) >= 0).all()
+
+
+def test_auc_standard_error_by_hand():
+    # anomalous 3 and 1 against nominal 2 and 0: psi rows (per anomalous) [1, 1] and [0, 1], AUC 3/4;
+    # row means 1 and 1/2, column means 1/2 and 1, each of variance 1/8: 1/8 / 2 + 1/8 / 2 = 1/8
+    assert auc_standard_error([2, 0], [3, 1]) == pytest.approx(np.sqrt(1 / 8))
+    assert auc_standard_error([1, 1], [1, 1]) == 0.0          # all pairs tied
+    assert auc_standard_error([0], [1, 2]) == 0.0             # one nominal trial: no spread to estimate
+    d = roc_auc([2, 0], [3, 1])
+    lo, hi = d["auc_ci95"]
+    assert lo < 0.75 < hi and d["auc_se"] == pytest.approx(np.sqrt(1 / 8))
+
+
+def test_auc_interval_is_none_without_spread_and_checks_its_level():
+    assert roc_auc([0, 1, 2], [3, 4])["auc_ci95"] is None       # the sides do not overlap
+    assert auc_interval(0.6, 0.0) is None
+    with pytest.raises(ValueError, match="level"):
+        auc_interval(0.6, 0.1, level=1.0)
+
+
+def _coverage(m, n, shift, reps, rng):
+    """Shares of `reps` draws (anomalous N(shift, 1), nominal N(0, 1)) whose logit interval and
+    plain normal interval (AUC +- 1.96 se) hold the true AUC; the AUCs and standard errors."""
+    from scipy.stats import norm
+    true = norm.cdf(shift / np.sqrt(2))
+    logit = plain = 0
+    aucs, ses = [], []
+    for _ in range(reps):
+        d = roc_auc(rng.normal(size=n), rng.normal(shift, 1.0, size=m))
+        ci = d["auc_ci95"]
+        logit += ci is not None and ci[0] <= true <= ci[1]
+        plain += abs(d["auc"] - true) <= 1.96 * d["auc_se"]
+        aucs.append(d["auc"]); ses.append(d["auc_se"])
+    return logit / reps, plain / reps, np.std(aucs), np.mean(ses)
+
+
+def test_auc_interval_holds_its_level():
+    rng = np.random.default_rng(11)
+    logit, _, spread, se = _coverage(40, 40, 1.0, 400, rng)
+    assert 0.917 <= logit <= 0.983                 # 0.95 within three binomial sds of 400 draws
+    assert se == pytest.approx(spread, rel=0.1)    # DeLong's error is the AUC's spread over draws
+    logit, plain, _, _ = _coverage(9, 7, 1.0, 400, rng)   # HIRO 2016's sizes
+    assert abs(logit - 0.95) < abs(plain - 0.95)
 
 
 def test_roc_bad_input():

@@ -13,6 +13,7 @@ from introspection.commands.evaluation_output import curve_panels, write_json, w
 from introspection.commands.trial_options import (add_data_options, add_first_seconds_option,
                                                   add_training_options, load_all, settings_from,
                                                   show_progress, skills_from)
+from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
 
@@ -60,6 +61,6 @@ def run(args) -> int:
     for c, r in run_.result["configs"].items():
         an = r["anomaly"]
         print(f"{c}: overall accuracy {100 * r['overall_accuracy']:.2f} %"
-              + (f", AUC {an['auc']:.3f}" if an else ""))
+              + (f", AUC {auc_text(an)}" if an else ""))
     print(f"written to {args.json}")
     return 0

@@ -7,6 +7,7 @@ from pathlib import Path
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
 from introspection.commands.trial_options import add_first_seconds_option, first_seconds, load_all
+from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
 
@@ -48,7 +49,7 @@ def run(args) -> int:
     an = result["anomaly"]
     print(f"{lib.config.name}: overall accuracy {100 * result['overall_accuracy']:.2f} % over "
           f"{len(scored.identifications)} segments"
-          + (f", AUC {an['auc']:.3f} ({an['n_nominal']} nominal, {an['n_anomalous']} anomalous)" if an else "")
+          + (f", AUC {auc_text(an)} ({an['n_nominal']} nominal, {an['n_anomalous']} anomalous)" if an else "")
           + f"; written to {args.json}")
     flagged = {side: sum(v.values()) for side, v in result["alarms"].items()}
     print(f"flagged at the library's operating point: {flagged['nominal']} of "

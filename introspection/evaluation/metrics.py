@@ -13,7 +13,8 @@
   where all curves agree (the first ``order`` frames of a VAR model are 0 for every curve).
 - Anomaly score of a trial: the largest (mu(t) - c(t)) / sigma(t) over its frames (and skills).
 - ROC over a score threshold, with tied scores taken as one step (a diagonal segment), and its AUC
-  by the trapezoid rule, which equals the Mann-Whitney probability with ties counted one half.
+  by the trapezoid rule, which equals the Mann-Whitney probability with ties counted one half;
+  its standard error by DeLong's estimate and a 95% interval on the logit scale.
 """
 from __future__ import annotations
 
@@ -315,11 +316,50 @@ def auc(fpr, tpr) -> float:
     return float(np.sum(np.diff(fpr) * (tpr[1:] + tpr[:-1]) / 2.0))
 
 
+def auc_standard_error(nominal_scores, anomalous_scores) -> float:
+    """DeLong's estimate of the AUC's standard error: with psi(x, y) = 1, 1/2, 0 as anomalous x
+    scores above, level with or below nominal y, the AUC is the mean of psi over all pairs, and its
+    variance var_i(mean_j psi(x_i, y_j)) / m + var_j(mean_i psi(x_i, y_j)) / n (m anomalous, n
+    nominal). 0 when either side has one trial or the two sides do not overlap."""
+    neg = np.asarray(nominal_scores, dtype=float).ravel()
+    pos = np.asarray(anomalous_scores, dtype=float).ravel()
+    if len(neg) < 2 or len(pos) < 2:
+        return 0.0
+    psi = (pos[:, None] > neg[None, :]) + 0.5 * (pos[:, None] == neg[None, :])
+    return float(np.sqrt(psi.mean(axis=1).var(ddof=1) / len(pos) + psi.mean(axis=0).var(ddof=1) / len(neg)))
+
+
+def auc_interval(value: float, standard_error: float, level: float = 0.95) -> list[float] | None:
+    """A `level` confidence interval for an AUC of `value` with `standard_error`, normal on the
+    logit scale (inside [0, 1], and closer to its level than the plain normal one with a handful
+    of trials, where the AUC's distribution is skewed); None when the error is 0 (the sides do not
+    overlap, or one trial on a side), where the normal approximation has no spread to offer."""
+    from scipy.stats import norm
+    if not 0 < level < 1:
+        raise ValueError(f"auc_interval: level must be in (0, 1), not {level!r}")
+    if not standard_error > 0 or not 0 < value < 1:
+        return None
+    half = norm.ppf(0.5 + level / 2) * standard_error / (value * (1 - value))
+    logit = np.log(value / (1 - value))
+    return [float(1 / (1 + np.exp(-(logit - half)))), float(1 / (1 + np.exp(-(logit + half))))]
+
+
 def roc_auc(nominal_scores, anomalous_scores) -> dict:
-    """``{"auc", "roc": [[fpr, tpr], ...], "n_nominal", "n_anomalous"}`` as in the evaluate JSON."""
+    """``{"auc", "auc_se", "auc_ci95", "roc": [[fpr, tpr], ...], "n_nominal", "n_anomalous"}`` as
+    in the evaluate JSON (``auc_se``, ``auc_ci95``: `auc_standard_error`, `auc_interval`)."""
     fpr, tpr, _ = roc_curve(nominal_scores, anomalous_scores)
-    return {"auc": auc(fpr, tpr), "roc": [[float(a), float(b)] for a, b in zip(fpr, tpr)],
+    value = auc(fpr, tpr)
+    se = auc_standard_error(nominal_scores, anomalous_scores)
+    return {"auc": value, "auc_se": se, "auc_ci95": auc_interval(value, se),
+            "roc": [[float(a), float(b)] for a, b in zip(fpr, tpr)],
             "n_nominal": int(np.size(nominal_scores)), "n_anomalous": int(np.size(anomalous_scores))}
+
+
+def auc_text(anomaly: Mapping) -> str:
+    """"0.476 (95% CI 0.210 to 0.757)" from an evaluate JSON's ``anomaly`` (the value alone from
+    a JSON written before the interval, or where it has none)."""
+    ci = anomaly.get("auc_ci95")
+    return f"{anomaly['auc']:.3f}" + (f" (95% CI {ci[0]:.3f} to {ci[1]:.3f})" if ci else "")
 
 
 def summary(identifications: Iterable[Identification], nominal_scores=None, anomalous_scores=None,
