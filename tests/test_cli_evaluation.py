@@ -60,7 +60,13 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
                                                                 "table.md"}
     table = (tmp_path / "plots" / "table.md").read_text()
     assert "| shdp-var1-wrench |" in table and "paper: shdp-var2-wrench-pose" in table
-    assert "overall accuracy" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "overall accuracy" in printed.out and "note: the nominal trials run" not in printed.err
+    # anomalous recordings a quarter as long as the nominal ones: the AUC's length confound is named
+    write(make_trial(60, length=40, gain=3.0), tmp_path / "short-anomalous")
+    assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
+                 "--anomalous", str(tmp_path / "short-anomalous"), "--json", str(tmp_path / "s.json")]) == 0
+    assert "note: the nominal trials run 6 to 6 s, the anomalous 1.6 to 1.6 s" in capsys.readouterr().err
     # over the trials' first second alone: the JSON says so, and a skill past it is not scored
     short = tmp_path / "short.json"
     assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
@@ -122,3 +128,12 @@ def test_a_broken_trial_is_named_or_skipped_with_a_warning(data, tmp_path, capsy
     captured = capsys.readouterr()
     assert "warning:" in captured.err and "broken" in captured.err
     assert "on 2 trials" in captured.out
+
+
+def test_the_length_note_follows_the_lengths_as_scored():
+    from introspection.commands.trial_options import length_mismatch
+    long, short = [make_trial(s, length=150) for s in range(2)], [make_trial(9, length=40)]   # 6 s, 1.6 s
+    assert "--first-seconds 1.6 scores every trial" in length_mismatch(long, short)
+    assert length_mismatch(short, long) is not None                  # either side the longer
+    assert length_mismatch(long, short, first_seconds=1.5) is None   # both cut to the same 1.5 s
+    assert length_mismatch(long, long) is None and length_mismatch(long, []) is None

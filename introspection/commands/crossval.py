@@ -5,14 +5,15 @@ fold libraries round robin (see `introspection.evaluation.protocol`)."""
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from introspection.checkpoint import Checkpoint
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
 from introspection.commands.trial_options import (add_data_options, add_first_seconds_option,
-                                                  add_training_options, load_all, settings_from,
-                                                  show_progress, skills_from)
+                                                  add_training_options, length_mismatch, load_all,
+                                                  settings_from, show_progress, skills_from)
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
@@ -50,6 +51,9 @@ def run(args) -> int:
     topics = topics_from(args, args.data, args.anomalous)
     nominal = load_all(args.data, args, topics=topics)
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
+    note = length_mismatch(nominal, anomalous, args.first_seconds)
+    if note:
+        print(note, file=sys.stderr)
     run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
                         progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler,
                         checkpoint=Checkpoint(args.checkpoint) if args.checkpoint else None,

@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
-from introspection.commands.trial_options import add_first_seconds_option, first_seconds, load_all
+from introspection.commands.trial_options import add_first_seconds_option, first_seconds, length_mismatch, load_all
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
@@ -34,6 +35,9 @@ def run(args) -> int:
     lib = SkillLibrary.load(args.library)
     nominal = first_seconds(load_all(args.nominal, args, "--nominal", topics), args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
+    note = length_mismatch(nominal, anomalous)
+    if note:
+        print(note, file=sys.stderr)
     scored = score_trials(lib, nominal, anomalous)
     if not scored.identifications:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")

@@ -7,6 +7,8 @@ import sys
 import warnings
 from contextlib import contextmanager
 
+import numpy as np
+
 from introspection.datasets import load_trials
 from introspection.skills import TrainingSettings
 
@@ -96,6 +98,23 @@ def first_seconds(trials, args) -> list:
     if not args.first_seconds > 0:
         raise ValueError(f"--first-seconds must be positive, got {args.first_seconds:g}")
     return [t.first(args.first_seconds) for t in trials]
+
+
+def length_mismatch(nominal, anomalous, first_seconds: float | None = None) -> str | None:
+    """A note for the user when the nominal and anomalous recordings (as scored: cut to
+    `first_seconds`) differ in median length by more than twice: a trial's statistic is a largest
+    value over its frames, so the AUC then ranks partly by length (README, HIRO 2016)."""
+    if not nominal or not anomalous:
+        return None
+    cap = first_seconds if first_seconds is not None else float("inf")
+    n, a = ([min(len(t) / t.rate_hz, cap) for t in side] for side in (nominal, anomalous))
+    ratio = float(np.median(n) / np.median(a))
+    if 0.5 <= ratio <= 2.0:
+        return None
+    return (f"note: the nominal trials run {min(n):.3g} to {max(n):.3g} s, the anomalous {min(a):.3g} to "
+            f"{max(a):.3g} s; a trial's statistic is its largest frame score, so the AUC ranks them "
+            f"partly by length (--first-seconds {min(n + a):.3g} scores every trial over the same "
+            "first seconds)")
 
 
 def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
