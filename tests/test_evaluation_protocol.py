@@ -7,7 +7,8 @@ import pytest
 from introspection import SkillLibrary, TrainingSettings
 from introspection.datasets import Segment
 from introspection.evaluation.metrics import capped_evidence, tied_at_end
-from introspection.evaluation.protocol import crossval, evaluate, fold_settings, outer_folds
+from introspection.evaluation.protocol import (crossval, evaluate, fold_settings, length_matched_auc, outer_folds,
+                                              result_json, score_trials)
 
 from skill_trials import SKILLS, make_trial
 
@@ -162,3 +163,32 @@ def test_a_segment_every_model_misses_alike_is_identified_by_the_clean_likelihoo
         clean[seg.name] = max(c, key=lambda n: c[n][-1])
     assert out["identified"]["far"] == clean
     assert len(set(clean.values())) > 1          # the clean likelihood tells the segments apart
+
+
+def test_length_matched_auc_compares_each_pair_over_the_same_seconds(library, trials, anomalous):
+    # nominal trials whose mate ends in a burst far larger than the anomalous inserts', against
+    # anomalous recordings that stop 5 s in, before any mate: over whole recordings every nominal
+    # trial scores higher; over the anomalous recordings' 5 s none does
+    def late_burst(trial):
+        wrench = trial.wrench.copy()
+        wrench[-40:] *= 30.0
+        return replace(trial, wrench=wrench)
+    nominal = [late_burst(t) for t in trials[3:]]
+    short = [t.first(5.0) for t in anomalous]
+    scored = score_trials(library, nominal, short)
+    res = result_json(scored, list(library.skills))
+    assert res["anomaly"]["auc"] == 0.0 and res["anomaly"]["auc_length_matched"] == 1.0
+    for name, (times, stats) in scored.nominal_running.items():
+        assert stats[-1] == scored.nominal_scores[name] and (np.diff(stats) >= 0).all()
+        assert times[-1] == pytest.approx(nominal[0].t[-1] - nominal[0].t[0])
+
+
+def test_length_matched_auc_by_hand():
+    running = {"n1": (np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.0, 0.0, 5.0, 5.0])),   # a late event
+               "n2": (np.array([1.0, 2.0]), np.array([1.0, 1.0]))}
+    # a1 (2 over 2.5 s) beats n1's 0 and n2's 1 by then; a2 (0.5 over 10 s) neither's 5 or 1;
+    # a3 (1 over 2.5 s) ties n2 and beats n1; a4 ends before either's first run (-inf) and ties
+    scores = {"a1": 2.0, "a2": 0.5, "a3": 1.0, "a4": -np.inf}
+    lengths = {"a1": 2.5, "a2": 10.0, "a3": 2.5, "a4": 0.5}
+    assert length_matched_auc(running, scores, lengths) == pytest.approx((1 + 1 + 0 + 0 + 1 + 0.5 + 0.5 + 0.5) / 8)
+    assert length_matched_auc(running, {}, {}) is None

@@ -113,8 +113,8 @@ def length_mismatch(nominal, anomalous, first_seconds: float | None = None) -> s
         return None
     return (f"note: the nominal trials run {min(n):.3g} to {max(n):.3g} s, the anomalous {min(a):.3g} to "
             f"{max(a):.3g} s; a trial's statistic is its largest frame score, so the AUC ranks them "
-            f"partly by length (--first-seconds {min(n + a):.3g} scores every trial over the same "
-            "first seconds)")
+            "partly by length: the length-matched AUC compares each pair over the same seconds, and "
+            f"--first-seconds {min(n + a):.3g} scores every trial over the same first seconds")
 
 
 def add_scheduler_option(parser: argparse.ArgumentParser) -> None:

@@ -356,10 +356,12 @@ def roc_auc(nominal_scores, anomalous_scores) -> dict:
 
 
 def auc_text(anomaly: Mapping) -> str:
-    """"0.476 (95% CI 0.210 to 0.757)" from an evaluate JSON's ``anomaly`` (the value alone from
-    a JSON written before the interval, or where it has none)."""
-    ci = anomaly.get("auc_ci95")
-    return f"{anomaly['auc']:.3f}" + (f" (95% CI {ci[0]:.3f} to {ci[1]:.3f})" if ci else "")
+    """"0.476 (95% CI 0.210 to 0.757; length-matched 0.603)" from an evaluate JSON's ``anomaly``
+    (what of it a JSON holds: one written before the interval has the value alone)."""
+    ci, matched = anomaly.get("auc_ci95"), anomaly.get("auc_length_matched")
+    notes = ([f"95% CI {ci[0]:.3f} to {ci[1]:.3f}"] if ci else []) + (
+        [f"length-matched {matched:.3f}"] if matched is not None else [])
+    return f"{anomaly['auc']:.3f}" + (f" ({'; '.join(notes)})" if notes else "")
 
 
 def summary(identifications: Iterable[Identification], nominal_scores=None, anomalous_scores=None,

@@ -39,7 +39,7 @@ import numpy as np
 from introspection.checkpoint import Checkpoint
 from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary, tied_at_end
 from introspection.parallel import run_jobs
-from introspection.skills.calibration import segment_statistic
+from introspection.skills.calibration import segment_statistic, streak_minimum
 from introspection.skills.config import TrainingSettings, get_config
 from introspection.datasets.trial import RECOVERY_SEGMENT
 from introspection.skills.library import SkillLibrary
@@ -61,6 +61,10 @@ class Scored:
     unscored_trials: list[str] = field(default_factory=list)
     calibration: dict | None = None   # the operating point of the library that scored (crossval)
     identified: dict[str, dict[str, str]] = field(default_factory=dict)  # trial -> skill -> model
+    # trial name -> (seconds, statistic): the trial's statistic over its frames up to each time,
+    # and its scored length in seconds, for the length-matched AUC
+    nominal_running: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    anomalous_lengths: dict[str, float] = field(default_factory=dict)
 
 
 class NoPose(ValueError):
@@ -98,7 +102,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
     overtime = library.settings.overtime
     for trials, is_nominal in ((nominal, True), (anomalous, False)):
         for trial in trials:
-            scores, alarm = [], False
+            scores, alarm, running = [], False, []
             for seg in trial.skills:
                 try:
                     curves = segment_curves(library, trial, seg)
@@ -117,7 +121,10 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                     out.identified.setdefault(trial.name, {})[seg.name] = result.identified
                 (out.curves if is_nominal else out.anomalous_curves).setdefault(seg.name, []).append(own)
                 expected = library.skills[seg.name].expected
-                scores.append(segment_statistic(anomaly_score_curve(own, expected), lag, consecutive))
+                z = anomaly_score_curve(own, expected)
+                scores.append(segment_statistic(z, lag, consecutive))
+                if is_nominal:
+                    running.append(_frame_statistics(trial, seg, z, lag, consecutive, library.q))
                 alarm |= scores[-1] > library.threshold_for(seg.name)
                 # the introspector's overtime rule: a skill far longer than any training one; a
                 # trial's last segment ends with the recording, not with a skill's own end, so its
@@ -128,8 +135,38 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                 out.unscored_trials.append(trial.name)
                 continue
             (out.nominal_scores if is_nominal else out.anomalous_scores)[trial.name] = max(scores)
+            if is_nominal:
+                times, stats = (np.concatenate(x) for x in zip(*running))
+                out.nominal_running[trial.name] = (times, np.maximum.accumulate(stats))
+            else:
+                out.anomalous_lengths[trial.name] = float(trial.t[-1] - trial.t[0]) if len(trial.t) else 0.0
             (out.nominal_alarms if is_nominal else out.anomalous_alarms)[trial.name] = bool(alarm)
     return out
+
+
+def _frame_statistics(trial, seg, z, order: int, consecutive: int, q: int) -> tuple[np.ndarray, np.ndarray]:
+    """(seconds since the trial's first sample, statistic) of each run of `consecutive` frames of
+    one segment (as in `segment_statistic`), timed at the last sample of the run's last frame."""
+    runs = streak_minimum(np.asarray(z, float)[order:], consecutive)
+    start = float(trial.t[seg.start] - trial.t[0])
+    frames = order + consecutive + np.arange(len(runs))   # frames seen when each run completes
+    return start + (frames * q - 1) / trial.rate_hz, runs
+
+
+def length_matched_auc(nominal_running: dict, anomalous_scores: dict, anomalous_lengths: dict) -> float | None:
+    """The share of (anomalous, nominal) pairs, ties one half, in which the anomalous trial's
+    statistic exceeds the nominal one's over the nominal trial's first as many seconds as the
+    anomalous recording lasted (its whole when it is shorter): each pair compared as an online
+    detector would have seen both after the same time. With failures recorded shorter than
+    successes (a robot stops on a failure) the whole-recording AUC pits a short recording's
+    largest frame score against a long one's, and ranks partly by length."""
+    pairs = []
+    for name, x in anomalous_scores.items():
+        for times, stats in nominal_running.values():
+            i = int(np.searchsorted(times, anomalous_lengths[name], side="right"))
+            y = stats[i - 1] if i else -np.inf
+            pairs.append(0.5 if x == y else float(x > y))
+    return float(np.mean(pairs)) if pairs else None
 
 
 def result_json(scored: Scored, skills: Sequence[str]) -> dict:
@@ -139,6 +176,9 @@ def result_json(scored: Scored, skills: Sequence[str]) -> dict:
     out = summary(scored.identifications,
                   list(scored.nominal_scores.values()) if have else None,
                   list(scored.anomalous_scores.values()) if have else None, skills)
+    if have:
+        out["anomaly"]["auc_length_matched"] = length_matched_auc(
+            scored.nominal_running, scored.anomalous_scores, scored.anomalous_lengths)
     out["skipped"] = {"segments_skipped": scored.skipped_segments,
                       "anomalous_segments_without_pose": scored.no_pose_segments,
                       "unscored_trials": sorted(scored.unscored_trials)}
@@ -288,6 +328,8 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
             total.nominal_alarms.update(scored.nominal_alarms)
             total.identified.update(scored.identified)
             total.anomalous_alarms.update(scored.anomalous_alarms)
+            total.nominal_running.update(scored.nominal_running)
+            total.anomalous_lengths.update(scored.anomalous_lengths)
             calibrations.append(dict(scored.calibration, fold=f))
             for src, dst in ((scored.curves, total.curves), (scored.anomalous_curves, total.anomalous_curves)):
                 for n, cs in src.items():
