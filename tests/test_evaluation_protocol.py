@@ -178,6 +178,7 @@ def test_length_matched_auc_compares_each_pair_over_the_same_seconds(library, tr
     scored = score_trials(library, nominal, short)
     res = result_json(scored, list(library.skills))
     assert res["anomaly"]["auc"] == 0.0 and res["anomaly"]["auc_length_matched"] == 1.0
+    assert res["anomaly"]["auc_length_matched_ci95"] is None    # no pair goes the other way
     for name, (times, stats) in scored.nominal_running.items():
         assert stats[-1] == scored.nominal_scores[name] and (np.diff(stats) >= 0).all()
         assert times[-1] == pytest.approx(nominal[0].t[-1] - nominal[0].t[0])
@@ -190,5 +191,8 @@ def test_length_matched_auc_by_hand():
     # a3 (1 over 2.5 s) ties n2 and beats n1; a4 ends before either's first run (-inf) and ties
     scores = {"a1": 2.0, "a2": 0.5, "a3": 1.0, "a4": -np.inf}
     lengths = {"a1": 2.5, "a2": 10.0, "a3": 2.5, "a4": 0.5}
-    assert length_matched_auc(running, scores, lengths) == pytest.approx((1 + 1 + 0 + 0 + 1 + 0.5 + 0.5 + 0.5) / 8)
+    value, se = length_matched_auc(running, scores, lengths)
+    assert value == pytest.approx((1 + 1 + 0 + 0 + 1 + 0.5 + 0.5 + 0.5) / 8)
+    # row means 1, 0, 3/4, 1/2 (variance 35/192), column means 5/8 and 1/2 (variance 1/128)
+    assert se == pytest.approx(np.sqrt(35 / 192 / 4 + 1 / 128 / 2))
     assert length_matched_auc(running, {}, {}) is None

@@ -323,10 +323,18 @@ def auc_standard_error(nominal_scores, anomalous_scores) -> float:
     nominal). 0 when either side has one trial or the two sides do not overlap."""
     neg = np.asarray(nominal_scores, dtype=float).ravel()
     pos = np.asarray(anomalous_scores, dtype=float).ravel()
-    if len(neg) < 2 or len(pos) < 2:
+    return pairs_standard_error((pos[:, None] > neg[None, :]) + 0.5 * (pos[:, None] == neg[None, :]))
+
+
+def pairs_standard_error(psi: np.ndarray) -> float:
+    """DeLong's standard error of the mean of a (anomalous x nominal) matrix of pair outcomes
+    psi: var of its row means / rows + var of its column means / columns (0 with one row or
+    one column)."""
+    psi = np.asarray(psi, dtype=float)
+    m, n = psi.shape
+    if m < 2 or n < 2:
         return 0.0
-    psi = (pos[:, None] > neg[None, :]) + 0.5 * (pos[:, None] == neg[None, :])
-    return float(np.sqrt(psi.mean(axis=1).var(ddof=1) / len(pos) + psi.mean(axis=0).var(ddof=1) / len(neg)))
+    return float(np.sqrt(psi.mean(axis=1).var(ddof=1) / m + psi.mean(axis=0).var(ddof=1) / n))
 
 
 def auc_interval(value: float, standard_error: float, level: float = 0.95) -> list[float] | None:
@@ -356,12 +364,14 @@ def roc_auc(nominal_scores, anomalous_scores) -> dict:
 
 
 def auc_text(anomaly: Mapping) -> str:
-    """"0.476 (95% CI 0.210 to 0.757; length-matched 0.603)" from an evaluate JSON's ``anomaly``
+    """"0.476, 95% CI 0.210 to 0.757 (length-matched 0.603, 95% CI ...)" from an evaluate JSON's ``anomaly``
     (what of it a JSON holds: one written before the interval has the value alone)."""
-    ci, matched = anomaly.get("auc_ci95"), anomaly.get("auc_length_matched")
-    notes = ([f"95% CI {ci[0]:.3f} to {ci[1]:.3f}"] if ci else []) + (
-        [f"length-matched {matched:.3f}"] if matched is not None else [])
-    return f"{anomaly['auc']:.3f}" + (f" ({'; '.join(notes)})" if notes else "")
+    def with_interval(value, ci):
+        return f"{value:.3f}" + (f", 95% CI {ci[0]:.3f} to {ci[1]:.3f}" if ci else "")
+    matched = anomaly.get("auc_length_matched")
+    return with_interval(anomaly["auc"], anomaly.get("auc_ci95")) + (
+        f" (length-matched {with_interval(matched, anomaly.get('auc_length_matched_ci95'))})"
+        if matched is not None else "")
 
 
 def summary(identifications: Iterable[Identification], nominal_scores=None, anomalous_scores=None,

@@ -37,7 +37,8 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from introspection.checkpoint import Checkpoint
-from introspection.evaluation.metrics import Identification, anomaly_score_curve, identify, summary, tied_at_end
+from introspection.evaluation.metrics import (Identification, anomaly_score_curve, auc_interval, identify,
+                                              pairs_standard_error, summary, tied_at_end)
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic, streak_minimum
 from introspection.skills.config import TrainingSettings, get_config
@@ -153,20 +154,24 @@ def _frame_statistics(trial, seg, z, order: int, consecutive: int, q: int) -> tu
     return start + (frames * q - 1) / trial.rate_hz, runs
 
 
-def length_matched_auc(nominal_running: dict, anomalous_scores: dict, anomalous_lengths: dict) -> float | None:
+def length_matched_auc(nominal_running: dict, anomalous_scores: dict,
+                       anomalous_lengths: dict) -> tuple[float, float] | None:
     """The share of (anomalous, nominal) pairs, ties one half, in which the anomalous trial's
     statistic exceeds the nominal one's over the nominal trial's first as many seconds as the
     anomalous recording lasted (its whole when it is shorter): each pair compared as an online
     detector would have seen both after the same time. With failures recorded shorter than
     successes (a robot stops on a failure) the whole-recording AUC pits a short recording's
-    largest frame score against a long one's, and ranks partly by length."""
-    pairs = []
-    for name, x in anomalous_scores.items():
-        for times, stats in nominal_running.values():
+    largest frame score against a long one's, and ranks partly by length. Returns (value,
+    DeLong's standard error over the pairs), None without a pair."""
+    if not anomalous_scores or not nominal_running:
+        return None
+    psi = np.empty((len(anomalous_scores), len(nominal_running)))
+    for a, (name, x) in enumerate(anomalous_scores.items()):
+        for j, (times, stats) in enumerate(nominal_running.values()):
             i = int(np.searchsorted(times, anomalous_lengths[name], side="right"))
             y = stats[i - 1] if i else -np.inf
-            pairs.append(0.5 if x == y else float(x > y))
-    return float(np.mean(pairs)) if pairs else None
+            psi[a, j] = 0.5 if x == y else float(x > y)
+    return float(psi.mean()), pairs_standard_error(psi)
 
 
 def result_json(scored: Scored, skills: Sequence[str]) -> dict:
@@ -177,8 +182,8 @@ def result_json(scored: Scored, skills: Sequence[str]) -> dict:
                   list(scored.nominal_scores.values()) if have else None,
                   list(scored.anomalous_scores.values()) if have else None, skills)
     if have:
-        out["anomaly"]["auc_length_matched"] = length_matched_auc(
-            scored.nominal_running, scored.anomalous_scores, scored.anomalous_lengths)
+        value, se = length_matched_auc(scored.nominal_running, scored.anomalous_scores, scored.anomalous_lengths)
+        out["anomaly"].update(auc_length_matched=value, auc_length_matched_ci95=auc_interval(value, se))
     out["skipped"] = {"segments_skipped": scored.skipped_segments,
                       "anomalous_segments_without_pose": scored.no_pose_segments,
                       "unscored_trials": sorted(scored.unscored_trials)}
