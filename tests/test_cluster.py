@@ -123,7 +123,7 @@ def _drop_clients_once_checkpointed(address: str, folder, stored: int) -> None:
 
 def test_jobs_the_scheduler_cancels_raise_and_are_not_checkpointed(scheduler, tmp_path):
     checkpoint = Checkpoint(tmp_path / "ck")
-    jobs = [(time.sleep, (0.05,)), (time.sleep, (3.0,)), (time.sleep, (3.0,))]
+    jobs = [(time.sleep, (0.05,)), (time.sleep, (6.0,)), (time.sleep, (6.0,))]   # the long ones outlast the drop
     dropper = threading.Thread(target=_drop_clients_once_checkpointed,
                                args=(scheduler, checkpoint.folder, 1), daemon=True)
     dropper.start()
