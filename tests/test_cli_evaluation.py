@@ -137,3 +137,25 @@ def test_the_length_note_follows_the_lengths_as_scored():
     assert length_mismatch(short, long) is not None                  # either side the longer
     assert length_mismatch(long, short, first_seconds=1.5) is None   # both cut to the same 1.5 s
     assert length_mismatch(long, long) is None and length_mismatch(long, []) is None
+
+
+def test_the_nominal_side_refuses_failed_aborted_and_labelled_trials(data, tmp_path, capsys):
+    from dataclasses import replace
+
+    from introspection.commands.trial_options import nominal_only
+    from introspection.datasets import write_trial
+    odd = [replace(make_trial(20, length=150), name="failed", outcome="failure"),
+           replace(make_trial(21, length=150), name="aborted", outcome="aborted"),
+           replace(make_trial(22, length=150), name="jammed", anomaly={"kind": "wedged", "onset_s": 1.0})]
+    for t in odd:
+        write_trial(t, tmp_path / "mixed" / t.name)
+    for argv in (["train", str(data / "nominal"), str(tmp_path / "mixed"), "--out", str(tmp_path / "l")],
+                 ["crossval", str(data / "nominal"), str(tmp_path / "mixed"), "--folds", "2",
+                  "--configs", "shdp-var1-wrench", "--json", str(tmp_path / "cv.json")]):
+        err = _error(capsys, argv)
+        assert ("trial(s) aborted (outcome aborted), failed (outcome failure), jammed (labelled anomalous: "
+                "wedged) are not nominal") in err and "--skip-bad" in err
+    assert not (tmp_path / "l").exists()
+    nominal = make_trial(23, length=150)
+    with pytest.warns(UserWarning, match="left out trial.*failed.*not nominal"):
+        assert nominal_only([nominal, *odd], "DATA", skip_bad=True) == [nominal]

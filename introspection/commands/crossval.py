@@ -49,7 +49,7 @@ def run(args) -> int:
         get_config(c)
     settings = settings_from(args)
     topics = topics_from(args, args.data, args.anomalous)
-    nominal = load_all(args.data, args, topics=topics)
+    nominal = load_all(args.data, args, topics=topics, nominal=True)
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     note = length_mismatch(nominal, anomalous, args.first_seconds)
     if note:

@@ -60,7 +60,7 @@ def run(args) -> int:
     held_out = load_all(args.calibration, args, "--calibration", topics) if args.calibration else []
     with warnings_on_stderr():
         if lib is None:
-            trials = load_all(args.data, args, topics=topics)
+            trials = load_all(args.data, args, topics=topics, nominal=True)
             lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
                                      n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler)
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())

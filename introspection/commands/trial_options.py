@@ -18,7 +18,8 @@ def add_data_options(parser: argparse.ArgumentParser) -> None:
                         help="drop skills shorter than N samples from every trial (HIRO's one-sample "
                              "align from S-22 on); default 2")
     parser.add_argument("--skip-bad", action="store_true",
-                        help="leave out trials that cannot be read, with a warning, instead of stopping")
+                        help="leave out trials that cannot be read (and nominal DATA that are not nominal: "
+                             "failed, aborted or labelled anomalous), with a warning, instead of stopping")
     parser.add_argument("--skills", help="comma-separated skills to model (default: every skill of the "
                                          "training trials)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -165,15 +166,17 @@ def warnings_on_stderr():
         print(f"warning: {w.message}", file=sys.stderr)
 
 
-def load_all(paths, args, what: str = "DATA", topics=None) -> list:
+def load_all(paths, args, what: str = "DATA", topics=None, nominal: bool = False) -> list:
     """The trials under every path, in the order given (a ROS bag read with `topics`, see
-    `bag_options.topics_from`); unreadable trials stop the command or, with --skip-bad, are
-    reported on stderr and left out."""
+    `bag_options.topics_from`); unreadable trials, and with `nominal` trials that are not nominal
+    (`Trial.not_nominal`), stop the command or, with --skip-bad, are reported on stderr and left out."""
     trials = []
     with warnings_on_stderr():
         for path in paths:
             trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples,
                                   topics=topics)
+        if nominal:
+            trials = nominal_only(trials, what, args.skip_bad)
     names = [t.name for t in trials]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -181,3 +184,16 @@ def load_all(paths, args, what: str = "DATA", topics=None) -> list:
     if not trials:
         raise ValueError(f"{what}: no trials")
     return trials
+
+
+def nominal_only(trials, what: str, skip_bad: bool) -> list:
+    """`trials` if all are nominal; otherwise an error naming the others or, with `skip_bad`, the
+    nominal ones and a warning naming the others."""
+    odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+    if not odd:
+        return list(trials)
+    if not skip_bad:
+        raise ValueError(f"{what}: trial(s) {', '.join(odd)} are not nominal: train on nominal recordings "
+                         "(successes without an anomaly label), or --skip-bad leaves these out with a warning")
+    warnings.warn(f"{what}: left out trial(s) {', '.join(odd)}: not nominal", stacklevel=2)
+    return [t for t in trials if not t.not_nominal]

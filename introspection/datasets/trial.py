@@ -98,6 +98,15 @@ class Trial:
         return replace(self, skills=[s for s in self.skills if len(s) >= min_samples])
 
     @property
+    def not_nominal(self) -> str | None:
+        """Why the trial is no nominal recording (an anomaly label, an outcome other than
+        success), or None when it is one."""
+        reasons = [f"outcome {self.outcome}"] if self.outcome != "success" else []
+        if self.anomaly:
+            reasons.append(f"labelled anomalous: {self.anomaly.get('kind')}")
+        return ", ".join(reasons) or None
+
+    @property
     def has_pose(self) -> bool:
         return bool(len(self.pose)) and bool(np.isfinite(self.pose).all())
 
