@@ -159,3 +159,20 @@ def test_the_nominal_side_refuses_failed_aborted_and_labelled_trials(data, tmp_p
     nominal = make_trial(23, length=150)
     with pytest.warns(UserWarning, match="left out trial.*failed.*not nominal"):
         assert nominal_only([nominal, *odd], "DATA", skip_bad=True) == [nominal]
+
+
+def test_distinct_trials_that_share_a_name_are_told_apart_by_their_folders(tmp_path):
+    from argparse import Namespace
+
+    from introspection.commands.trial_options import load_all
+    from introspection.datasets import write_trial
+    for folder in ("a", "b", "x/c", "y/c"):
+        for s in range(2):
+            write_trial(make_trial(s, length=20), tmp_path / folder / f"000{s}-nominal")
+    write_trial(make_trial(5, length=20), tmp_path / "a" / "lone")
+    args = Namespace(skip_bad=False, min_skill_samples=2)
+    names = [t.name for t in load_all([tmp_path / "a", tmp_path / "b", tmp_path / "x", tmp_path / "y"], args)]
+    assert names == ["a/0000-nominal", "a/0001-nominal", "lone", "b/0000-nominal", "b/0001-nominal",
+                     "x/c/0000-nominal", "x/c/0001-nominal", "y/c/0000-nominal", "y/c/0001-nominal"]
+    with pytest.raises(ValueError, match=r"--nominal: trial\(s\) given more than once: .*a[/\\]0001-nominal$"):
+        load_all([tmp_path / "a", tmp_path / "b" / ".." / "a" / "0001-nominal"], args, "--nominal")

@@ -6,6 +6,8 @@ import argparse
 import sys
 import warnings
 from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -177,13 +179,27 @@ def load_all(paths, args, what: str = "DATA", topics=None, nominal: bool = False
                                   topics=topics)
         if nominal:
             trials = nominal_only(trials, what, args.skip_bad)
-    names = [t.name for t in trials]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ValueError(f"{what}: trial(s) given more than once: {', '.join(dup)}")
     if not trials:
         raise ValueError(f"{what}: no trials")
-    return trials
+    return unique_names(trials, what)
+
+
+def unique_names(trials, what: str) -> list:
+    """The trials, those that share a name (the 0000-nominal of two `simulate` folders) renamed
+    with their parent folders, as many as tell them apart (`a/0000-nominal`): names key the
+    results. The same folder or bag given twice is an error."""
+    sources = [Path(t.source).resolve() if t.source is not None else None for t in trials]
+    twice = sorted({str(s) for s in sources if s is not None and sources.count(s) > 1})
+    if twice:
+        raise ValueError(f"{what}: trial(s) given more than once: {', '.join(twice)}")
+    names = [t.name for t in trials]
+    for depth in range(1, max((len(s.parts) for s in sources if s is not None), default=0)):
+        shared = {n for n in names if names.count(n) > 1}
+        if not shared:
+            break
+        names = [n if n not in shared or s is None else "/".join(s.parent.parts[-depth:] + (t.name,))
+                 for t, s, n in zip(trials, sources, names)]
+    return [t if t.name == n else replace(t, name=n) for t, n in zip(trials, names)]
 
 
 def nominal_only(trials, what: str, skip_bad: bool) -> list:
