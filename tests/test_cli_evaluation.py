@@ -62,6 +62,12 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
     assert "| shdp-var1-wrench |" in table and "paper: shdp-var2-wrench-pose" in table
     printed = capsys.readouterr()
     assert "overall accuracy" in printed.out and "note: the nominal trials run" not in printed.err
+    assert "trained this library" not in printed.err
+    # a training trial among the nominal ones is named: its score is no held-out figure
+    assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal"),
+                 "--json", str(tmp_path / "own.json")]) == 0
+    assert ("note: --nominal trial(s) n0, n1 trained this library: their scores are not held-out figures"
+            in capsys.readouterr().err)
     # anomalous recordings a quarter as long as the nominal ones: the AUC's length confound is named
     write(make_trial(60, length=40, gain=3.0), tmp_path / "short-anomalous")
     assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),

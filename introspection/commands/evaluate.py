@@ -11,6 +11,7 @@ from introspection.commands.trial_options import add_first_seconds_option, first
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
+from introspection.skills.library import trial_digest
 
 USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
 
@@ -33,7 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     topics = topics_from(args, args.nominal, args.anomalous)
     lib = SkillLibrary.load(args.library)
-    nominal = first_seconds(load_all(args.nominal, args, "--nominal", topics), args)
+    nominal = load_all(args.nominal, args, "--nominal", topics)
+    seen = set(lib.trained_on)
+    trained = [t.name for t in nominal if trial_digest(t) in seen]
+    if trained:
+        print(f"note: --nominal trial(s) {', '.join(trained)} trained this library: their scores are "
+              "not held-out figures", file=sys.stderr)
+    nominal = first_seconds(nominal, args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
     note = length_mismatch(nominal, anomalous)
     if note:
