@@ -105,6 +105,18 @@ def test_pose_longer_and_shorter_are_trimmed_to_common_span(tmp_path):
     assert tr.skills[-1].end == 399
 
 
+@pytest.mark.parametrize("short", ["R_CartPos.dat", "R_Torques.dat"])
+def test_a_signal_file_cut_before_a_skill_start_is_named(tmp_path, short):
+    folder = tmp_path / "success_x" / "cut"
+    _write(folder)                             # 400 rows, the mate skill starts at 1.5 s
+    lines = (folder / short).read_text().splitlines(keepends=True)
+    (folder / short).write_text("".join(lines[:250]))
+    other = "R_Torques.dat" if short == "R_CartPos.dat" else "R_CartPos.dat"
+    with pytest.raises(TrialError, match=rf"{short} \(0 to 1.245 s\): does not reach R_State.dat's time "
+                                         rf"1.5 \(line 4\), which {other} \(0 to 1.995 s\) covers"):
+        read_hiro_trial(folder)
+
+
 def test_state_times_off_the_grid_map_to_nearest_sample(tmp_path):
     _write(tmp_path / "success_x" / "a", state="0.0\n0.50249\n1.0026\n1.4974\n")
     tr = read_hiro_trial(tmp_path / "success_x" / "a")
