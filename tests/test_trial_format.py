@@ -191,6 +191,15 @@ def test_read_trial_missing_field_and_bad_csv(tmp_path):
         read_trial(tmp_path / "c")
 
 
+def test_a_signal_file_that_ends_before_the_skills_is_named(tmp_path):
+    _record(tmp_path / "cut")
+    csv = tmp_path / "cut" / "signals.csv"
+    csv.write_text("".join(csv.read_text().splitlines(keepends=True)[:151]))   # header and 150 rows
+    with pytest.raises(TrialError, match=r"signals.csv has 150 samples but trial.json's skills\[2\] "
+                                         r"\(insert\) runs to 250: the file ends early"):
+        read_trial(tmp_path / "cut")
+
+
 def test_load_trials_tree_sorted_and_skip_bad(tmp_path):
     for name in ("t3", "t1", "t2"):
         _record(tmp_path / "ds" / "group" / name)

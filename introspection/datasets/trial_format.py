@@ -318,6 +318,11 @@ def read_trial(path) -> Trial:
         elif isinstance(end, bool) or not isinstance(end, int):
             raise TrialError(f"{where}: field 'end' must be an integer, got {end!r}")
         skills.append(Segment(name, start, end))
+    past = [(i, s) for i, s in enumerate(skills) if max(s.start, s.end) > n]
+    if past:
+        i, s = past[-1]
+        raise TrialError(f"{folder / SIGNALS_CSV} has {n} samples but {TRIAL_JSON}'s skills[{i}] ({s.name}) "
+                         f"runs to {max(s.start, s.end)}: the file ends early (or the skill's indices are wrong)")
 
     extra = {c: data[:, j].copy() for j, c in enumerate(header) if j >= len(BASE_COLUMNS)}
     trial = Trial(name=folder.name, rate_hz=rate, t=data[:, 0].copy(), wrench=data[:, 1:7].copy(),
