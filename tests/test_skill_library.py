@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from introspection import Introspector, SkillLibrary, TrainingSettings
+from introspection.datasets import Segment
 from introspection.evaluation.metrics import capped_evidence, identify
 
 from skill_trials import SKILLS, make_trial
@@ -284,6 +285,19 @@ def test_training_input_errors(trials):
     no_pose.pose[:] = np.nan
     with pytest.raises(ValueError, match="needs it"):
         SkillLibrary.train([no_pose], "shdp-var1-wrench-pose", SETTINGS)
+    unlabelled = [dataclasses.replace(t, skills=[]) for t in trials[:2]]
+    with pytest.raises(ValueError, match=r"no trial has labelled skills to train on \(no skill segments in synthetic-0, synthetic-1\)"):
+        SkillLibrary.train(unlabelled, "shdp-var1-wrench", SETTINGS)
+    one_sample_align = [dataclasses.replace(t, skills=[Segment("approach", 0, 150), Segment("align", 150, 151),
+                                                       Segment("insert", 151, 300)]) for t in trials[:2]]
+    with pytest.raises(ValueError, match=r"skill\(s\) align in the training trials: a segment needs \d+ "
+                                         r"samples, the longest has 1; .*--min-skill-samples N"):
+        SkillLibrary.train(one_sample_align, "shdp-var1-wrench", SETTINGS)
+    no_wrench = dataclasses.replace(trials[1], wrench=trials[1].wrench.copy())
+    no_wrench.wrench[no_wrench.segment("align")] = np.nan
+    with pytest.raises(ValueError, match=r"trial 'synthetic-1': skill 'align' \(samples \d+ to \d+\) has 0 "
+                                         "model frames with a finite wrench"):
+        SkillLibrary.train([trials[0], no_wrench], "shdp-var1-wrench", SETTINGS)
 
 
 def test_expected_spread_is_at_least_the_noise_of_the_frames(library):

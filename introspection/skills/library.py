@@ -157,7 +157,12 @@ class SkillLibrary:
                                      f"{self.config.name} needs it")
                 x = raw_features(trial.wrench[sl], pose, self.rate_hz, self.q, self.config.with_pose,
                                  self.settings.relative_pose)
-                out.append(x[np.isfinite(x).all(axis=1)])
+                rows = x[np.isfinite(x).all(axis=1)]
+                if len(rows) < self.config.lag + 2:
+                    raise ValueError(f"trial {trial.name!r}: skill {seg.name!r} (samples {seg.start} to {seg.end}) "
+                                     f"has {len(rows)} model frames with a finite wrench, a model needs "
+                                     f"{self.config.lag + 2}: its wrench is missing (NaN); leave the trial out")
+                out.append(rows)
                 if owners is not None:
                     owners.append(index)
         return out
@@ -201,13 +206,20 @@ class SkillLibrary:
         # a recovery recorded in a training trial is the executor's state, not a skill to model
         names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills
                                              if s.name != RECOVERY_SEGMENT))
+        if not names:
+            raise ValueError("no trial has labelled skills to train on (no skill segments in "
+                             f"{', '.join(t.name for t in trials)})")
         lib = cls(cfg, settings, Standardizer(np.zeros(1), np.ones(1)), _rate(trials),
                   conditions=recording_conditions(trials), trained_on=[trial_digest(t) for t in trials])
         owners = {name: [] for name in names}
         raw = {name: lib.raw_segments(trials, name, owners[name]) for name in names}
         empty = [name for name, segs in raw.items() if not segs]
         if empty:
-            raise ValueError(f"no usable segment of skill(s) {', '.join(empty)} in the training trials")
+            need = lib.q * (cfg.lag + 2)
+            longest = max((len(s) for t in trials for s in t.skills if s.name in empty), default=0)
+            raise ValueError(f"no usable segment of skill(s) {', '.join(empty)} in the training trials: a "
+                             f"segment needs {need} samples, the longest has {longest}; leave such skills out "
+                             "(--skills, or --min-skill-samples N drops those shorter than N samples)")
         every = [y for segs in raw.values() for y in segs]
         lib.standardizer = Standardizer.fit(every)
         lib.noise_floor = settings.noise_floor * feature_noise(every) / lib.standardizer.std
