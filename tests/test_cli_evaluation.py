@@ -62,6 +62,12 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
     assert "| shdp-var1-wrench |" in table and "paper: shdp-var2-wrench-pose" in table
     printed = capsys.readouterr()
     assert "overall accuracy" in printed.out and "note: the nominal trials run" not in printed.err
+    assert "trained this library" not in printed.err
+    # a training trial among the nominal ones is named: its score is no held-out figure
+    assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal"),
+                 "--json", str(tmp_path / "own.json")]) == 0
+    assert ("note: --nominal trial(s) n0, n1 trained this library: their scores are not held-out figures"
+            in capsys.readouterr().err)
     # anomalous recordings a quarter as long as the nominal ones: the AUC's length confound is named
     write(make_trial(60, length=40, gain=3.0), tmp_path / "short-anomalous")
     assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
@@ -137,3 +143,42 @@ def test_the_length_note_follows_the_lengths_as_scored():
     assert length_mismatch(short, long) is not None                  # either side the longer
     assert length_mismatch(long, short, first_seconds=1.5) is None   # both cut to the same 1.5 s
     assert length_mismatch(long, long) is None and length_mismatch(long, []) is None
+
+
+def test_the_nominal_side_refuses_failed_aborted_and_labelled_trials(data, tmp_path, capsys):
+    from dataclasses import replace
+
+    from introspection.commands.trial_options import nominal_only
+    from introspection.datasets import write_trial
+    odd = [replace(make_trial(20, length=150), name="failed", outcome="failure"),
+           replace(make_trial(21, length=150), name="aborted", outcome="aborted"),
+           replace(make_trial(22, length=150), name="jammed", anomaly={"kind": "wedged", "onset_s": 1.0})]
+    for t in odd:
+        write_trial(t, tmp_path / "mixed" / t.name)
+    for argv in (["train", str(data / "nominal"), str(tmp_path / "mixed"), "--out", str(tmp_path / "l")],
+                 ["crossval", str(data / "nominal"), str(tmp_path / "mixed"), "--folds", "2",
+                  "--configs", "shdp-var1-wrench", "--json", str(tmp_path / "cv.json")]):
+        err = _error(capsys, argv)
+        assert ("trial(s) aborted (outcome aborted), failed (outcome failure), jammed (labelled anomalous: "
+                "wedged) are not nominal") in err and "--skip-bad" in err
+    assert not (tmp_path / "l").exists()
+    nominal = make_trial(23, length=150)
+    with pytest.warns(UserWarning, match="left out trial.*failed.*not nominal"):
+        assert nominal_only([nominal, *odd], "DATA", skip_bad=True) == [nominal]
+
+
+def test_distinct_trials_that_share_a_name_are_told_apart_by_their_folders(tmp_path):
+    from argparse import Namespace
+
+    from introspection.commands.trial_options import load_all
+    from introspection.datasets import write_trial
+    for folder in ("a", "b", "x/c", "y/c"):
+        for s in range(2):
+            write_trial(make_trial(s, length=20), tmp_path / folder / f"000{s}-nominal")
+    write_trial(make_trial(5, length=20), tmp_path / "a" / "lone")
+    args = Namespace(skip_bad=False, min_skill_samples=2)
+    names = [t.name for t in load_all([tmp_path / "a", tmp_path / "b", tmp_path / "x", tmp_path / "y"], args)]
+    assert names == ["a/0000-nominal", "a/0001-nominal", "lone", "b/0000-nominal", "b/0001-nominal",
+                     "x/c/0000-nominal", "x/c/0001-nominal", "y/c/0000-nominal", "y/c/0001-nominal"]
+    with pytest.raises(ValueError, match=r"--nominal: trial\(s\) given more than once: .*a[/\\]0001-nominal$"):
+        load_all([tmp_path / "a", tmp_path / "b" / ".." / "a" / "0001-nominal"], args, "--nominal")

@@ -6,6 +6,8 @@ import argparse
 import sys
 import warnings
 from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -18,7 +20,8 @@ def add_data_options(parser: argparse.ArgumentParser) -> None:
                         help="drop skills shorter than N samples from every trial (HIRO's one-sample "
                              "align from S-22 on); default 2")
     parser.add_argument("--skip-bad", action="store_true",
-                        help="leave out trials that cannot be read, with a warning, instead of stopping")
+                        help="leave out trials that cannot be read (and nominal DATA that are not nominal: "
+                             "failed, aborted or labelled anomalous), with a warning, instead of stopping")
     parser.add_argument("--skills", help="comma-separated skills to model (default: every skill of the "
                                          "training trials)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -165,19 +168,48 @@ def warnings_on_stderr():
         print(f"warning: {w.message}", file=sys.stderr)
 
 
-def load_all(paths, args, what: str = "DATA", topics=None) -> list:
+def load_all(paths, args, what: str = "DATA", topics=None, nominal: bool = False) -> list:
     """The trials under every path, in the order given (a ROS bag read with `topics`, see
-    `bag_options.topics_from`); unreadable trials stop the command or, with --skip-bad, are
-    reported on stderr and left out."""
+    `bag_options.topics_from`); unreadable trials, and with `nominal` trials that are not nominal
+    (`Trial.not_nominal`), stop the command or, with --skip-bad, are reported on stderr and left out."""
     trials = []
     with warnings_on_stderr():
         for path in paths:
             trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples,
                                   topics=topics)
-    names = [t.name for t in trials]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ValueError(f"{what}: trial(s) given more than once: {', '.join(dup)}")
+        if nominal:
+            trials = nominal_only(trials, what, args.skip_bad)
     if not trials:
         raise ValueError(f"{what}: no trials")
-    return trials
+    return unique_names(trials, what)
+
+
+def unique_names(trials, what: str) -> list:
+    """The trials, those that share a name (the 0000-nominal of two `simulate` folders) renamed
+    with their parent folders, as many as tell them apart (`a/0000-nominal`): names key the
+    results. The same folder or bag given twice is an error."""
+    sources = [Path(t.source).resolve() if t.source is not None else None for t in trials]
+    twice = sorted({str(s) for s in sources if s is not None and sources.count(s) > 1})
+    if twice:
+        raise ValueError(f"{what}: trial(s) given more than once: {', '.join(twice)}")
+    names = [t.name for t in trials]
+    for depth in range(1, max((len(s.parts) for s in sources if s is not None), default=0)):
+        shared = {n for n in names if names.count(n) > 1}
+        if not shared:
+            break
+        names = [n if n not in shared or s is None else "/".join(s.parent.parts[-depth:] + (t.name,))
+                 for t, s, n in zip(trials, sources, names)]
+    return [t if t.name == n else replace(t, name=n) for t, n in zip(trials, names)]
+
+
+def nominal_only(trials, what: str, skip_bad: bool) -> list:
+    """`trials` if all are nominal; otherwise an error naming the others or, with `skip_bad`, the
+    nominal ones and a warning naming the others."""
+    odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+    if not odd:
+        return list(trials)
+    if not skip_bad:
+        raise ValueError(f"{what}: trial(s) {', '.join(odd)} are not nominal: train on nominal recordings "
+                         "(successes without an anomaly label), or --skip-bad leaves these out with a warning")
+    warnings.warn(f"{what}: left out trial(s) {', '.join(odd)}: not nominal", stacklevel=2)
+    return [t for t in trials if not t.not_nominal]
