@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fsm import SnapAssembly
 from introspection.commands.run import load_introspector
 from introspection.commands.sim_trials import run_sim_trial
 
@@ -26,7 +27,8 @@ from introspection.commands.sim_trials import run_sim_trial
 def one_path(args, arm, folder: Path) -> list[dict]:
     rows = []
     for i in range(args.trials):
-        plugins = [load_introspector(args.library, None, 1000.0, args.driver, arm=arm or "sim")] \
+        plugins = [load_introspector(args.library, None, 1000.0, args.driver, arm=arm or "sim",
+                                     task_skills=SnapAssembly().task.skill_names)] \
             if args.library else []
         res, _ = run_sim_trial(None, args.seed + i, 1000.0, out=folder / f"t{i}", plugins=plugins,
                                driver=args.driver, arm=arm)

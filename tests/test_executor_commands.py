@@ -52,8 +52,9 @@ def test_run_user_errors_are_one_line(capsys):
     assert "streams at its own rate" in capsys.readouterr().err
 
 
-def _library_through(tmp_path, rate_hz, drivers):
-    """A small library whose recordings came at `rate_hz` through `drivers`."""
+def _library_through(tmp_path, rate_hz, drivers, skills=None):
+    """A small library (of `skills`, default all four) whose recordings came at `rate_hz` through
+    `drivers`."""
     from introspection import SkillLibrary, TrainingSettings
 
     from skill_trials import make_trial
@@ -63,7 +64,7 @@ def _library_through(tmp_path, rate_hz, drivers):
         t.rate_hz = rate_hz
     settings = TrainingSettings(sweeps=5, folds=2, truncation=4, scoring_samples=1, model_rate_hz=0,
                                 threshold="paper")
-    lib = SkillLibrary.train(trials, "shdp-hmm-wrench", settings, progress=False)
+    lib = SkillLibrary.train(trials, "shdp-hmm-wrench", settings, skills=skills, progress=False)
     lib.conditions = {"rate_hz": rate_hz, "drivers": drivers}
     lib.save(tmp_path / "lib")
     return tmp_path / "lib"
@@ -84,3 +85,13 @@ def test_run_refuses_a_library_of_another_signal_path_before_the_arm_moves(tmp_p
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib2)]) == 2
     err = capsys.readouterr().err
     assert "through sim, this run reads --driver jr3-can" in err and "--driver jr3-can" in err
+
+
+def test_run_refuses_a_library_without_a_skill_of_the_task_before_the_arm_moves(tmp_path, capsys):
+    lib = _library_through(tmp_path, 200.0, ["sim"], skills=["approach", "align", "insert"])
+    record = tmp_path / "rec"
+    assert main(["run", "--driver", "sim", "--library", str(lib), "--record", str(record)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "has no model of mate" in err
+    assert "this run's task (approach, align, insert, mate)" in err
+    assert not record.exists()

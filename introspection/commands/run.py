@@ -89,14 +89,27 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
                          f"{arm} --emulate ...`) and train on them")
 
 
-def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, driver: str,
-                      watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
+def check_skills(library, task_skills, folder: Path) -> None:
+    """Refuse, before the arm moves, a library without a model of a skill the task runs: the
+    introspector could not watch that skill, and the trial would fail when it starts."""
+    missing = [s for s in task_skills if s not in library.skills]
+    if missing:
+        raise ValueError(f"--library {folder} has no model of {', '.join(missing)}: its skills "
+                         f"({', '.join(library.skills)}) do not match this run's task "
+                         f"({', '.join(task_skills)}); train one on nominal trials of this task, every "
+                         "skill kept (`introspect simulate` at its default --protocol 1, then "
+                         "`introspect train` without --skills)")
+
+
+def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, driver: str, *,
+                      task_skills, watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
     library = SkillLibrary.load(folder)
     check_path(library, driver, rate_hz, folder, arm)
+    check_skills(library, task_skills, folder)
     return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,
                                watch_retries=watch_retries)
 
@@ -154,7 +167,8 @@ def run(args) -> int:
     arm_name = args.arm or "sim"
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
-                                         not args.unwatched_retries, arm_name))
+                                         task_skills=kit.task.skill_names,
+                                         watch_retries=not args.unwatched_retries, arm=arm_name))
     if args.mcap and not args.record:
         raise ValueError("--mcap writes into the recording: give --record DIR")
     introspection, telemetry = (plugins[-1] if args.library else None), None
