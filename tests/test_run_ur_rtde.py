@@ -2,6 +2,8 @@
 arm path, and a library refused when trained with another arm path."""
 import argparse
 import json
+import re
+import shlex
 
 import pytest
 
@@ -72,3 +74,32 @@ def test_run_refuses_a_library_trained_with_another_arm_path(tmp_path, capsys):
                  "--library", str(lib)]) == 2
     err = capsys.readouterr().err
     assert "with the arm through sim, this run's arm is ur-rtde" in err and "--arm ur-rtde --emulate" in err
+
+
+def _suggested_simulate(err: str) -> list[str]:
+    """The `introspect simulate ...` command line a refusal suggests, as argv after the command."""
+    command = re.search(r"`introspect simulate ([^`]*)`", err)
+    assert command, err
+    return shlex.split(command.group(1))
+
+
+@pytest.mark.parametrize("trained_arms, argv", [
+    (["ur-rtde"], ["--driver", "jr3-can", "--emulate"]),                 # the run's arm is the world's
+    (["sim"], ["--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate"]),
+    (["sim"], ["--driver", "sim", "--rate", "1000"]),                    # the run's driver is sim
+])
+def test_a_refused_library_suggests_a_simulate_command_that_parses(tmp_path, capsys, trained_arms, argv):
+    from test_executor_commands import _library_through
+
+    from introspection.commands import simulate as simulate_command
+
+    lib = _library_through(tmp_path, 1000.0, ["jr3-can"])
+    doc = json.loads((lib / "library.json").read_text())
+    doc["conditions"]["arms"] = trained_arms
+    (lib / "library.json").write_text(json.dumps(doc))
+    assert main(["run", *argv, "--library", str(lib)]) == 2
+    parser = argparse.ArgumentParser()
+    simulate_command.add_arguments(parser)
+    args = parser.parse_args(_suggested_simulate(capsys.readouterr().err))
+    run_args = parse_run(*argv)
+    assert (args.driver, args.rate, args.arm) == (run_args.driver, 1000.0, run_args.arm)

@@ -28,7 +28,8 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
+from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, open_emulated,
+                                               world_truth)
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.datasets import trial_recorder
 from introspection.telemetry import TelemetryError
@@ -66,6 +67,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                   "verdicts, events) for Foxglove")
 
 
+def simulate_command(driver: str, rate_hz: float, arm: str) -> str | None:
+    """The `introspect simulate` command line that records nominal trials through this run's
+    path, or None where the simulated world cannot (a sensor or arm driver without an emulator,
+    an emulated sensor at another rate than its stream's)."""
+    if driver == "sim" and arm == "sim":
+        return f"introspect simulate --rate {rate_hz:g} --trials 20 --out trials/"
+    if driver not in EMULATED_DRIVERS or rate_hz != EMULATED_RATE_HZ or arm not in ("sim",) + EMULATED_ARMS:
+        return None
+    through_arm = "" if arm == "sim" else f" --arm {arm} --emulate"
+    return f"introspect simulate --driver {driver} --emulate{through_arm} --rate {rate_hz:g} --trials 20 --out trials/"
+
+
 def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "sim") -> None:
     """Refuse, before the arm moves, a library trained through another signal path: the models
     learn the path (rate, sensor driver, its quantisation and timing, the arm's driver and its
@@ -73,9 +86,10 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
     trained = library.conditions
     drivers = [d for d in trained.get("drivers", []) if d != "unknown"]
     arms = [a for a in trained.get("arms", []) if a != "unknown"]
-    how = (f"record nominal trials through this path (`introspect simulate --driver {driver} "
-           f"--rate {rate_hz:g} ...` or `introspect run --driver {driver} ... --record DIR` on the "
-           "robot) and train on them")
+    simulate = simulate_command(driver, rate_hz, arm)
+    how = ("record nominal trials through this path (" + (f"`{simulate}` or " if simulate else "")
+           + "this `introspect run` without --library, with --record DIR, once per trial on the robot) "
+           "and train on them")
     if abs(float(trained.get("rate_hz", library.rate_hz)) - rate_hz) > 1e-9 * rate_hz:
         raise ValueError(f"--library {folder} was trained at {library.rate_hz:g} Hz, this run ticks at "
                          f"{rate_hz:g} Hz: {how}")
@@ -84,9 +98,7 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
                          f"this run reads --driver {driver}: {how}")
     if arms and arm not in arms:
         raise ValueError(f"--library {folder} was trained on recordings with the arm through "
-                         f"{', '.join(arms)}, this run's arm is {arm}: record nominal trials with "
-                         f"this arm (`introspect simulate --driver {driver} --rate {rate_hz:g} --arm "
-                         f"{arm} --emulate ...`) and train on them")
+                         f"{', '.join(arms)}, this run's arm is {arm}: {how}")
 
 
 def check_skills(library, task_skills, folder: Path) -> None:
