@@ -27,9 +27,17 @@ def test_arm_prints_the_robot_program_for_an_offset(capsys):
     (["--jog", "0,1", "--emulate"], "expected three numbers"),
     (["--speed", "50", "--emulate"], "--speed must be"),
     (["--arm", "sim", "--emulate"], "works with --arm ur-rtde"),
+    (["--arm", "sim", "--seconds", "1"], "bench-check it through the RTDE robot emulator"),
     (["--option", "host=127.0.0.1", "--option", "port=1"], "cannot connect"),
 ])
 def test_arm_user_errors_are_one_line_and_exit_2(capsys, argv, message):
     assert main(["arm", *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_arm_help_does_not_offer_the_simulated_arm(capsys):
+    with pytest.raises(SystemExit):
+        main(["arm", "--help"])
+    offered = re.search(r"arm driver \(([^)]*)\)", " ".join(capsys.readouterr().out.split())).group(1)
+    assert "ur-rtde" in offered.split(", ") and "sim" not in offered.split(", ")

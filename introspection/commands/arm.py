@@ -27,7 +27,8 @@ MAX_SPEED_MM_S = 20.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--arm", default="ur-rtde", help=f"arm driver ({', '.join(arm_names())}); default ur-rtde")
+    parser.add_argument("--arm", default="ur-rtde",
+                        help=f"arm driver ({', '.join(bench_arm_names())}); default ur-rtde")
     parser.add_argument("--option", "--arm-option", dest="option", action="append", default=[],
                         metavar="KEY=VALUE", help="driver option, repeatable (e.g. host=192.168.1.10, "
                                                   "register_offset=24, frequency=500)")
@@ -41,6 +42,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ur-rtde: start the RTDE robot emulator on the simulated world's arm first")
     parser.add_argument("--program", action="store_true",
                         help="ur-rtde: print the robot-side URScript program and exit")
+
+
+def bench_arm_names() -> list[str]:
+    """The arm drivers a bench check can drive: not `sim`, whose arm moves only as its world is
+    stepped by a trial (`--emulate` serves it through the RTDE emulator instead)."""
+    return [name for name in arm_names() if name != "sim"]
+
+
+def arm_stats(arm) -> dict:
+    """The driver's counters (received, late, ...), where it keeps any: `Arm` does not require them."""
+    return getattr(arm, "stats", {})
 
 
 def parse_jog(text: str) -> np.ndarray:
@@ -94,10 +106,10 @@ def watch(arm, seconds: float) -> None:
     tty = sys.stdout.isatty()
     refresh = 0.25 if tty else 1.0
     t0 = last = time.monotonic()
-    received = arm.stats.get("received", 0)
+    received = arm_stats(arm).get("received", 0)
     while seconds == 0 or time.monotonic() - t0 < seconds:
         time.sleep(min(refresh, max(seconds - (time.monotonic() - t0), 0.0)) if seconds else refresh)
-        state, stats, now = arm.state(), arm.stats, time.monotonic()
+        state, stats, now = arm.state(), arm_stats(arm), time.monotonic()
         rate = (stats.get("received", 0) - received) / max(now - last, 1e-9)
         received, last = stats.get("received", 0), now
         text = _line(now - t0, rate, state, stats)
@@ -142,6 +154,9 @@ def run(args) -> int:
     delta = parse_jog(args.jog) if args.jog else None
     if args.emulate and args.arm != "ur-rtde":
         raise ValueError(f"--emulate starts the RTDE robot emulator: it works with --arm ur-rtde, not {args.arm!r}")
+    if args.arm == "sim":
+        raise ValueError("--arm sim: the simulated arm moves only inside a trial, as its world is stepped; "
+                         "bench-check it through the RTDE robot emulator: introspect arm --emulate")
     emulator = start_emulator(options) if args.emulate else None
     try:
         arm = open_arm(args.arm, **options)
@@ -154,7 +169,7 @@ def run(args) -> int:
                 moved = 1000 * (reached[:3] - before[:3])
                 print(f"jog {' '.join(f'{1000 * v:g}' for v in delta)} mm: moved "
                       f"{' '.join(f'{v:.2f}' for v in moved)} mm, holding")
-            print(f"{args.arm}: {describe(arm)}; {arm.stats if hasattr(arm, 'stats') else ''}")
+            print(f"{args.arm}: {describe(arm)}; {arm_stats(arm)}")
         finally:
             arm.close()
     finally:
