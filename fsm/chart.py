@@ -85,7 +85,8 @@ def to_dot(task: Task) -> str:
 
 def write_diagram(task: Task, path) -> Path:
     """Write the chart to `path`: `.mmd`/`.md` as Mermaid, `.dot` as DOT, `.png`/`.svg`/`.pdf`
-    rendered by Graphviz's `dot` (raises RuntimeError naming the path where it is not installed)."""
+    rendered by Graphviz's `dot` (where it is not installed: a ValueError, as for bad input, naming
+    the path and the fix)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in (".mmd", ".md", ".mermaid"):
@@ -96,8 +97,9 @@ def write_diagram(task: Task, path) -> Path:
     elif suffix in (".png", ".svg", ".pdf"):
         dot = shutil.which("dot")
         if dot is None:
-            raise RuntimeError(f"cannot render {path}: Graphviz 'dot' is not installed "
-                               "(write a .mmd or .dot file instead)")
+            raise ValueError(f"diagram {path}: rendering {suffix} needs Graphviz's 'dot', which is "
+                             "not installed: install Graphviz, or write a .mmd (Mermaid) or .dot file, "
+                             "which need nothing")
         image = subprocess.run([dot, f"-T{suffix[1:]}"], input=to_dot(task).encode(), check=True,
                                capture_output=True).stdout
         with atomic_write(path, "wb") as fh:

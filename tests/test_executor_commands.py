@@ -52,6 +52,17 @@ def test_run_user_errors_are_one_line(capsys):
     assert "streams at its own rate" in capsys.readouterr().err
 
 
+def test_run_refuses_an_image_diagram_without_graphviz_before_anything_runs(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("fsm.chart.shutil.which", lambda name: None)
+    record = tmp_path / "rec"
+    assert main(["run", "--driver", "sim", "--diagram", str(tmp_path / "chart.svg"),
+                 "--record", str(record)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "chart.svg: rendering .svg needs Graphviz" in err
+    assert "install Graphviz, or write a .mmd" in err
+    assert not record.exists() and not (tmp_path / "chart.svg").exists()
+
+
 def _library_through(tmp_path, rate_hz, drivers, skills=None):
     """A small library (of `skills`, default all four) whose recordings came at `rate_hz` through
     `drivers`."""

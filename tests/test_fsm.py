@@ -199,7 +199,7 @@ def test_diagram_image_needs_graphviz(tmp_path):
     import shutil
     task = floor_task()
     if shutil.which("dot") is None:
-        with pytest.raises(RuntimeError, match="chart.png: Graphviz 'dot' is not installed"):
+        with pytest.raises(ValueError, match="chart.png: rendering .png needs Graphviz's 'dot'"):
             write_diagram(task, tmp_path / "chart.png")
     else:
         out = write_diagram(task, tmp_path / "chart.png")
