@@ -46,8 +46,12 @@ def test_run_user_errors_are_one_line(capsys):
     assert main(["run", "--driver", "jr3-udp"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "needs an arm" in err
-    assert main(["run", "--driver", "sim", "--rate", "-5"]) == 2
-    assert "--rate" in capsys.readouterr().err
+    for rate in ("-5", "0"):
+        assert main(["run", "--driver", "sim", "--rate", rate]) == 2
+        assert "--rate and --max-seconds must be > 0" in capsys.readouterr().err
+    assert main(["run", "--driver", "bogus"]) == 2
+    err = capsys.readouterr().err
+    assert "--driver bogus: unknown sensor driver; known: " in err and "jr3-can" in err
     assert main(["run", "--driver", "jr3-can", "--emulate", "--realtime"]) == 2
     assert "streams at its own rate" in capsys.readouterr().err
 
@@ -61,6 +65,31 @@ def test_run_refuses_an_image_diagram_without_graphviz_before_anything_runs(tmp_
     assert err.count("\n") == 1 and "chart.svg: rendering .svg needs Graphviz" in err
     assert "install Graphviz, or write a .mmd" in err
     assert not record.exists() and not (tmp_path / "chart.svg").exists()
+
+
+def test_simulate_defaults_the_rate_by_driver(tmp_path, capsys, monkeypatch):
+    from introspection.commands import simulate as simulate_command
+
+    rates = []
+    monkeypatch.setattr(simulate_command, "simulate", lambda *args, **kw: rates.append(args[4]) or [])
+    for driver in ("jr3-can", "jr3-udp", "sim"):
+        assert main(["simulate", "--trials", "1", "--driver", driver, "--out", str(tmp_path / driver)]) == 0
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-can", "--rate", "500", "--out", str(tmp_path)]) == 0
+    assert rates == [1000.0, 1000.0, 200.0, 500.0]
+
+
+def test_the_tick_line_of_a_run_without_ticks_names_none():
+    import numpy as np
+
+    from fsm import TrialResult
+    from introspection.commands.run import tick_line
+
+    none = TrialResult("failure", "sensor timeout", "failure", [], [], 0, 0, 0, 0.0, np.zeros(0),
+                       np.zeros(0), 0, 0)
+    assert tick_line(none) == "anomalies 0, recoveries 0, 0 ticks in 0.00 s, no tick timed, overruns 0"
+    some = TrialResult("success", None, "success", [], [], 0, 0, 2, 0.01, np.array([100.0, 300.0]),
+                       np.zeros(2), 0, 0)
+    assert "2 ticks in 0.01 s, tick p50 200 us p99 298 us" in tick_line(some)
 
 
 def _library_through(tmp_path, rate_hz, drivers, skills=None):

@@ -28,8 +28,8 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, open_emulated,
-                                               world_truth)
+from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, default_rate_hz,
+                                               open_emulated, world_truth)
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.datasets import trial_recorder
 from introspection.telemetry import TelemetryError
@@ -164,8 +164,18 @@ def _plain(value):
     return str(value)
 
 
+def tick_line(result) -> str:
+    """The run's counts, with the tick times' percentiles where any tick ran."""
+    ticks = (f"tick p50 {result.tick_percentile_us(50):.0f} us p99 {result.tick_percentile_us(99):.0f} us"
+             if result.ticks else "no tick timed")
+    return (f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
+            f"{result.duration_s:.2f} s, {ticks}, overruns {result.overruns}")
+
+
 def run(args) -> int:
-    rate_hz = args.rate or (200.0 if args.driver == "sim" else 1000.0)
+    if args.driver not in sensor_names():
+        raise ValueError(f"--driver {args.driver}: unknown sensor driver; known: {', '.join(sensor_names())}")
+    rate_hz = default_rate_hz(args.driver) if args.rate is None else args.rate
     if not rate_hz > 0 or not args.max_seconds > 0:
         raise ValueError(f"--rate and --max-seconds must be > 0, got {rate_hz} and {args.max_seconds}")
     if args.realtime and args.driver != "sim":
@@ -211,9 +221,7 @@ def run(args) -> int:
         _write_json(args.json, summary)
     skills = " ".join(name for name, _, _ in result.skills)
     print(f"{result.outcome}: {skills}" + (f" ({result.reason})" if result.reason else ""))
-    print(f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
-          f"{result.duration_s:.2f} s, tick p50 {result.tick_percentile_us(50):.0f} us "
-          f"p99 {result.tick_percentile_us(99):.0f} us, overruns {result.overruns}")
+    print(tick_line(result))
     if probe is not None and probe.info and probe.info["mcap"]:
         print(f"mcap: {probe.info['mcap']} ({probe.info['messages']} messages)")
     return 0 if result.outcome == "success" else 1

@@ -17,6 +17,12 @@ EMULATED_DRIVERS = ("jr3-can", "jr3-udp")
 EMULATED_RATE_HZ = 1000.0   # the emulators stream one sample per millisecond of the world
 
 
+def default_rate_hz(driver: str) -> float:
+    """The control rate when none is given: the lockstep world's 200 Hz with `sim`, else the JR3
+    drivers' 1 kHz (their emulators stream at it; --emulate needs it)."""
+    return 200.0 if driver == "sim" else EMULATED_RATE_HZ
+
+
 def trial_kinds(anomaly: str, n: int) -> list:
     """The anomaly kind of each of `n` trials: all nominal, all one kind, or "mixed": nominal and
     the five kinds in turn."""

@@ -25,8 +25,8 @@ from atomic_io import write_text
 
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, run_sim_trial,
-                                               trial_kinds)
+from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, default_rate_hz,
+                                               run_sim_trial, trial_kinds)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,10 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nominal trials (none), one anomaly kind, or mixed (nominal and each kind in turn)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (trial i uses seed + i)")
     parser.add_argument("--out", type=Path, required=True, help="folder to record the trials into")
-    parser.add_argument("--rate", type=float, default=200.0, help="control and recording rate [Hz]")
+    parser.add_argument("--rate", type=float,
+                        help="control and recording rate [Hz] (default: 200 with --driver sim, 1000 with "
+                             "jr3-can / jr3-udp, their emulators' stream)")
     parser.add_argument("--driver", default="sim", choices=("sim",) + EMULATED_DRIVERS,
                         help="sensor path: the simulated sensor in lockstep (sim) or a driver reading "
-                             "its protocol emulator (1 kHz: --rate 1000)")
+                             "its protocol emulator (at 1 kHz)")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="sensor driver option, repeatable (e.g. counts_per_force=1000000)")
     add_emulate_option(parser, "the sensor driver reads its protocol emulator (always so here)")
@@ -89,7 +91,8 @@ def run(args) -> int:
     if args.emulate and args.driver == "sim":
         raise ValueError("--emulate: the lockstep simulated sensor (--driver sim) has no emulator; "
                          "choose --driver jr3-can or jr3-udp")
-    rows = simulate(args.trials, args.anomaly, args.seed, args.out, args.rate,
+    rate_hz = default_rate_hz(args.driver) if args.rate is None else args.rate
+    rows = simulate(args.trials, args.anomaly, args.seed, args.out, rate_hz,
                     detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
                     protocol=args.protocol, driver=args.driver,
                     driver_options=dict(parse_option(t) for t in args.option),
