@@ -18,8 +18,11 @@ def tiny_demo(tmp_path, monkeypatch, *options) -> tuple:
     return out, json.loads(js.read_text())
 
 
-def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch):
+def test_tiny_demo_writes_the_summary_and_plots(tmp_path, monkeypatch, capsys):
     out, summary = tiny_demo(tmp_path, monkeypatch, "--holdout-kind", "slip")
+    printed = capsys.readouterr().out   # --quiet: no step messages, the summary all the same
+    assert "recording 3 nominal trials" not in printed
+    assert "nominal trials: 1/1 completed" in printed and f"recordings, library and plots in {out}" in printed
     assert summary["settings"]["kinds_from"] == "learned" and summary["settings"]["holdout_kind"] == "slip"
     # 3 calibration trials, the largest as threshold: 9 libraries in 10 flag less than 1 - 0.1^(1/3)
     assert summary["settings"]["calibration_trials"] == 3 and summary["settings"]["calibration_source"] == "inner folds"

@@ -120,7 +120,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "and stop safe")
     parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
     add_scheduler_option(parser)
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars or step messages (the summary is printed)")
     add_telemetry_options(parser, "also write trial.mcap into each test run's recording folder")
 
 
@@ -375,9 +376,8 @@ def run(args) -> int:
                            "holdout_kind": args.holdout_kind, "seed": args.seed,
                            "resolution": args.resolution, **plan.__dict__, "calibration": calibration}
     plots = write_plots(out / "plots", library, rows, segments, out / "runs")
-    if not args.quiet:
-        print_summary(summary)
-        print(f"recordings, library and plots in {out} ({len(plots)} plots); {summary['seconds']:.0f} s")
+    print_summary(summary)
+    print(f"recordings, library and plots in {out} ({len(plots)} plots); {summary['seconds']:.0f} s")
     if args.json:
         write_text(args.json, json.dumps(summary, indent=1, default=float) + "\n")
     return 0
