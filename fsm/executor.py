@@ -158,7 +158,9 @@ class Executor:
             reason = (f"sensor timeout: {exc}" if isinstance(exc, SensorTimeout)
                       else f"driver error: {exc}" if isinstance(exc, DriverError) else str(exc))
         except BaseException as exc:  # KeyboardInterrupt or a bug: stop, record, re-raise
-            self._fail_safe("aborted", f"{type(exc).__name__}: {exc}")
+            reason = f"{type(exc).__name__}: {exc}"
+            self._fail_safe("aborted", reason)
+            self._result("aborted", reason)   # the plugins' trial ends too (e.g. a telemetry file closed)
             raise
         finally:
             if gc_was_enabled:

@@ -59,17 +59,18 @@ def main(argv: list[str] | None = None) -> int:
             top.error(f"unknown command {name!r} (choose from {', '.join(COMMANDS)})")
         top.print_help()
         return 0 if argv and argv[0] in ("-h", "--help") else 2
-    module = importlib.import_module(COMMANDS[name][0])
-    parser = argparse.ArgumentParser(prog=f"introspect {name}", description=COMMANDS[name][1])
-    module.add_arguments(parser)
-    rest = argv[argv.index(name) + 1:]
-    args = parser.parse_args(rest)
-    user_errors = (ValueError, OSError) + tuple(getattr(module, "USER_ERRORS", ()))
-    try:
-        return int(module.run(args) or 0)
-    except user_errors as exc:
-        print(f"introspect {name}: error: {exc}", file=sys.stderr)
-        return 2
+    try:   # a Ctrl-C while the command's libraries load is one line too
+        module = importlib.import_module(COMMANDS[name][0])
+        parser = argparse.ArgumentParser(prog=f"introspect {name}", description=COMMANDS[name][1])
+        module.add_arguments(parser)
+        rest = argv[argv.index(name) + 1:]
+        args = parser.parse_args(rest)
+        user_errors = (ValueError, OSError) + tuple(getattr(module, "USER_ERRORS", ()))
+        try:
+            return int(module.run(args) or 0)
+        except user_errors as exc:
+            print(f"introspect {name}: error: {exc}", file=sys.stderr)
+            return 2
     except KeyboardInterrupt:
         print(f"introspect {name}: interrupted", file=sys.stderr)
         return 130

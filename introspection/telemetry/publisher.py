@@ -49,6 +49,18 @@ class Telemetry:
         if live_port is not None and not (isinstance(live_port, int) and 0 <= live_port <= 65535):
             raise ValueError(f"live port must be 0..65535, got {live_port!r}")
         self._shm = ring.create(capacity)
+        self._conn = self._proc = None
+        try:
+            self._start(live_port, live_host, capacity)
+        except BaseException:   # a failed start or a Ctrl-C meanwhile: no worker, no block left behind
+            if self._proc is not None and self._proc.poll() is None:
+                self._proc.kill()
+            self._release()     # before the wait, which a second Ctrl-C may interrupt
+            if self._proc is not None:
+                self._proc.wait()
+            raise
+
+    def _start(self, live_port, live_host: str, capacity: int) -> None:
         self._rows, self._count = ring.views(self._shm, capacity)
         self._count[0] = 0
         self._cap = capacity
@@ -61,15 +73,16 @@ class Telemetry:
         # the worker imports this package from where the caller found it
         root = str(Path(__file__).resolve().parents[2])
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
+        # its own session: a Ctrl-C at the terminal reaches the control process only, which ends
+        # the trial (its MCAP file closed) and then the worker
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "introspection.telemetry.worker", self._shm.name, str(capacity),
              str(theirs.fileno()), live_host, port], pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL,
-            env=env)
+            env=env, start_new_session=True)
         theirs.close()
         reply = self._reply(START_TIMEOUT_S, "start")
         if reply[0] == "error":
             self._reap()
-            self._release()
             where = f"live server on {live_host}:{live_port}" if live_port is not None else "telemetry"
             raise TelemetryError(f"{where}: {reply[1]}")
         self.port = reply[1]
@@ -159,19 +172,22 @@ class Telemetry:
         return self._reply(END_TIMEOUT_S, "status")[1]
 
     def close(self) -> None:
-        if self._proc.poll() is None:
-            try:
-                self._send("stop")
-                self._proc.wait(10)
-            except (OSError, subprocess.TimeoutExpired):
-                self._proc.kill()
-                self._proc.wait(5)
-        self._release()
+        try:
+            if self._proc.poll() is None:
+                try:
+                    self._send("stop")
+                    self._proc.wait(10)
+                except (OSError, subprocess.TimeoutExpired):
+                    self._proc.kill()
+                    self._proc.wait(5)
+        finally:   # a Ctrl-C in the wait leaves no block behind (the worker ends on the closed pipe)
+            self._release()
 
     def _release(self) -> None:
-        self._conn.close()
+        if self._conn is not None:
+            self._conn.close()
         if self._shm is not None:
-            del self._rows, self._count
+            self._rows = self._count = None   # no view may hold the block as it closes
             self._shm.close()
             self._shm.unlink()
             self._shm = None

@@ -1,0 +1,69 @@
+"""Ctrl-C: the trial recorded as aborted with its MCAP file kept, the telemetry worker out of the
+terminal's reach, nothing left in shared memory, and one line from `introspect` at any point."""
+import os
+import subprocess
+import sys
+from multiprocessing import shared_memory
+
+import pytest
+
+from fsm import Plugin
+from introspection import cli
+from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.telemetry_options import with_telemetry
+from introspection.datasets import read_trial
+from introspection.telemetry import Telemetry, publisher, ring
+
+from telemetry_stubs import read_mcap
+
+
+class CtrlC(Plugin):
+    def __init__(self, at: int):
+        self.at, self.ticks = at, 0
+
+    def on_tick(self, obs):
+        self.ticks += 1
+        if self.ticks == self.at:
+            raise KeyboardInterrupt
+
+
+def test_an_interrupted_trial_keeps_its_mcap_file_marked_aborted(tmp_path):
+    with Telemetry() as tel:
+        plugins, _ = with_telemetry(tel, [CtrlC(at=60)], record=tmp_path / "t", mcap=True)
+        with pytest.raises(KeyboardInterrupt):
+            run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+        assert os.getpgid(tel._proc.pid) != os.getpgid(0)   # a terminal's Ctrl-C does not reach it
+    trial = read_trial(tmp_path / "t")
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    assert trial.outcome == "aborted" and len(msgs["/wrench"]) == len(trial)
+    end = msgs["/events"][-1][1]
+    assert end["event"] == "trial_end" and end["outcome"] == "aborted" and "KeyboardInterrupt" in end["reason"]
+
+
+def test_a_telemetry_interrupted_while_starting_leaves_no_shared_memory(monkeypatch):
+    created = []
+    create = ring.create
+    monkeypatch.setattr(ring, "create", lambda *a: created.append(create(*a)) or created[-1])
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(publisher.Telemetry, "_compile", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        Telemetry()
+    with pytest.raises(FileNotFoundError):
+        shared_memory.SharedMemory(name=created[0].name)
+
+
+def test_ctrl_c_while_a_command_loads_is_one_line(capsys, monkeypatch):
+    def interrupted(name):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli.importlib, "import_module", interrupted)
+    assert cli.main(["run", "--driver", "sim"]) == 130
+    assert capsys.readouterr().err == "introspect run: interrupted\n"
+
+
+def test_the_command_line_starts_without_the_models_libraries():
+    # what loads before main() runs is out of reach of its Ctrl-C handling: keep it small
+    code = "import sys, introspection.cli; print(sorted(m for m in ('scipy', 'numpy', 'numba') if m in sys.modules))"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip() == "[]"
