@@ -46,14 +46,55 @@ def test_run_user_errors_are_one_line(capsys):
     assert main(["run", "--driver", "jr3-udp"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "needs an arm" in err
-    assert main(["run", "--driver", "sim", "--rate", "-5"]) == 2
-    assert "--rate" in capsys.readouterr().err
+    for rate in ("-5", "0"):
+        assert main(["run", "--driver", "sim", "--rate", rate]) == 2
+        assert "--rate and --max-seconds must be > 0" in capsys.readouterr().err
+    assert main(["run", "--driver", "bogus"]) == 2
+    err = capsys.readouterr().err
+    assert "--driver bogus: unknown sensor driver; known: " in err and "jr3-can" in err
     assert main(["run", "--driver", "jr3-can", "--emulate", "--realtime"]) == 2
     assert "streams at its own rate" in capsys.readouterr().err
 
 
-def _library_through(tmp_path, rate_hz, drivers):
-    """A small library whose recordings came at `rate_hz` through `drivers`."""
+def test_run_refuses_an_image_diagram_without_graphviz_before_anything_runs(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("fsm.chart.shutil.which", lambda name: None)
+    record = tmp_path / "rec"
+    assert main(["run", "--driver", "sim", "--diagram", str(tmp_path / "chart.svg"),
+                 "--record", str(record)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "chart.svg: rendering .svg needs Graphviz" in err
+    assert "install Graphviz, or write a .mmd" in err
+    assert not record.exists() and not (tmp_path / "chart.svg").exists()
+
+
+def test_simulate_defaults_the_rate_by_driver(tmp_path, capsys, monkeypatch):
+    from introspection.commands import simulate as simulate_command
+
+    rates = []
+    monkeypatch.setattr(simulate_command, "simulate", lambda *args, **kw: rates.append(args[4]) or [])
+    for driver in ("jr3-can", "jr3-udp", "sim"):
+        assert main(["simulate", "--trials", "1", "--driver", driver, "--out", str(tmp_path / driver)]) == 0
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-can", "--rate", "500", "--out", str(tmp_path)]) == 0
+    assert rates == [1000.0, 1000.0, 200.0, 500.0]
+
+
+def test_the_tick_line_of_a_run_without_ticks_names_none():
+    import numpy as np
+
+    from fsm import TrialResult
+    from introspection.commands.run import tick_line
+
+    none = TrialResult("failure", "sensor timeout", "failure", [], [], 0, 0, 0, 0.0, np.zeros(0),
+                       np.zeros(0), 0, 0)
+    assert tick_line(none) == "anomalies 0, recoveries 0, 0 ticks in 0.00 s, no tick timed, overruns 0"
+    some = TrialResult("success", None, "success", [], [], 0, 0, 2, 0.01, np.array([100.0, 300.0]),
+                       np.zeros(2), 0, 0)
+    assert "2 ticks in 0.01 s, tick p50 200 us p99 298 us" in tick_line(some)
+
+
+def _library_through(tmp_path, rate_hz, drivers, skills=None):
+    """A small library (of `skills`, default all four) whose recordings came at `rate_hz` through
+    `drivers`."""
     from introspection import SkillLibrary, TrainingSettings
 
     from skill_trials import make_trial
@@ -63,7 +104,7 @@ def _library_through(tmp_path, rate_hz, drivers):
         t.rate_hz = rate_hz
     settings = TrainingSettings(sweeps=5, folds=2, truncation=4, scoring_samples=1, model_rate_hz=0,
                                 threshold="paper")
-    lib = SkillLibrary.train(trials, "shdp-hmm-wrench", settings, progress=False)
+    lib = SkillLibrary.train(trials, "shdp-hmm-wrench", settings, skills=skills, progress=False)
     lib.conditions = {"rate_hz": rate_hz, "drivers": drivers}
     lib.save(tmp_path / "lib")
     return tmp_path / "lib"
@@ -84,3 +125,13 @@ def test_run_refuses_a_library_of_another_signal_path_before_the_arm_moves(tmp_p
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib2)]) == 2
     err = capsys.readouterr().err
     assert "through sim, this run reads --driver jr3-can" in err and "--driver jr3-can" in err
+
+
+def test_run_refuses_a_library_without_a_skill_of_the_task_before_the_arm_moves(tmp_path, capsys):
+    lib = _library_through(tmp_path, 200.0, ["sim"], skills=["approach", "align", "insert"])
+    record = tmp_path / "rec"
+    assert main(["run", "--driver", "sim", "--library", str(lib), "--record", str(record)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "has no model of mate" in err
+    assert "this run's task (approach, align, insert, mate)" in err
+    assert not record.exists()

@@ -28,7 +28,8 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
+from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, default_rate_hz,
+                                               open_emulated, world_truth)
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.datasets import trial_recorder
 from introspection.telemetry import TelemetryError
@@ -66,6 +67,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                   "verdicts, events) for Foxglove")
 
 
+def simulate_command(driver: str, rate_hz: float, arm: str) -> str | None:
+    """The `introspect simulate` command line that records nominal trials through this run's
+    path, or None where the simulated world cannot (a sensor or arm driver without an emulator,
+    an emulated sensor at another rate than its stream's)."""
+    if driver == "sim" and arm == "sim":
+        return f"introspect simulate --rate {rate_hz:g} --trials 20 --out trials/"
+    if driver not in EMULATED_DRIVERS or rate_hz != EMULATED_RATE_HZ or arm not in ("sim",) + EMULATED_ARMS:
+        return None
+    through_arm = "" if arm == "sim" else f" --arm {arm} --emulate"
+    return f"introspect simulate --driver {driver} --emulate{through_arm} --rate {rate_hz:g} --trials 20 --out trials/"
+
+
 def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "sim") -> None:
     """Refuse, before the arm moves, a library trained through another signal path: the models
     learn the path (rate, sensor driver, its quantisation and timing, the arm's driver and its
@@ -73,9 +86,10 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
     trained = library.conditions
     drivers = [d for d in trained.get("drivers", []) if d != "unknown"]
     arms = [a for a in trained.get("arms", []) if a != "unknown"]
-    how = (f"record nominal trials through this path (`introspect simulate --driver {driver} "
-           f"--rate {rate_hz:g} ...` or `introspect run --driver {driver} ... --record DIR` on the "
-           "robot) and train on them")
+    simulate = simulate_command(driver, rate_hz, arm)
+    how = ("record nominal trials through this path (" + (f"`{simulate}` or " if simulate else "")
+           + "this `introspect run` without --library, with --record DIR, once per trial on the robot) "
+           "and train on them")
     if abs(float(trained.get("rate_hz", library.rate_hz)) - rate_hz) > 1e-9 * rate_hz:
         raise ValueError(f"--library {folder} was trained at {library.rate_hz:g} Hz, this run ticks at "
                          f"{rate_hz:g} Hz: {how}")
@@ -84,19 +98,30 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
                          f"this run reads --driver {driver}: {how}")
     if arms and arm not in arms:
         raise ValueError(f"--library {folder} was trained on recordings with the arm through "
-                         f"{', '.join(arms)}, this run's arm is {arm}: record nominal trials with "
-                         f"this arm (`introspect simulate --driver {driver} --rate {rate_hz:g} --arm "
-                         f"{arm} --emulate ...`) and train on them")
+                         f"{', '.join(arms)}, this run's arm is {arm}: {how}")
 
 
-def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, driver: str,
-                      watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
+def check_skills(library, task_skills, folder: Path) -> None:
+    """Refuse, before the arm moves, a library without a model of a skill the task runs: the
+    introspector could not watch that skill, and the trial would fail when it starts."""
+    missing = [s for s in task_skills if s not in library.skills]
+    if missing:
+        raise ValueError(f"--library {folder} has no model of {', '.join(missing)}: its skills "
+                         f"({', '.join(library.skills)}) do not match this run's task "
+                         f"({', '.join(task_skills)}); train one on nominal trials of this task, every "
+                         "skill kept (`introspect simulate` at its default --protocol 1, then "
+                         "`introspect train` without --skills)")
+
+
+def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, driver: str, *,
+                      task_skills, watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
     library = SkillLibrary.load(folder)
     check_path(library, driver, rate_hz, folder, arm)
+    check_skills(library, task_skills, folder)
     return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,
                                watch_retries=watch_retries)
 
@@ -139,8 +164,18 @@ def _plain(value):
     return str(value)
 
 
+def tick_line(result) -> str:
+    """The run's counts, with the tick times' percentiles where any tick ran."""
+    ticks = (f"tick p50 {result.tick_percentile_us(50):.0f} us p99 {result.tick_percentile_us(99):.0f} us"
+             if result.ticks else "no tick timed")
+    return (f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
+            f"{result.duration_s:.2f} s, {ticks}, overruns {result.overruns}")
+
+
 def run(args) -> int:
-    rate_hz = args.rate or (200.0 if args.driver == "sim" else 1000.0)
+    if args.driver not in sensor_names():
+        raise ValueError(f"--driver {args.driver}: unknown sensor driver; known: {', '.join(sensor_names())}")
+    rate_hz = default_rate_hz(args.driver) if args.rate is None else args.rate
     if not rate_hz > 0 or not args.max_seconds > 0:
         raise ValueError(f"--rate and --max-seconds must be > 0, got {rate_hz} and {args.max_seconds}")
     if args.realtime and args.driver != "sim":
@@ -154,7 +189,8 @@ def run(args) -> int:
     arm_name = args.arm or "sim"
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
-                                         not args.unwatched_retries, arm_name))
+                                         task_skills=kit.task.skill_names,
+                                         watch_retries=not args.unwatched_retries, arm=arm_name))
     if args.mcap and not args.record:
         raise ValueError("--mcap writes into the recording: give --record DIR")
     introspection, telemetry = (plugins[-1] if args.library else None), None
@@ -185,9 +221,7 @@ def run(args) -> int:
         _write_json(args.json, summary)
     skills = " ".join(name for name, _, _ in result.skills)
     print(f"{result.outcome}: {skills}" + (f" ({result.reason})" if result.reason else ""))
-    print(f"anomalies {result.anomalies}, recoveries {result.recoveries}, {result.ticks} ticks in "
-          f"{result.duration_s:.2f} s, tick p50 {result.tick_percentile_us(50):.0f} us "
-          f"p99 {result.tick_percentile_us(99):.0f} us, overruns {result.overruns}")
+    print(tick_line(result))
     if probe is not None and probe.info and probe.info["mcap"]:
         print(f"mcap: {probe.info['mcap']} ({probe.info['messages']} messages)")
     return 0 if result.outcome == "success" else 1
