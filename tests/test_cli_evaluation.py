@@ -115,6 +115,30 @@ def test_user_errors_are_one_line_and_exit_2(data, tmp_path, capsys):
                                                 str(data / "nominal"), "--json", str(tmp_path / "x.json")])
 
 
+@pytest.mark.parametrize("option, value, words", [
+    ("--inner-folds", "1", "--inner-folds must be a whole number >= 2, not 1"),
+    ("--false-alarm-rate", "1.5", "--false-alarm-rate must lie in (0, 1), not 1.5"),
+    ("--k", "0", "--k must be positive, not 0.0"),
+    ("--consecutive", "0", "--consecutive must be a whole number >= 1, not 0")])
+def test_a_refused_training_setting_is_named_by_its_option(data, tmp_path, capsys, option, value, words):
+    err = _error(capsys, ["train", str(data / "nominal"), "--out", str(tmp_path / "l"), option, value])
+    assert words in err, err
+
+
+@pytest.mark.parametrize("command", [["simulate", "--trials", "1"], ["train", "trials/"], ["synthetic"]])
+def test_a_negative_seed_is_refused_as_the_option(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([*command, "--seed", "-1"])
+    assert exit_.value.code == 2
+    assert "argument --seed: must be a whole number >= 0, not '-1'" in capsys.readouterr().err
+
+
+def test_crossval_help_names_no_calibration_trials(capsys):
+    with pytest.raises(SystemExit):
+        main(["crossval", "--help"])
+    assert "--calibration" not in capsys.readouterr().out
+
+
 def test_a_broken_trial_is_named_or_skipped_with_a_warning(data, tmp_path, capsys):
     broken = tmp_path / "set" / "broken"
     write(make_trial(9, length=150), broken)

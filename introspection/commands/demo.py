@@ -40,9 +40,10 @@ from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands import demo_kinds
 from introspection.commands.sim_trials import run_sim_trial
+from introspection.commands.seed_option import seed
 from introspection.commands.telemetry_options import (add_telemetry_options, check_telemetry_options,
                                                      open_telemetry, with_telemetry)
-from introspection.commands.trial_options import add_scheduler_option, warnings_on_stderr
+from introspection.commands.trial_options import add_scheduler_option, options_named, warnings_on_stderr
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -97,7 +98,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default demo-output/run-DATE-TIME)")
     parser.add_argument("--json", type=Path, metavar="OUT", help="write the summary as JSON")
     parser.add_argument("--config", default="shdp-var2-wrench-pose", help="model configuration")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=seed, default=0,
                         help="seeds the chains and the worlds: each seed draws its own training, labelled "
                              "and test trials, disjoint from every other seed's (default 0)")
     parser.add_argument("--consecutive", type=int, default=3,
@@ -324,9 +325,10 @@ def run(args) -> int:
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
     # bad settings are refused before any trial is recorded
-    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
-                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
-                                resolution=args.resolution, frame_evidence_cap=plan.evidence_cap)
+    with options_named():
+        settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
+                                    consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
+                                    resolution=args.resolution, frame_evidence_cap=plan.evidence_cap)
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_nominal(out / "train", plan.train, world_seeds(args.seed), _progress(args))

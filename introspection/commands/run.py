@@ -28,6 +28,7 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
+from introspection.commands.seed_option import seed
 from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.datasets import trial_recorder
@@ -47,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_emulate_option(parser, "jr3-can / jr3-udp: stream the simulated world through the protocol emulator")
     parser.add_argument("--anomaly", default="none", choices=("none",) + ANOMALY_KINDS,
                         help="simulated world: the anomaly to inject")
-    parser.add_argument("--seed", type=int, default=0, help="simulated world: seed")
+    parser.add_argument("--seed", type=seed, default=0, help="simulated world: seed")
     parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
     parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
     parser.add_argument("--consecutive", type=int,

@@ -25,6 +25,7 @@ from atomic_io import write_text
 
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
+from introspection.commands.seed_option import seed
 from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, run_sim_trial,
                                                trial_kinds)
 
@@ -33,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, required=True, help="number of trials to record")
     parser.add_argument("--anomaly", default="none", choices=CHOICES,
                         help="nominal trials (none), one anomaly kind, or mixed (nominal and each kind in turn)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first trial (trial i uses seed + i)")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of the first trial (trial i uses seed + i)")
     parser.add_argument("--out", type=Path, required=True, help="folder to record the trials into")
     parser.add_argument("--rate", type=float, default=200.0, help="control and recording rate [Hz]")
     parser.add_argument("--driver", default="sim", choices=("sim",) + EMULATED_DRIVERS,

@@ -9,6 +9,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from introspection import StickyHDPHMM
+from introspection.commands.seed_option import seed
 from introspection.hmm.synthetic import switching_var
 
 
@@ -20,7 +21,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--length", type=int, default=400, help="frames per sequence (default 400)")
     parser.add_argument("--sweeps", type=int, default=300, help="Gibbs sweeps (default 300)")
     parser.add_argument("--truncation", type=int, default=20, help="weak-limit truncation L (default 20)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=seed, default=0)
     parser.add_argument("--json", metavar="OUT", help="also write the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="retrain kinds the library already has")
     parser.add_argument("--config", default="shdp-var2-wrench-pose",
                         help=f"model configuration ({', '.join(CONFIGS)}); default shdp-var2-wrench-pose")
-    add_training_options(parser)
+    add_training_options(parser, calibration_option=True)
     add_data_options(parser)
     add_topic_options(parser)
 

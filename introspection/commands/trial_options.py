@@ -9,8 +9,10 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from introspection.commands.seed_option import seed
 from introspection.datasets import load_trials
 from introspection.skills import TrainingSettings
+from introspection.skills.config import SettingError
 
 
 def add_data_options(parser: argparse.ArgumentParser) -> None:
@@ -24,10 +26,13 @@ def add_data_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def add_training_options(parser: argparse.ArgumentParser) -> None:
+def add_training_options(parser: argparse.ArgumentParser, calibration_option: bool = False) -> None:
+    """The training settings' options; `calibration_option`: the command also takes --calibration trials."""
     d = TrainingSettings()
+    held_out = "on the held-out inner-fold trials, or on the --calibration trials" if calibration_option \
+        else "on the held-out inner-fold trials"
     parser.add_argument("--sweeps", type=int, default=d.sweeps, help=f"Gibbs sweeps per model (default {d.sweeps})")
-    parser.add_argument("--seed", type=int, default=d.seed, help=f"seed (default {d.seed})")
+    parser.add_argument("--seed", type=seed, default=d.seed, help=f"seed (default {d.seed})")
     parser.add_argument("--inner-folds", type=int, default=d.folds, metavar="K",
                         help=f"inner k-fold giving the expected curves (default {d.folds})")
     parser.add_argument("--model-rate", type=float, default=d.model_rate_hz, metavar="HZ",
@@ -36,9 +41,8 @@ def add_training_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truncation", type=int, default=d.truncation,
                         help=f"states of the weak-limit sticky HDP (default {d.truncation})")
     parser.add_argument("--false-alarm-rate", type=float, default=d.false_alarm_rate, metavar="A",
-                        help="share of nominal trials the calibrated threshold may flag (split-conformal "
-                             "on the held-out inner-fold trials, or on the --calibration trials; "
-                             f"default {d.false_alarm_rate:g})")
+                        help=f"share of nominal trials the calibrated threshold may flag (split-conformal "
+                             f"{held_out}; default {d.false_alarm_rate:g})")
     parser.add_argument("--paper-threshold", action="store_true",
                         help="the paper's threshold mu - k sigma instead of the calibrated one")
     parser.add_argument("--k", type=float, default=d.k,
@@ -124,17 +128,39 @@ def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
                              "--jobs local processes; the same results")
 
 
+# the option that sets each training setting, for errors that name what the user typed
+SETTING_OPTIONS = {"sweeps": "--sweeps", "seed": "--seed", "folds": "--inner-folds", "model_rate_hz": "--model-rate",
+                   "truncation": "--truncation", "k": "--k", "robust_expected": "--robust-expected",
+                   "threshold": "--paper-threshold", "false_alarm_rate": "--false-alarm-rate",
+                   "consecutive": "--consecutive", "noise_floor": "--noise-floor", "resolution": "--resolution",
+                   "outlier_rate": "--outlier-rate", "outlier_tail": "--outlier-tail", "window_s": "--window",
+                   "max_segment_s": "--max-segment-seconds", "chunk_s": "--chunk-seconds",
+                   "frame_evidence_cap": "--frame-evidence-cap", "dynamics_precision": "--dynamics-precision"}
+
+
+@contextmanager
+def options_named():
+    """A training setting refused inside is reported under its option (`SETTING_OPTIONS`)."""
+    try:
+        yield
+    except SettingError as exc:
+        if exc.name not in SETTING_OPTIONS:
+            raise
+        raise ValueError(f"{SETTING_OPTIONS[exc.name]} {exc.requirement}") from None
+
+
 def settings_from(args) -> TrainingSettings:
-    return TrainingSettings(sweeps=args.sweeps, seed=args.seed, folds=args.inner_folds,
-                            model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k,
-                            robust_expected=args.robust_expected,
-                            threshold="paper" if args.paper_threshold else "conformal",
-                            false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
-                            noise_floor=args.noise_floor, resolution=args.resolution, outlier_rate=args.outlier_rate,
-                            outlier_tail=args.outlier_tail,
-                            window_s=args.window, max_segment_s=args.max_segment_seconds,
-                            chunk_s=args.chunk_seconds, frame_evidence_cap=args.frame_evidence_cap,
-                            dynamics_precision=args.dynamics_precision)
+    with options_named():
+        return TrainingSettings(sweeps=args.sweeps, seed=args.seed, folds=args.inner_folds,
+                                model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k,
+                                robust_expected=args.robust_expected,
+                                threshold="paper" if args.paper_threshold else "conformal",
+                                false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
+                                noise_floor=args.noise_floor, resolution=args.resolution,
+                                outlier_rate=args.outlier_rate, outlier_tail=args.outlier_tail,
+                                window_s=args.window, max_segment_s=args.max_segment_seconds,
+                                chunk_s=args.chunk_seconds, frame_evidence_cap=args.frame_evidence_cap,
+                                dynamics_precision=args.dynamics_precision)
 
 
 def skills_from(args) -> list[str] | None:

@@ -33,11 +33,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from numbers import Real
 
 import numpy as np
 from scipy.stats import beta
 
 SCHEMES = ("conformal", "paper")
+FALSE_ALARM_RATE_RANGE = "must lie in (0, 1)"
+
+
+def is_false_alarm_rate(value) -> bool:
+    """A false-alarm rate is a share of nominal trials, strictly between 0 and 1."""
+    return isinstance(value, Real) and not isinstance(value, bool) and 0 < value < 1
+
+
+def check_false_alarm_rate(value) -> float:
+    if not is_false_alarm_rate(value):
+        raise ValueError(f"false_alarm_rate {FALSE_ALARM_RATE_RANGE}, not {value!r}")
+    return float(value)
 
 
 def streak_minimum(z: np.ndarray, consecutive: int) -> np.ndarray:
@@ -58,8 +71,7 @@ def segment_statistic(z: np.ndarray, order: int, consecutive: int) -> float:
 
 def conformal_rank(n: int, false_alarm_rate: float) -> int:
     """The order (1 = smallest) of the held-out statistic that is the threshold, of n."""
-    if not 0 < false_alarm_rate < 1:
-        raise ValueError(f"false_alarm_rate must lie in (0, 1), got {false_alarm_rate!r}")
+    check_false_alarm_rate(false_alarm_rate)
     return min(n, math.ceil((n + 1) * (1 - false_alarm_rate)))
 
 
@@ -162,7 +174,7 @@ class Calibration:
         if scheme == "conformal":
             if not stats:
                 raise ValueError("conformal calibration needs held-out trials: train on two trials or more")
-            cal.false_alarm_rate = float(false_alarm_rate)
+            cal.false_alarm_rate = check_false_alarm_rate(false_alarm_rate)
             groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate, n_groups)
             if len(groups) == 1:
                 cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)

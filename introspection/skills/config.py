@@ -1,7 +1,11 @@
 """The model configurations of the paper's comparison, and the training settings."""
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
+from numbers import Real
+
+from introspection.skills.calibration import FALSE_ALARM_RATE_RANGE, is_false_alarm_rate
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,39 @@ def get_config(name: str) -> ModelConfig:
         return CONFIGS[name]
     except KeyError:
         raise ValueError(f"unknown configuration {name!r}; choose from {', '.join(CONFIGS)}") from None
+
+
+class SettingError(ValueError):
+    """A training setting out of its range: `name` the setting, `requirement` what its value must
+    be (a command names its own option for the setting in its place)."""
+
+    def __init__(self, name: str, requirement: str):
+        super().__init__(f"{name} {requirement}")
+        self.name, self.requirement = name, requirement
+
+
+def _real(value) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool) and not math.isnan(value)
+
+
+def _whole(value) -> bool:
+    return _real(value) and math.isfinite(value) and int(value) == value and not isinstance(value, bool)
+
+
+# (settings, test, what a value must be); a float that is whole (5.0) counts as a whole number
+_RULES = (
+    (("sweeps", "truncation", "scoring_samples", "hmm_states", "consecutive"),
+     lambda v: _whole(v) and v >= 1, "must be a whole number >= 1"),
+    (("folds",), lambda v: _whole(v) and v >= 2, "must be a whole number >= 2"),
+    (("seed",), lambda v: _whole(v) and v >= 0, "must be a whole number >= 0"),
+    (("model_rate_hz", "stray_frames_per_segment", "overtime", "window_s", "outlier_tail", "noise_floor",
+      "resolution", "max_segment_s", "frame_evidence_cap"), lambda v: _real(v) and v >= 0, "must be >= 0"),
+    (("k", "sigma_floor", "dynamics_precision", "chunk_s"), lambda v: _real(v) and v > 0, "must be positive"),
+    (("outlier_rate",), lambda v: _real(v) and 0 <= v < 1, "must lie in [0, 1)"),
+    (("false_alarm_rate",), is_false_alarm_rate, FALSE_ALARM_RATE_RANGE),
+    (("threshold",), lambda v: v in ("conformal", "paper"), "must be 'conformal' or 'paper'"),
+    (("relative_pose", "robust_expected"), lambda v: isinstance(v, bool), "must be true or false"),
+)
 
 
 @dataclass(frozen=True)
@@ -144,43 +181,11 @@ class TrainingSettings:
     seed: int = 0
 
     def __post_init__(self):
-        for name in ("sweeps", "truncation", "scoring_samples", "hmm_states"):
-            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 1:
-                raise ValueError(f"{name} must be a whole number >= 1, not {getattr(self, name)!r}")
-        if int(self.folds) != self.folds or self.folds < 2:
-            raise ValueError(f"folds must be a whole number >= 2, not {self.folds!r}")
-        if not self.model_rate_hz >= 0:
-            raise ValueError(f"model_rate_hz must be >= 0, not {self.model_rate_hz!r}")
-        if not self.stray_frames_per_segment >= 0:
-            raise ValueError(f"stray_frames_per_segment must be >= 0, not {self.stray_frames_per_segment!r}")
-        if not self.overtime >= 0:
-            raise ValueError(f"overtime must be >= 0, not {self.overtime!r}")
-        if not (self.k > 0 and self.sigma_floor > 0):
-            raise ValueError("k and sigma_floor must be positive")
-        if self.threshold not in ("conformal", "paper"):
-            raise ValueError(f"threshold must be 'conformal' or 'paper', not {self.threshold!r}")
-        if not 0 < self.false_alarm_rate < 1:
-            raise ValueError(f"false_alarm_rate must lie in (0, 1), not {self.false_alarm_rate!r}")
-        if int(self.consecutive) != self.consecutive or self.consecutive < 1:
-            raise ValueError(f"consecutive must be a whole number >= 1, not {self.consecutive!r}")
-        if not self.window_s >= 0:
-            raise ValueError(f"window_s must be >= 0, not {self.window_s!r}")
-        if not 0 <= self.outlier_rate < 1:
-            raise ValueError(f"outlier_rate must lie in [0, 1), not {self.outlier_rate!r}")
-        if not self.outlier_tail >= 0:
-            raise ValueError(f"outlier_tail must be >= 0, not {self.outlier_tail!r}")
-        if not self.noise_floor >= 0:
-            raise ValueError(f"noise_floor must be >= 0, not {self.noise_floor!r}")
-        if not self.resolution >= 0:
-            raise ValueError(f"resolution must be >= 0, not {self.resolution!r}")
-        if not self.max_segment_s >= 0:
-            raise ValueError(f"max_segment_s must be >= 0, not {self.max_segment_s!r}")
-        if not self.frame_evidence_cap >= 0:
-            raise ValueError(f"frame_evidence_cap must be >= 0, not {self.frame_evidence_cap!r}")
-        if not self.dynamics_precision > 0:
-            raise ValueError(f"dynamics_precision must be positive, not {self.dynamics_precision!r}")
-        if not self.chunk_s > 0:
-            raise ValueError(f"chunk_s must be positive, not {self.chunk_s!r}")
+        for names, valid, requirement in _RULES:
+            for name in names:
+                value = getattr(self, name)
+                if not valid(value):
+                    raise SettingError(name, f"{requirement}, not {value!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
