@@ -111,7 +111,9 @@ def test_user_errors_are_one_line_and_exit_2(data, tmp_path, capsys):
     err = _error(capsys, ["crossval", str(data / "nominal"), "--folds", "9", "--configs", "hmm-wrench",
                           "--json", str(tmp_path / "x.json")])
     assert "folds must be" in err
-    assert "no library.json" in _error(capsys, ["evaluate", "--library", missing, "--nominal",
+    assert "nowhere: no such folder" in _error(capsys, ["evaluate", "--library", missing, "--nominal",
+                                                        str(data / "nominal"), "--json", str(tmp_path / "x.json")])
+    assert "no library.json" in _error(capsys, ["evaluate", "--library", str(data), "--nominal",
                                                 str(data / "nominal"), "--json", str(tmp_path / "x.json")])
 
 

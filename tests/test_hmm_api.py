@@ -109,6 +109,9 @@ def test_load_rejects_other_formats_and_wrong_shapes(small_fit, tmp_path):
     (tmp_path / "garbage.npz").write_bytes(b"not a zip file")
     with pytest.raises(ValueError, match="garbage.npz"):
         StickyHDPHMM.load(tmp_path / "garbage.npz")
+    (tmp_path / "truncated.npz").write_bytes(path.read_bytes()[:1000])   # a zip cut short
+    with pytest.raises(ValueError, match="truncated.npz: not a readable model file"):
+        StickyHDPHMM.load(tmp_path / "truncated.npz")
 
 
 @pytest.mark.parametrize("sequences, message", [

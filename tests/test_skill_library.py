@@ -235,6 +235,49 @@ def test_load_errors_name_the_problem(library, tmp_path):
         SkillLibrary.load(tmp_path / "lib")
 
 
+def test_a_broken_library_folder_is_named_in_one_error(library, tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere: no such folder"):
+        SkillLibrary.load(tmp_path / "nowhere")
+    library.save(tmp_path / "lib")
+    model = tmp_path / "lib" / "skill-1.npz"
+    model.write_bytes(model.read_bytes()[:1000])        # a copy cut short
+    with pytest.raises(ValueError, match="skill-1.npz: not a readable model file"):
+        SkillLibrary.load(tmp_path / "lib")
+    model.unlink()
+    with pytest.raises(FileNotFoundError, match="skill-1.npz: missing, library.json lists it for skill 'align'"):
+        SkillLibrary.load(tmp_path / "lib")
+
+
+def _edited(library, folder, edit):
+    library.save(folder)
+    doc = json.loads((folder / "library.json").read_text())
+    edit(doc)
+    (folder / "library.json").write_text(json.dumps(doc))
+    return folder
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d["calibration"].update(threshold=None), "field 'calibration': threshold must be a number, not None"),
+    (lambda d: d["calibration"].update(false_alarm_rate=1.5), "field 'calibration': false_alarm_rate must lie in"),
+    (lambda d: d.update(rate_hz="fast"), "field 'rate_hz': must be a positive number, not 'fast'"),
+    (lambda d: d["standardizer"].update(std=[0.0] * len(d["standardizer"]["std"])),
+     "field 'standardizer': .*std finite and positive"),
+    (lambda d: d["settings"].update(sweeps="many"), "field 'settings': sweeps must be a whole number"),
+    (lambda d: d.update(conditions={"rate_hz": None}), "field 'conditions': must be a positive number"),
+    (lambda d: d["skills"]["insert"].update(expected=[]), "skill 'insert': field 'expected'"),
+])
+def test_a_bad_field_of_library_json_is_named(library, tmp_path, edit, message):
+    with pytest.raises(ValueError, match="library.json: " + message):
+        SkillLibrary.load(_edited(library, tmp_path / "lib", edit))
+
+
+def test_a_library_saved_before_calibration_scores_with_the_paper_threshold_and_says_so(library, tmp_path):
+    folder = _edited(library, tmp_path / "lib", lambda d: d.pop("calibration"))
+    with pytest.warns(UserWarning, match="no calibration .* the paper's threshold mu - 3 sigma, 3 frames"):
+        loaded = SkillLibrary.load(folder)
+    assert loaded.calibration.scheme == "paper" and loaded.threshold == 3.0
+
+
 def test_a_new_skill_is_added_without_retraining_the_others(trials):
     three = [t.without_short_skills(0) for t in trials[:4]]
     lib = SkillLibrary.train(three, "shdp-var1-wrench", SETTINGS, skills=["approach", "align", "insert"],

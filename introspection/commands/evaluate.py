@@ -7,7 +7,8 @@ from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
-from introspection.commands.trial_options import add_first_seconds_option, first_seconds, length_mismatch, load_all
+from introspection.commands.trial_options import (add_first_seconds_option, first_seconds, length_mismatch, load_all,
+                                                  warnings_on_stderr)
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
@@ -32,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     topics = topics_from(args, args.nominal, args.anomalous)
-    lib = SkillLibrary.load(args.library)
+    with warnings_on_stderr():
+        lib = SkillLibrary.load(args.library)
     nominal = first_seconds(load_all(args.nominal, args, "--nominal", topics), args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
     note = length_mismatch(nominal, anomalous)

@@ -94,9 +94,11 @@ def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, dri
                       watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
+        from introspection.commands.trial_options import warnings_on_stderr
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
-    library = SkillLibrary.load(folder)
+    with warnings_on_stderr():
+        library = SkillLibrary.load(folder)
     check_path(library, driver, rate_hz, folder, arm)
     return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,
                                watch_retries=watch_retries)

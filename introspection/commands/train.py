@@ -45,7 +45,9 @@ def run(args) -> int:
         if args.data or not (args.anomalies or args.calibration):
             raise ValueError("--library adds anomaly kinds or recalibrates: give --anomalies DATA... or "
                              "--calibration DATA..., and no nominal DATA")
-        lib, out = SkillLibrary.load(args.library), args.out or args.library
+        with warnings_on_stderr():
+            lib = SkillLibrary.load(args.library)
+        out = args.out or args.library
     else:
         if not args.data:
             raise ValueError("no nominal DATA to train on (or give --library LIBRARY to add --anomalies to)")

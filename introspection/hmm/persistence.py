@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -56,16 +57,22 @@ def save_model(model, path) -> None:
         np.savez(fh, **arrays)
 
 
+def read_arrays(path) -> dict[str, np.ndarray]:
+    """Every array of a .npz file; a truncated or foreign file raises ValueError naming it (a
+    missing one FileNotFoundError)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        raise ValueError(f"{path}: not a readable model file ({exc}): restore it or retrain") from exc
+
+
 def load_model(cls, path):
     """Read a model written by `save_model`; a foreign or inconsistent file raises ValueError."""
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            data = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, EOFError) as exc:
-        if isinstance(exc, FileNotFoundError):
-            raise
-        raise ValueError(f"{path}: not a readable model file ({exc})") from exc
+    data = read_arrays(path)
     if "header" not in data:
         raise ValueError(f"{path}: not a model file (no header)")
     header = json.loads(str(data["header"]))

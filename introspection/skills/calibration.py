@@ -211,7 +211,46 @@ class Calibration:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Calibration":
+        """The calibration `to_dict` wrote; a missing, unknown or bad field raises ValueError naming it."""
+        if not isinstance(d, dict):
+            raise ValueError(f"must be an object, not {d!r:.60}")
         try:
-            return cls(**d)
+            cal = cls(**d)
         except TypeError as exc:
-            raise ValueError(f"calibration: bad fields ({exc})") from None
+            raise ValueError(f"bad fields ({exc})") from None
+        problem = cal._problem()
+        if problem:
+            raise ValueError(problem)
+        return cal
+
+    def _problem(self) -> str | None:
+        """What is wrong with a calibration read from a file, None if nothing."""
+        def number(v):
+            return isinstance(v, Real) and not isinstance(v, bool) and not math.isnan(v)
+
+        def whole(v, least):
+            return isinstance(v, int) and not isinstance(v, bool) and v >= least
+
+        if self.scheme not in SCHEMES:
+            return f"scheme must be one of {', '.join(SCHEMES)}, not {self.scheme!r}"
+        if not number(self.threshold):
+            return f"threshold must be a number, not {self.threshold!r}"
+        if not whole(self.consecutive, 1):
+            return f"consecutive must be a whole number >= 1, not {self.consecutive!r}"
+        if not whole(self.n_trials, 0):
+            return f"n_trials must be a whole number >= 0, not {self.n_trials!r}"
+        if self.scheme == "conformal":
+            if not is_false_alarm_rate(self.false_alarm_rate):
+                return f"false_alarm_rate {FALSE_ALARM_RATE_RANGE}, not {self.false_alarm_rate!r}"
+            if not (number(self.bound) and 0 < self.bound <= 1):
+                return f"bound must lie in (0, 1], not {self.bound!r}"
+        if not (isinstance(self.scores, dict) and all(
+                isinstance(v, dict) and all(number(x) for x in v.values()) for v in self.scores.values())):
+            return "scores must map each skill to its trials' statistics (numbers)"
+        if not (isinstance(self.groups, list) and all(isinstance(g, list) for g in self.groups)):
+            return "groups must be a list of lists of skills"
+        if not (isinstance(self.thresholds, dict) and all(number(t) for t in self.thresholds.values())):
+            return "thresholds must map skills to numbers"
+        if not isinstance(self.source, str):
+            return f"source must be a text, not {self.source!r}"
+        return None

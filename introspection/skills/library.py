@@ -452,4 +452,3 @@ class SkillLibrary:
             raise ValueError(f"{path}: skill models of dimension {sorted(dims)} do not match the "
                              f"standardisation's {len(lib.standardizer.mean)} features")
         return lib
-
