@@ -87,6 +87,9 @@ def test_training_trials_and_anomalous_ones_are_refused(library):
         library.calibrate_on([other_rate])
     with pytest.raises(ValueError, match="no nominal trials"):
         library.calibrate_on([])
+    for rate in (1.5, 1.0, 0.0):      # the training's own check: a share of trials
+        with pytest.raises(ValueError, match=rf"false_alarm_rate must lie in \(0, 1\), not {rate}"):
+            library.calibrate_on([make_trial(220 + s, length=240) for s in range(8)], rate)
     assert library.calibration.source == "inner folds"   # nothing changed by the refusals
     # a skill added later would have inner-fold statistics beside held-out ones of other trials
     held = recalibrated(library, [make_trial(210 + s, length=240) for s in range(4)])
@@ -107,8 +110,10 @@ def test_train_with_calibration_and_recalibrating_a_library(tmp_path, capsys):
     lib = tmp_path / "lib"
     assert main(["train", str(tmp_path / "train"), "--calibration", str(tmp_path / "held"), "--out", str(lib),
                  "--false-alarm-rate", "0.2", *FAST]) == 0
-    out = capsys.readouterr().out
-    assert "calibrated on 4 trials held out of training" in out
+    printed = capsys.readouterr()
+    assert "calibrated on 4 trials held out of training" in printed.out
+    # the 3 training trials' inner folds could not bound 0.2, the 4 held-out trials can: no warning
+    assert "cannot bound" not in printed.err, printed.err
     cal = json.loads((lib / "library.json").read_text())["calibration"]
     assert cal["source"] == "held-out trials" and sorted(cal["scores"]["approach"]) == [f"h{s}" for s in range(4)]
     assert len(json.loads((lib / "library.json").read_text())["trained_on"]) == 3
@@ -123,8 +128,21 @@ def test_train_with_calibration_and_recalibrating_a_library(tmp_path, capsys):
     for k, v in np.load(again / "skill-0.npz").items():    # the models are untouched
         np.testing.assert_array_equal(v, before[k])
 
+    # training options cannot change a trained library: named, and not applied
+    assert main(["train", "--library", str(lib), "--calibration", str(tmp_path / "later"), "--out",
+                 str(tmp_path / "ignored"), "--false-alarm-rate", "0.2", "--sweeps", "5", "--consecutive", "4"]) == 0
+    assert ("warning: --library keeps its models and their settings: --sweeps, --consecutive ignored"
+            in capsys.readouterr().err)
+    assert json.loads((tmp_path / "ignored" / "library.json").read_text())["calibration"]["consecutive"] == 3   # the library's
+
     for argv, words in ((["train", "--library", str(lib), "--calibration", str(tmp_path / "train")],
                          "t0, t1, t2 trained this library"),
+                        (["train", "--library", str(lib), "--calibration", str(tmp_path / "later"),
+                          "--false-alarm-rate", "1.5", "--out", str(tmp_path / "x")],
+                         "--false-alarm-rate must lie in (0, 1), not 1.5"),
+                        (["train", "--library", str(lib), "--calibration", str(tmp_path / "later"),
+                          "--consecutive", "0", "--out", str(tmp_path / "x")],
+                         "--consecutive must be a whole number >= 1, not 0"),
                         (["train", str(tmp_path / "train"), "--calibration", str(tmp_path / "held"),
                           "--paper-threshold", "--out", str(tmp_path / "x"), *FAST], "--paper-threshold")):
         assert main(argv) == 2

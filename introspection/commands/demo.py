@@ -335,7 +335,8 @@ def run(args) -> int:
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
-                                     progress=_progress(args), scheduler=args.scheduler)
+                                     progress=_progress(args), scheduler=args.scheduler,
+                                     calibrate=not calibration)
     if calibration:
         _say(args, f"recording {calibration} nominal calibration trials and calibrating on them ...")
         held_out = record_nominal(out / "calibration", calibration,

@@ -5,15 +5,17 @@ an existing `--library`)."""
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
-from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
-                                                  settings_from, show_progress, skills_from,
+from introspection.commands.trial_options import (SETTING_OPTIONS, add_data_options, add_training_options,
+                                                  load_all, settings_from, show_progress, skills_from,
                                                   warnings_on_stderr)
-from introspection.skills import CONFIGS, SkillLibrary, get_config
+from introspection.skills import CONFIGS, SkillLibrary, TrainingSettings, get_config
 
 USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
+DEFAULT_CONFIG = "shdp-var2-wrench-pose"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,8 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "--calibration trials, instead of training skills")
     parser.add_argument("--replace-kinds", action="store_true",
                         help="retrain kinds the library already has")
-    parser.add_argument("--config", default="shdp-var2-wrench-pose",
-                        help=f"model configuration ({', '.join(CONFIGS)}); default shdp-var2-wrench-pose")
+    parser.add_argument("--config", default=DEFAULT_CONFIG,
+                        help=f"model configuration ({', '.join(CONFIGS)}); default {DEFAULT_CONFIG}")
     add_training_options(parser, calibration_option=True)
     add_data_options(parser)
     add_topic_options(parser)
@@ -45,6 +47,10 @@ def run(args) -> int:
         if args.data or not (args.anomalies or args.calibration):
             raise ValueError("--library adds anomaly kinds or recalibrates: give --anomalies DATA... or "
                              "--calibration DATA..., and no nominal DATA")
+        ignored = options_not_applying(args)
+        if ignored:
+            print(f"warning: --library keeps its models and their settings: {', '.join(ignored)} "
+                  "ignored (train anew for other settings)", file=sys.stderr)
         with warnings_on_stderr():
             lib = SkillLibrary.load(args.library)
         out = args.out or args.library
@@ -64,7 +70,8 @@ def run(args) -> int:
         if lib is None:
             trials = load_all(args.data, args, topics=topics)
             lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
-                                     n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler)
+                                     n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler,
+                                     calibrate=not held_out)
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
             print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
                   f"({seconds:.1f} s of final-model fitting)")
@@ -85,6 +92,17 @@ def run(args) -> int:
     lib.save(out)
     print(f"saved to {out}")
     return 0
+
+
+def options_not_applying(args) -> list[str]:
+    """The training options given with --library that it cannot honour: a trained library keeps
+    its settings (--false-alarm-rate alone applies, to --calibration); a value no training could
+    take is refused as its option."""
+    given, default = settings_from(args), TrainingSettings()
+    ignored = [option for name, option in SETTING_OPTIONS.items()
+               if getattr(given, name) != getattr(default, name)
+               and not (name == "false_alarm_rate" and args.calibration)]
+    return ignored + (["--config"] if args.config != DEFAULT_CONFIG else []) + (["--skills"] if args.skills else [])
 
 
 def labelled_by_kind(trials) -> dict[str, list]:

@@ -181,11 +181,13 @@ class SkillLibrary:
     @classmethod
     def train(cls, trials, config: str = "shdp-var2-wrench-pose", settings: TrainingSettings | None = None,
               skills=None, n_jobs: int = 1, progress: bool | None = None,
-              scheduler: str | None = None) -> "SkillLibrary":
+              scheduler: str | None = None, calibrate: bool = True) -> "SkillLibrary":
         """Train one model per skill on the skill segments of nominal `trials`; the chains run in
-        `n_jobs` local processes or on the Dask scheduler at `scheduler` (same results)."""
+        `n_jobs` local processes or on the Dask scheduler at `scheduler` (same results).
+        `calibrate=False` leaves the threshold to `calibrate_on` held-out trials (no inner-fold
+        calibration, nor its warnings)."""
         lib, plan = cls.plan_training(trials, config, settings, skills)
-        lib.finish_training(plan, lib._run(plan, n_jobs, scheduler, progress))
+        lib.finish_training(plan, lib._run(plan, n_jobs, scheduler, progress), calibrate)
         return lib
 
     @classmethod
@@ -284,8 +286,8 @@ class SkillLibrary:
         show = os.isatty(2) if progress is None else progress
         return run_jobs(plan.jobs, n_jobs, scheduler, show, f"training {self.config.name}", plan.costs)
 
-    def finish_training(self, plan: "ChainPlan", results: list) -> None:
-        """Scorers, expected curves and the calibration from the results of `plan.jobs`."""
+    def finish_training(self, plan: "ChainPlan", results: list, calibrate: bool = True) -> None:
+        """Scorers, expected curves and (`calibrate`) the calibration from the results of `plan.jobs`."""
         settings, owners, trial_names = self.settings, plan.owners, plan.trial_names
         if len(results) != len(plan.chains):
             raise ValueError(f"finish_training: {len(results)} results for {len(plan.chains)} chains")
@@ -303,9 +305,12 @@ class SkillLibrary:
             expected = expected_from([curves[i] for i in sorted(curves)], settings, scorer.dim,
                                      self.config.lag, self.window)
             self.skills[name] = SkillModel(scorer, expected, info)
-            scores[name] = {} if in_sample else calibration_scores(
-                curves, [trial_names[o] for o in owners[name]], settings, scorer.dim, self.config.lag,
-                self.window)
+            if calibrate:
+                scores[name] = {} if in_sample else calibration_scores(
+                    curves, [trial_names[o] for o in owners[name]], settings, scorer.dim, self.config.lag,
+                    self.window)
+        if not calibrate:
+            return
         scheme = settings.threshold
         if scheme == "conformal" and not any(scores.values()):
             warnings.warn("fewer than two training trials: no held-out trial to calibrate the "
