@@ -1,8 +1,10 @@
 """`introspect train`, `evaluate` and `crossval` on small synthetic trials written to folders."""
+import dataclasses
 import json
 
 import pytest
 
+from introspection import SkillLibrary, TrainingSettings
 from introspection.cli import main
 from introspection.datasets import TrialWriter
 
@@ -11,8 +13,8 @@ from skill_trials import SKILLS, make_trial
 FAST = ["--sweeps", "15", "--inner-folds", "2", "--truncation", "5", "--quiet"]
 
 
-def write(trial, folder):
-    with TrialWriter(folder, rate_hz=trial.rate_hz) as w:
+def write(trial, folder, meta=None):
+    with TrialWriter(folder, rate_hz=trial.rate_hz, meta=meta) as w:
         for i in range(len(trial)):
             for s in trial.skills:
                 if s.start == i:
@@ -77,6 +79,21 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
     assert "--first-seconds must be positive" in _error(capsys, [
         "evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
         "--json", str(short), "--first-seconds", "0"])
+
+
+def test_evaluate_notes_trials_recorded_through_another_signal_path(tmp_path, capsys):
+    sim = {"driver": "sim", "arm": "sim"}
+    trials = [dataclasses.replace(make_trial(s, length=150), meta=sim) for s in range(2)]
+    SkillLibrary.train(trials, "shdp-var1-wrench", TrainingSettings(sweeps=10, folds=2, truncation=5),
+                       progress=False).save(tmp_path / "lib")
+    write(make_trial(5, length=150), tmp_path / "t" / "same", meta=sim)
+    write(make_trial(6, length=150), tmp_path / "t" / "can", meta={"driver": "jr3-can", "arm": "sim"})
+    assert main(["evaluate", "--library", str(tmp_path / "lib"), "--nominal", str(tmp_path / "t"),
+                 "--json", str(tmp_path / "r.json")]) == 0
+    err = capsys.readouterr().err
+    assert ("note: 1 trial(s) recorded through another signal path than the library's training trials "
+            "(can): driver jr3-can, the library's is sim") in err, err
+    assert "same" not in err
 
 
 def test_crossval_writes_one_result_per_configuration(data, tmp_path):

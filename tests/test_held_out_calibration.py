@@ -85,6 +85,14 @@ def test_training_trials_and_anomalous_ones_are_refused(library):
     other_rate = replace(make_trial(202, length=240), rate_hz=200.0)
     with pytest.raises(ValueError, match="rate 200.0 Hz, the library's is 100.0 Hz"):
         library.calibrate_on([other_rate])
+    jr3_can = copy.deepcopy(library)
+    jr3_can.conditions = {"rate_hz": 100.0, "drivers": ["jr3-can"], "arms": ["sim"]}
+    udp = replace(make_trial(203, length=240), meta={"driver": "jr3-udp", "arm": "sim"})
+    with pytest.raises(ValueError, match="driver jr3-udp, the library's is jr3-can: calibrate on recordings"):
+        jr3_can.calibrate_on([udp])
+    other_arm = replace(make_trial(204, length=240), meta={"driver": "jr3-can", "arm": "ur-rtde"})
+    with pytest.raises(ValueError, match="arm ur-rtde, the library's is sim"):
+        jr3_can.calibrate_on([other_arm])
     with pytest.raises(ValueError, match="no nominal trials"):
         library.calibrate_on([])
     for rate in (1.5, 1.0, 0.0):      # the training's own check: a share of trials

@@ -37,9 +37,9 @@ def run(args) -> int:
         lib = SkillLibrary.load(args.library)
     nominal = first_seconds(load_all(args.nominal, args, "--nominal", topics), args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
-    note = length_mismatch(nominal, anomalous)
-    if note:
-        print(note, file=sys.stderr)
+    for note in [length_mismatch(nominal, anomalous), *path_notes(lib, nominal + anomalous)]:
+        if note:
+            print(note, file=sys.stderr)
     scored = score_trials(lib, nominal, anomalous)
     if not scored.identifications:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")
@@ -62,3 +62,17 @@ def run(args) -> int:
           f"{len(result['alarms']['nominal'])} nominal, {flagged['anomalous']} of "
           f"{len(result['alarms']['anomalous'])} anomalous trials")
     return 0
+
+
+def path_notes(lib, trials) -> list[str]:
+    """A note per way some trials were recorded otherwise than the library's training trials (rate,
+    sensor or arm driver): scoring them measures the library off its signal path, which `run`
+    refuses to deploy it on."""
+    by_difference: dict[str, list[str]] = {}
+    for t in trials:
+        differences = lib.path_differences(t)
+        if differences:
+            by_difference.setdefault("; ".join(differences), []).append(t.name)
+    return [f"note: {len(names)} trial(s) recorded through another signal path than the library's "
+            f"training trials ({', '.join(names[:4])}{', ...' if len(names) > 4 else ''}): {what}"
+            for what, names in by_difference.items()]

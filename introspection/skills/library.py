@@ -350,12 +350,28 @@ class SkillLibrary:
             out[seg.name] = max(out.get(seg.name, stat), stat)
         return out
 
+    def path_differences(self, trial) -> list[str]:
+        """How `trial` was recorded otherwise than the library's training trials (`conditions`): its
+        rate, sensor driver or arm driver, each as "driver jr3-can, the library's is sim"; a driver
+        that the recording or the library does not know (HIRO's) differs from none."""
+        out = []
+        rate = float(self.conditions.get("rate_hz", self.rate_hz))
+        if float(trial.rate_hz) != rate:
+            out.append(f"rate {trial.rate_hz} Hz, the library's is {rate} Hz")
+        for key, what in (("driver", "driver"), ("arm", "arm")):
+            known = [d for d in self.conditions.get(key + "s", []) if d != "unknown"]
+            used = str((trial.meta or {}).get(key, "unknown"))
+            if known and used != "unknown" and used not in known:
+                out.append(f"{what} {used}, the library's is {', '.join(known)}")
+        return out
+
     def calibrate_on(self, trials, false_alarm_rate: float | None = None) -> None:
         """Split-conformal calibration on nominal recordings that trained nothing, each scored by
         the deployed models: the threshold then bounds the rate for new trials exchangeable with
         these, with no assumption that the inner-fold chains score as the deployed ones do. The
         skill groups are formed for their number; the rate defaults to the library's own. A trial
-        the library was trained on, or one labelled anomalous, is refused."""
+        the library was trained on, one labelled anomalous, or one recorded through another signal
+        path (`path_differences`) is refused."""
         trials = list(trials)
         if not trials:
             raise ValueError("no nominal trials to calibrate on")
@@ -369,8 +385,10 @@ class SkillLibrary:
             raise ValueError(f"calibration trial(s) {', '.join(labelled)} are labelled anomalous: "
                              "calibrate on nominal recordings")
         for t in trials:
-            if float(t.rate_hz) != self.rate_hz:
-                raise ValueError(f"trial {t.name!r}: rate {t.rate_hz} Hz, the library's is {self.rate_hz} Hz")
+            differences = self.path_differences(t)
+            if differences:
+                raise ValueError(f"trial {t.name!r}: {'; '.join(differences)}: calibrate on recordings made "
+                                 "through the library's signal path")
         rate = false_alarm_rate if false_alarm_rate is not None else (
             self.calibration.false_alarm_rate or self.settings.false_alarm_rate)
         scores: dict[str, dict[str, float]] = {}
