@@ -81,6 +81,22 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
         "--json", str(short), "--first-seconds", "0"])
 
 
+def test_train_overwrites_a_library_only_when_told(data, tmp_path, capsys):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "library.json").write_text("{}")
+    train = ["train", str(data / "nominal" / "n0"), str(data / "nominal" / "n1"), "--out", str(lib),
+             "--config", "shdp-var1-wrench", *FAST]
+    assert "holds a trained library: choose a new folder, or pass --force" in _error(capsys, train)
+    assert (lib / "library.json").read_text() == "{}"
+    assert main([*train, "--force"]) == 0
+    assert json.loads((lib / "library.json").read_text())["config"] == "shdp-var1-wrench"
+    # recalibrating in place is what --library LIB --out LIB asks for
+    assert main(["train", "--library", str(lib), "--calibration", str(data / "nominal" / "n2"),
+                 str(data / "nominal" / "n3"), "--out", str(lib)]) == 0
+    assert json.loads((lib / "library.json").read_text())["calibration"]["source"] == "held-out trials"
+
+
 def test_evaluate_notes_trials_recorded_through_another_signal_path(tmp_path, capsys):
     sim = {"driver": "sim", "arm": "sim"}
     trials = [dataclasses.replace(make_trial(s, length=150), meta=sim) for s in range(2)]

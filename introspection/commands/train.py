@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nominal trials: dataset, group or trial folders (own format or HIRO), or "
                              "ROS bags (see the topic options)")
     parser.add_argument("--out", type=Path, help="library folder to write (default with --library: that one)")
+    parser.add_argument("--force", action="store_true",
+                        help="overwrite the library an existing --out holds (other than --library's own)")
     parser.add_argument("--anomalies", nargs="+", type=Path, default=[], metavar="DATA",
                         help="labelled anomalous trials (trial.json's anomaly kind and onset_s, see "
                              "`introspect label`): learn their kinds")
@@ -60,6 +62,7 @@ def run(args) -> int:
         if args.out is None:
             raise ValueError("--out LIBRARY is required")
         lib, out = None, args.out
+    refuse_overwrite(out, args)
     get_config(args.config)
     if args.calibration and args.paper_threshold:
         raise ValueError("--calibration calibrates a false-alarm rate; the paper's threshold (--paper-threshold) has none")
@@ -92,6 +95,15 @@ def run(args) -> int:
     lib.save(out)
     print(f"saved to {out}")
     return 0
+
+
+def refuse_overwrite(out: Path, args) -> None:
+    """A trained library in --out is not overwritten without --force, unless it is the --library
+    being recalibrated or given kinds in place."""
+    in_place = args.library is not None and out.resolve() == args.library.resolve()
+    if (out / "library.json").exists() and not (in_place or args.force):
+        raise ValueError(f"--out {out} holds a trained library: choose a new folder, or pass --force to "
+                         "overwrite it")
 
 
 def options_not_applying(args) -> list[str]:
