@@ -2,6 +2,7 @@
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 from introspection import SkillLibrary, TrainingSettings
@@ -110,6 +111,18 @@ def test_evaluate_notes_trials_recorded_through_another_signal_path(tmp_path, ca
     assert ("note: 1 trial(s) recorded through another signal path than the library's training trials "
             "(can): driver jr3-can, the library's is sim") in err, err
     assert "same" not in err
+
+
+def test_evaluate_names_the_trials_it_could_not_score_and_why(tmp_path, capsys):
+    SkillLibrary.train([make_trial(s, length=150) for s in range(2)], "shdp-var1-wrench-pose",
+                       TrainingSettings(sweeps=10, folds=2, truncation=5), progress=False).save(tmp_path / "lib")
+    write(make_trial(5, length=150), tmp_path / "nominal" / "n5")
+    blind = make_trial(55, length=150, gain=3.0)
+    write(dataclasses.replace(blind, pose=np.full_like(blind.pose, np.nan)), tmp_path / "anomalous" / "blind")
+    assert main(["evaluate", "--library", str(tmp_path / "lib"), "--nominal", str(tmp_path / "nominal"),
+                 "--anomalous", str(tmp_path / "anomalous"), "--json", str(tmp_path / "r.json")]) == 0
+    assert ("not scored, 1 anomalous trial(s) (no pose recorded, configuration shdp-var1-wrench-pose "
+            "needs it): blind") in capsys.readouterr().out
 
 
 def test_crossval_writes_one_result_per_configuration(data, tmp_path):

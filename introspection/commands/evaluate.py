@@ -61,7 +61,18 @@ def run(args) -> int:
     print(f"flagged at the library's operating point: {flagged['nominal']} of "
           f"{len(result['alarms']['nominal'])} nominal, {flagged['anomalous']} of "
           f"{len(result['alarms']['anomalous'])} anomalous trials")
+    for line in unscored_lines(scored.unscored_trials, {t.name for t in anomalous}):
+        print(line)
     return 0
+
+
+def unscored_lines(unscored: dict[str, str], anomalous: set[str]) -> list[str]:
+    """One line per side and reason naming the trials left out of the scores, the alarms and the AUC."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for name, why in sorted(unscored.items()):
+        groups.setdefault(("anomalous" if name in anomalous else "nominal", why), []).append(name)
+    return [f"not scored, {len(names)} {side} trial(s) ({why}): {', '.join(names)}"
+            for (side, why), names in sorted(groups.items())]
 
 
 def path_notes(lib, trials) -> list[str]:

@@ -59,7 +59,7 @@ class Scored:
     anomalous_curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
     skipped_segments: int = 0   # too short to score, or of a skill the library lacks
     no_pose_segments: int = 0   # of anomalous trials (a nominal one without pose is an error)
-    unscored_trials: list[str] = field(default_factory=list)
+    unscored_trials: dict[str, str] = field(default_factory=dict)   # trial name -> why not scored
     calibration: dict | None = None   # the operating point of the library that scored (crossval)
     identified: dict[str, dict[str, str]] = field(default_factory=dict)  # trial -> skill -> model
     # trial name -> (seconds, statistic): the trial's statistic over its frames up to each time,
@@ -103,7 +103,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
     overtime = library.settings.overtime
     for trials, is_nominal in ((nominal, True), (anomalous, False)):
         for trial in trials:
-            scores, alarm, running = [], False, []
+            scores, alarm, running, no_pose = [], False, [], False
             for seg in trial.skills:
                 try:
                     curves = segment_curves(library, trial, seg)
@@ -111,6 +111,7 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                     if is_nominal:
                         raise
                     out.no_pose_segments += 1
+                    no_pose = True
                     continue
                 if curves is None:
                     out.skipped_segments += 1
@@ -133,7 +134,9 @@ def score_trials(library: SkillLibrary, nominal: Iterable = (), anomalous: Itera
                 last = seg is trial.skills[-1]
                 alarm |= overtime > 0 and not last and len(own) > overtime * len(expected)
             if not scores:
-                out.unscored_trials.append(trial.name)
+                out.unscored_trials[trial.name] = (
+                    f"no pose recorded, configuration {library.config.name} needs it" if no_pose
+                    else "no segment of the library's skills long enough to score")
                 continue
             (out.nominal_scores if is_nominal else out.anomalous_scores)[trial.name] = max(scores)
             if is_nominal:
@@ -341,7 +344,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
                     dst.setdefault(n, []).extend(cs)
             total.skipped_segments += scored.skipped_segments
             total.no_pose_segments += scored.no_pose_segments
-            total.unscored_trials += scored.unscored_trials
+            total.unscored_trials.update(scored.unscored_trials)
         scored_all[c] = total
         out["configs"][c] = result_json(total, lib_skills)
         out["configs"][c]["calibration"] = calibrations
