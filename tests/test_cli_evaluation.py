@@ -173,12 +173,18 @@ def test_a_refused_training_setting_is_named_by_its_option(data, tmp_path, capsy
     assert words in err, err
 
 
-@pytest.mark.parametrize("command", [["simulate", "--trials", "1"], ["train", "trials/"], ["synthetic"]])
-def test_a_negative_seed_is_refused_as_the_option(command, capsys):
+@pytest.mark.parametrize("argv, words", [
+    (["simulate", "--trials", "1", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
+    (["train", "trials/", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
+    (["synthetic", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
+    (["train", "trials/", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, not '0'"),
+    (["crossval", "trials/", "--configs", "all", "--json", "x", "--folds", "1"],
+     "argument --folds: must be a whole number >= 2, not '1'")])
+def test_a_bad_whole_number_is_refused_as_the_option(argv, words, capsys):
     with pytest.raises(SystemExit) as exit_:
-        main([*command, "--seed", "-1"])
+        main(argv)
     assert exit_.value.code == 2
-    assert "argument --seed: must be a whole number >= 0, not '-1'" in capsys.readouterr().err
+    assert words in capsys.readouterr().err
 
 
 def test_crossval_help_names_no_calibration_trials(capsys):

@@ -14,6 +14,7 @@ from introspection.commands.evaluation_output import curve_panels, write_json, w
 from introspection.commands.trial_options import (add_data_options, add_first_seconds_option,
                                                   add_training_options, length_mismatch, load_all,
                                                   settings_from, show_progress, skills_from)
+from introspection.commands.whole_number import at_least
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
@@ -26,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nominal trials: trial folders or ROS bags (see the topic options)")
     parser.add_argument("--anomalous", nargs="+", type=Path, default=[], metavar="DATA",
                         help="anomalous trials, for the ROC and AUC")
-    parser.add_argument("--folds", type=int, required=True,
+    parser.add_argument("--folds", type=at_least(2), required=True,
                         help="outer folds (the number of nominal trials: leave-one-out)")
     parser.add_argument("--configs", required=True,
                         help=f"comma-separated configurations, or 'all' ({', '.join(CONFIGS)})")

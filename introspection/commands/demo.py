@@ -40,10 +40,10 @@ from fsm import IntrospectionPlugin
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.commands import demo_kinds
 from introspection.commands.sim_trials import run_sim_trial
-from introspection.commands.seed_option import seed
 from introspection.commands.telemetry_options import (add_telemetry_options, check_telemetry_options,
                                                      open_telemetry, with_telemetry)
 from introspection.commands.trial_options import add_scheduler_option, options_named, warnings_on_stderr
+from introspection.commands.whole_number import at_least, seed
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -119,7 +119,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--holdout-kind", choices=ANOMALY_KINDS, metavar="KIND",
                         help="leave this kind out of training: its trials should be called unknown "
                              "and stop safe")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
+    parser.add_argument("--jobs", type=at_least(1), default=2, help="parallel training jobs (default 2)")
     add_scheduler_option(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     add_telemetry_options(parser, "also write trial.mcap into each test run's recording folder")

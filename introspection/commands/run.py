@@ -28,9 +28,9 @@ from drivers import DriverError, arm_names, open_arm, open_sensor, sensor_names
 from fsm import FixedRate, IntrospectionPlugin, SnapAssembly, run_trial, write_diagram
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.seed_option import seed
 from introspection.commands.sim_trials import EMULATED_RATE_HZ, open_emulated, world_truth
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
+from introspection.commands.whole_number import seed
 from introspection.datasets import trial_recorder
 from introspection.telemetry import TelemetryError
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario

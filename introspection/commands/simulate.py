@@ -25,9 +25,9 @@ from atomic_io import write_text
 
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.sensor import parse_option
-from introspection.commands.seed_option import seed
 from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, run_sim_trial,
                                                trial_kinds)
+from introspection.commands.whole_number import seed
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

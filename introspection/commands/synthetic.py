@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from introspection import StickyHDPHMM
-from introspection.commands.seed_option import seed
+from introspection.commands.whole_number import seed
 from introspection.hmm.synthetic import switching_var
 
 

@@ -9,7 +9,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from introspection.commands.seed_option import seed
+from introspection.commands.whole_number import at_least, seed
 from introspection.datasets import load_trials
 from introspection.skills import TrainingSettings
 from introspection.skills.config import SettingError
@@ -83,7 +83,7 @@ def add_training_options(parser: argparse.ArgumentParser, calibration_option: bo
     parser.add_argument("--chunk-seconds", type=float, default=d.chunk_s, metavar="C",
                         help="length of those chunks, at least (C >= S: the first S seconds alone; "
                              f"default {d.chunk_s:g})")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes (default 1)")
+    parser.add_argument("--jobs", type=at_least(1), default=1, help="parallel worker processes (default 1)")
     add_scheduler_option(parser)
 
 
