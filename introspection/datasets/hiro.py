@@ -109,20 +109,7 @@ def _on_grid(path: Path, table: np.ndarray, repairs: list) -> tuple[int, np.ndar
     return int(k[0]), filled
 
 
-def _short_signal_file(state: Path, time: float, line: int, spans: dict[Path, tuple[float, float]]) -> str | None:
-    """When a state time lies outside some signal files but inside another: the message naming
-    the files that end early (or start late) against the one that covers it."""
-    half = 0.5 / RATE_HZ
-    covers = {p: lo - half <= time <= hi + half for p, (lo, hi) in spans.items()}
-    if all(covers.values()) or not any(covers.values()):
-        return None
-    other = next(p for p, c in covers.items() if c)
-    short = ", ".join(f"{p} ({spans[p][0]:g} to {spans[p][1]:g} s)" for p, c in covers.items() if not c)
-    return (f"{short}: does not reach {state.name}'s time {time!r} (line {line}), which {other.name} "
-            f"({spans[other][0]:g} to {spans[other][1]:g} s) covers: the file is cut short")
-
-
-def _read_state_times(path: Path, t: np.ndarray, spans: dict[Path, tuple[float, float]]) -> list[float]:
+def _read_state_times(path: Path, t: np.ndarray) -> list[float]:
     text = path.read_text(encoding="utf-8", errors="replace")
     times = []
     for lineno, line in enumerate(text.splitlines(), 1):
@@ -140,9 +127,6 @@ def _read_state_times(path: Path, t: np.ndarray, spans: dict[Path, tuple[float, 
     half = 0.5 / RATE_HZ
     for i, s in enumerate(times):
         if not np.isfinite(s) or s < t[0] - half or s > t[-1] + half:
-            short = np.isfinite(s) and _short_signal_file(path, s, i + 1, spans)
-            if short:
-                raise TrialError(short)
             raise TrialError(f"{path}: garbled state file: time {s!r} (line {i + 1}) is outside the "
                              f"recording ({t[0]:g} to {t[-1]:g} s)")
         if i and s < times[i - 1]:
@@ -167,10 +151,8 @@ def read_hiro_trial(folder, outcome: str | None = None) -> Trial:
 
     k0, wrench = _on_grid(folder / TORQUES, _parse_table(folder / TORQUES, 7, repairs), repairs)
     k1 = k0 + len(wrench)                   # grid span [k0, k1)
-    spans = {folder / TORQUES: (k0 / RATE_HZ, (k1 - 1) / RATE_HZ)}
     if (folder / CARTPOS).is_file():
         p0, pose = _on_grid(folder / CARTPOS, _parse_table(folder / CARTPOS, 7, repairs), repairs)
-        spans[folder / CARTPOS] = (p0 / RATE_HZ, (p0 + len(pose) - 1) / RATE_HZ)
         lo, hi = max(k0, p0), min(k1, p0 + len(pose))
         if hi <= lo:
             raise TrialError(f"{folder}: {TORQUES} and {CARTPOS} share no time span")
@@ -188,7 +170,7 @@ def read_hiro_trial(folder, outcome: str | None = None) -> Trial:
     state = folder / STATE
     if not state.is_file():
         raise TrialError(f"{state}: file missing")
-    times = _read_state_times(state, t, spans)
+    times = _read_state_times(state, t)
     meta["state_times"] = times
     if not times:
         meta["skills_missing"] = f"{STATE} is empty"
