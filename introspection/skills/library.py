@@ -20,6 +20,8 @@ from introspection.skills.anomaly_kinds import AnomalyKinds
 from introspection.parallel import Job, run_jobs
 from introspection.skills.calibration import Calibration, segment_statistic
 from introspection.skills.config import ModelConfig, TrainingSettings, get_config
+from introspection.skills.library_fields import (conditions, feature_floor, mapping, model_arrays, names,
+                                                 positive_number, read_field)
 from introspection.skills.scorer import SkillScorer
 from introspection.skills.signals import decimation, raw_features
 from introspection.skills.training import (calibration_scores, expected_from, feature_noise, fold_plan,
@@ -435,6 +437,9 @@ class SkillLibrary:
     @classmethod
     def load(cls, folder) -> "SkillLibrary":
         folder = Path(folder)
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{folder}: no such folder" if not folder.exists()
+                                    else f"{folder}: not a folder (a skill library is a folder)")
         path = folder / "library.json"
         if not path.is_file():
             raise FileNotFoundError(f"{folder}: no library.json (not a skill library folder)")
@@ -442,34 +447,45 @@ class SkillLibrary:
             doc = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path}: not valid JSON ({exc})") from None
-        if doc.get("format") != FORMAT:
-            raise ValueError(f"{path}: format {doc.get('format')!r}, this version reads {FORMAT!r}")
-        try:
-            config = get_config(doc["config"])
-            # a library saved before the resolution floor, the evidence cap or the outlier
-            # density's tails existed keeps scoring and identifying as it did; one saved before
-            # the dynamics prior was a setting was trained with the paper's K
-            settings = TrainingSettings.from_dict({"resolution": 0.0, "frame_evidence_cap": 0.0,
-                                                   "outlier_tail": 0.0, "dynamics_precision": 10.0,
-                                                   **doc["settings"]})
-            calibration = doc.get("calibration")
-            floor = doc.get("noise_floor")
-            lib = cls(config, settings, Standardizer.from_dict(doc["standardizer"]), doc["rate_hz"],
-                      calibration=None if calibration is None else Calibration.from_dict(calibration),
-                      conditions=doc.get("conditions"), trained_on=doc.get("trained_on"),
-                      noise_floor=None if floor is None else np.asarray(floor, float))
-            for name, entry in doc["skills"].items():
-                where = folder / entry["file"]
-                with np.load(where, allow_pickle=False) as npz:
-                    scorer = SkillScorer.from_arrays(config.lag, dict(npz), str(where))
-                lib.skills[name] = SkillModel(scorer, ExpectedCurve.from_dict(entry["expected"]), entry["info"])
-            if doc.get("anomaly_kinds") is not None:
-                def load_scorer(file):
-                    with np.load(folder / file, allow_pickle=False) as npz:
-                        return SkillScorer.from_arrays(config.lag, dict(npz), str(folder / file))
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            found = doc.get("format") if isinstance(doc, dict) else None
+            raise ValueError(f"{path}: format {found!r}, this version reads {FORMAT!r}")
+        config = read_field(path, doc, "config", get_config)
+        # a library saved before the resolution floor, the evidence cap or the outlier density's
+        # tails existed keeps scoring and identifying as it did; one saved before the dynamics
+        # prior was a setting was trained with the paper's K
+        settings = read_field(path, doc, "settings", lambda d: TrainingSettings.from_dict(
+            {"resolution": 0.0, "frame_evidence_cap": 0.0, "outlier_tail": 0.0, "dynamics_precision": 10.0,
+             **mapping(d)}))
+        # one saved before calibrated thresholds scored with the paper's, as it still does
+        calibration = read_field(path, doc, "calibration",
+                                 lambda d: None if d is None else Calibration.from_dict(d), None)
+        if calibration is None:
+            warnings.warn(f"{path}: no calibration (a library saved before calibrated thresholds): "
+                          f"scoring with the paper's threshold mu - {settings.k:g} sigma, "
+                          f"{settings.consecutive} frames in a row; retrain it for a calibrated "
+                          "false-alarm rate")
+        floor = read_field(path, doc, "noise_floor", lambda d: None if d is None else feature_floor(d), None)
+        lib = cls(config, settings, read_field(path, doc, "standardizer", Standardizer.from_dict),
+                  read_field(path, doc, "rate_hz", positive_number), calibration=calibration,
+                  conditions=read_field(path, doc, "conditions", lambda d: None if d is None else conditions(d), None),
+                  trained_on=read_field(path, doc, "trained_on", names, None), noise_floor=floor)
+        for name, entry in read_field(path, doc, "skills", mapping).items():
+            where = f"{path}: skill {name!r}"
+            if not isinstance(entry, dict):
+                raise ValueError(f"{where}: must be an object, not {entry!r:.60}")
+            arrays = model_arrays(folder, entry.get("file"), f"skill {name!r}")
+            scorer = SkillScorer.from_arrays(config.lag, arrays, str(folder / entry["file"]))
+            expected = read_field(where, entry, "expected", ExpectedCurve.from_dict)
+            lib.skills[name] = SkillModel(scorer, expected, read_field(where, entry, "info", mapping, {}))
+        if doc.get("anomaly_kinds") is not None:
+            def load_scorer(file):
+                return SkillScorer.from_arrays(config.lag, model_arrays(folder, file, "an anomaly kind"),
+                                               str(folder / file))
+            try:
                 lib.kinds = AnomalyKinds.from_dict(doc["anomaly_kinds"], lib.rate_hz / lib.q, load_scorer)
-        except KeyError as exc:
-            raise ValueError(f"{path}: missing field {exc.args[0]!r}") from None
+            except (KeyError, TypeError) as exc:
+                raise ValueError(f"{path}: field 'anomaly_kinds': bad or missing field ({exc})") from None
         dims = {m.scorer.dim for m in lib.skills.values()}
         if dims and dims != {len(lib.standardizer.mean)}:
             raise ValueError(f"{path}: skill models of dimension {sorted(dims)} do not match the "
