@@ -50,11 +50,11 @@ def run(args) -> int:
             raise ValueError("--library adds anomaly kinds or recalibrates: give --anomalies DATA... or "
                              "--calibration DATA..., and no nominal DATA")
         ignored = options_not_applying(args)
+        with warnings_on_stderr():
+            lib = SkillLibrary.load(args.library)
         if ignored:
             print(f"warning: --library keeps its models and their settings: {', '.join(ignored)} "
                   "ignored (train anew for other settings)", file=sys.stderr)
-        with warnings_on_stderr():
-            lib = SkillLibrary.load(args.library)
         out = args.out or args.library
     else:
         if not args.data:
