@@ -58,7 +58,7 @@ def _real(value) -> bool:
 
 
 def _whole(value) -> bool:
-    return _real(value) and math.isfinite(value) and int(value) == value and not isinstance(value, bool)
+    return _real(value) and math.isfinite(value) and int(value) == value
 
 
 # (settings, test, what a value must be); a float that is whole (5.0) counts as a whole number
