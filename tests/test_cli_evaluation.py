@@ -1,8 +1,11 @@
 """`introspect train`, `evaluate` and `crossval` on small synthetic trials written to folders."""
+import dataclasses
 import json
 
+import numpy as np
 import pytest
 
+from introspection import SkillLibrary, TrainingSettings
 from introspection.cli import main
 from introspection.datasets import TrialWriter
 
@@ -11,8 +14,8 @@ from skill_trials import SKILLS, make_trial
 FAST = ["--sweeps", "15", "--inner-folds", "2", "--truncation", "5", "--quiet"]
 
 
-def write(trial, folder):
-    with TrialWriter(folder, rate_hz=trial.rate_hz) as w:
+def write(trial, folder, meta=None):
+    with TrialWriter(folder, rate_hz=trial.rate_hz, meta=meta) as w:
         for i in range(len(trial)):
             for s in trial.skills:
                 if s.start == i:
@@ -85,6 +88,49 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
         "--json", str(short), "--first-seconds", "0"])
 
 
+def test_train_overwrites_a_library_only_when_told(data, tmp_path, capsys):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "library.json").write_text("{}")
+    train = ["train", str(data / "nominal" / "n0"), str(data / "nominal" / "n1"), "--out", str(lib),
+             "--config", "shdp-var1-wrench", *FAST]
+    assert "holds a trained library: choose a new folder, or pass --force" in _error(capsys, train)
+    assert (lib / "library.json").read_text() == "{}"
+    assert main([*train, "--force"]) == 0
+    assert json.loads((lib / "library.json").read_text())["config"] == "shdp-var1-wrench"
+    # recalibrating in place is what --library LIB --out LIB asks for
+    assert main(["train", "--library", str(lib), "--calibration", str(data / "nominal" / "n2"),
+                 str(data / "nominal" / "n3"), "--out", str(lib)]) == 0
+    assert json.loads((lib / "library.json").read_text())["calibration"]["source"] == "held-out trials"
+
+
+def test_evaluate_notes_trials_recorded_through_another_signal_path(tmp_path, capsys):
+    sim = {"driver": "sim", "arm": "sim"}
+    trials = [dataclasses.replace(make_trial(s, length=150), meta=sim) for s in range(2)]
+    SkillLibrary.train(trials, "shdp-var1-wrench", TrainingSettings(sweeps=10, folds=2, truncation=5),
+                       progress=False).save(tmp_path / "lib")
+    write(make_trial(5, length=150), tmp_path / "t" / "same", meta=sim)
+    write(make_trial(6, length=150), tmp_path / "t" / "can", meta={"driver": "jr3-can", "arm": "sim"})
+    assert main(["evaluate", "--library", str(tmp_path / "lib"), "--nominal", str(tmp_path / "t"),
+                 "--json", str(tmp_path / "r.json")]) == 0
+    err = capsys.readouterr().err
+    assert ("note: 1 trial(s) recorded through another signal path than the library's training trials "
+            "(can): driver jr3-can, the library's is sim") in err, err
+    assert "same" not in err
+
+
+def test_evaluate_names_the_trials_it_could_not_score_and_why(tmp_path, capsys):
+    SkillLibrary.train([make_trial(s, length=150) for s in range(2)], "shdp-var1-wrench-pose",
+                       TrainingSettings(sweeps=10, folds=2, truncation=5), progress=False).save(tmp_path / "lib")
+    write(make_trial(5, length=150), tmp_path / "nominal" / "n5")
+    blind = make_trial(55, length=150, gain=3.0)
+    write(dataclasses.replace(blind, pose=np.full_like(blind.pose, np.nan)), tmp_path / "anomalous" / "blind")
+    assert main(["evaluate", "--library", str(tmp_path / "lib"), "--nominal", str(tmp_path / "nominal"),
+                 "--anomalous", str(tmp_path / "anomalous"), "--json", str(tmp_path / "r.json")]) == 0
+    assert ("not scored, 1 anomalous trial(s) (no pose recorded, configuration shdp-var1-wrench-pose "
+            "needs it): blind") in capsys.readouterr().out
+
+
 def test_crossval_writes_one_result_per_configuration(data, tmp_path):
     out = tmp_path / "cv.json"
     assert main(["crossval", str(data / "nominal"), "--anomalous", str(data / "anomalous"), "--folds", "2",
@@ -117,8 +163,40 @@ def test_user_errors_are_one_line_and_exit_2(data, tmp_path, capsys):
     err = _error(capsys, ["crossval", str(data / "nominal"), "--folds", "9", "--configs", "hmm-wrench",
                           "--json", str(tmp_path / "x.json")])
     assert "folds must be" in err
-    assert "no library.json" in _error(capsys, ["evaluate", "--library", missing, "--nominal",
+    assert "nowhere: no such folder" in _error(capsys, ["evaluate", "--library", missing, "--nominal",
+                                                        str(data / "nominal"), "--json", str(tmp_path / "x.json")])
+    assert "no library.json" in _error(capsys, ["evaluate", "--library", str(data), "--nominal",
                                                 str(data / "nominal"), "--json", str(tmp_path / "x.json")])
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--inner-folds", "1", "--inner-folds must be a whole number >= 2, not 1"),
+    ("--false-alarm-rate", "1.5", "--false-alarm-rate must lie in (0, 1), not 1.5"),
+    ("--k", "0", "--k must be positive, not 0.0"),
+    ("--consecutive", "0", "--consecutive must be a whole number >= 1, not 0")])
+def test_a_refused_training_setting_is_named_by_its_option(data, tmp_path, capsys, option, value, words):
+    err = _error(capsys, ["train", str(data / "nominal"), "--out", str(tmp_path / "l"), option, value])
+    assert words in err, err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["simulate", "--trials", "1", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
+    (["train", "trials/", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
+    (["synthetic", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
+    (["train", "trials/", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, not '0'"),
+    (["crossval", "trials/", "--configs", "all", "--json", "x", "--folds", "1"],
+     "argument --folds: must be a whole number >= 2, not '1'")])
+def test_a_bad_whole_number_is_refused_as_the_option(argv, words, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert words in capsys.readouterr().err
+
+
+def test_crossval_help_names_no_calibration_trials(capsys):
+    with pytest.raises(SystemExit):
+        main(["crossval", "--help"])
+    assert "--calibration" not in capsys.readouterr().out
 
 
 def test_a_broken_trial_is_named_or_skipped_with_a_warning(data, tmp_path, capsys):

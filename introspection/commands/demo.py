@@ -42,7 +42,8 @@ from introspection.commands import demo_kinds
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.commands.telemetry_options import (add_telemetry_options, check_telemetry_options,
                                                      open_telemetry, with_telemetry)
-from introspection.commands.trial_options import add_scheduler_option, warnings_on_stderr
+from introspection.commands.trial_options import add_scheduler_option, options_named, warnings_on_stderr
+from introspection.commands.whole_number import at_least, seed
 from introspection.datasets import load_trials, read_trial
 from introspection.evaluation.metrics import identify
 from introspection.skills import get_config
@@ -97,7 +98,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default demo-output/run-DATE-TIME)")
     parser.add_argument("--json", type=Path, metavar="OUT", help="write the summary as JSON")
     parser.add_argument("--config", default="shdp-var2-wrench-pose", help="model configuration")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=seed, default=0,
                         help="seeds the chains and the worlds: each seed draws its own training, labelled "
                              "and test trials, disjoint from every other seed's (default 0)")
     parser.add_argument("--consecutive", type=int, default=3,
@@ -118,7 +119,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--holdout-kind", choices=ANOMALY_KINDS, metavar="KIND",
                         help="leave this kind out of training: its trials should be called unknown "
                              "and stop safe")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel training jobs (default 2)")
+    parser.add_argument("--jobs", type=at_least(1), default=2, help="parallel training jobs (default 2)")
     add_scheduler_option(parser)
     parser.add_argument("--quiet", action="store_true",
                         help="no progress bars or step messages (the summary is printed)")
@@ -325,16 +326,18 @@ def run(args) -> int:
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"--out {out} exists and is not empty: choose a new folder")
     # bad settings are refused before any trial is recorded
-    settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
-                                consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
-                                resolution=args.resolution, frame_evidence_cap=plan.evidence_cap)
+    with options_named():
+        settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
+                                    consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
+                                    resolution=args.resolution, frame_evidence_cap=plan.evidence_cap)
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_nominal(out / "train", plan.train, world_seeds(args.seed), _progress(args))
     _say(args, f"training {args.config} ({plan.sweeps} sweeps, {plan.folds}-fold expected curves) ...")
     with warnings_on_stderr():
         library = SkillLibrary.train(trials, args.config, settings, skills=list(SKILLS), n_jobs=args.jobs,
-                                     progress=_progress(args), scheduler=args.scheduler)
+                                     progress=_progress(args), scheduler=args.scheduler,
+                                     calibrate=not calibration)
     if calibration:
         _say(args, f"recording {calibration} nominal calibration trials and calibrating on them ...")
         held_out = record_nominal(out / "calibration", calibration,

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
-from introspection.commands.trial_options import add_first_seconds_option, first_seconds, length_mismatch, load_all
+from introspection.commands.trial_options import (add_first_seconds_option, first_seconds, length_mismatch, load_all,
+                                                  warnings_on_stderr)
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.skills import SkillLibrary
@@ -33,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     topics = topics_from(args, args.nominal, args.anomalous)
-    lib = SkillLibrary.load(args.library)
+    with warnings_on_stderr():
+        lib = SkillLibrary.load(args.library)
     nominal = load_all(args.nominal, args, "--nominal", topics)
     seen = set(lib.trained_on)
     trained = [t.name for t in nominal if trial_digest(t) in seen]
@@ -42,9 +44,9 @@ def run(args) -> int:
               "not held-out figures", file=sys.stderr)
     nominal = first_seconds(nominal, args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
-    note = length_mismatch(nominal, anomalous)
-    if note:
-        print(note, file=sys.stderr)
+    for note in [length_mismatch(nominal, anomalous), *path_notes(lib, nominal + anomalous)]:
+        if note:
+            print(note, file=sys.stderr)
     scored = score_trials(lib, nominal, anomalous)
     if not scored.identifications:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")
@@ -66,4 +68,29 @@ def run(args) -> int:
     print(f"flagged at the library's operating point: {flagged['nominal']} of "
           f"{len(result['alarms']['nominal'])} nominal, {flagged['anomalous']} of "
           f"{len(result['alarms']['anomalous'])} anomalous trials")
+    for line in unscored_lines(scored.unscored_trials, {t.name for t in anomalous}):
+        print(line)
     return 0
+
+
+def unscored_lines(unscored: dict[str, str], anomalous: set[str]) -> list[str]:
+    """One line per side and reason naming the trials left out of the scores, the alarms and the AUC."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for name, why in sorted(unscored.items()):
+        groups.setdefault(("anomalous" if name in anomalous else "nominal", why), []).append(name)
+    return [f"not scored, {len(names)} {side} trial(s) ({why}): {', '.join(names)}"
+            for (side, why), names in sorted(groups.items())]
+
+
+def path_notes(lib, trials) -> list[str]:
+    """A note per way some trials were recorded otherwise than the library's training trials (rate,
+    sensor or arm driver): scoring them measures the library off its signal path, which `run`
+    refuses to deploy it on."""
+    by_difference: dict[str, list[str]] = {}
+    for t in trials:
+        differences = lib.path_differences(t)
+        if differences:
+            by_difference.setdefault("; ".join(differences), []).append(t.name)
+    return [f"note: {len(names)} trial(s) recorded through another signal path than the library's "
+            f"training trials ({', '.join(names[:4])}{', ...' if len(names) > 4 else ''}): {what}"
+            for what, names in by_difference.items()]

@@ -31,6 +31,7 @@ from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, default_rate_hz,
                                                open_emulated, world_truth)
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
+from introspection.commands.whole_number import seed
 from introspection.datasets import trial_recorder
 from introspection.telemetry import TelemetryError
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
@@ -48,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_emulate_option(parser, "jr3-can / jr3-udp: stream the simulated world through the protocol emulator")
     parser.add_argument("--anomaly", default="none", choices=("none",) + ANOMALY_KINDS,
                         help="simulated world: the anomaly to inject")
-    parser.add_argument("--seed", type=int, default=0, help="simulated world: seed")
+    parser.add_argument("--seed", type=seed, default=0, help="simulated world: seed")
     parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
     parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
     parser.add_argument("--consecutive", type=int,
@@ -117,9 +118,11 @@ def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, dri
                       task_skills, watch_retries: bool = True, arm: str = "sim") -> IntrospectionPlugin:
     try:
         from introspection import Introspector, SkillLibrary
+        from introspection.commands.trial_options import warnings_on_stderr
     except ImportError as exc:
         raise ValueError(f"--library {folder}: this installation has no skill library ({exc})") from exc
-    library = SkillLibrary.load(folder)
+    with warnings_on_stderr():
+        library = SkillLibrary.load(folder)
     check_path(library, driver, rate_hz, folder, arm)
     check_skills(library, task_skills, folder)
     return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,

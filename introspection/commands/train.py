@@ -5,15 +5,17 @@ an existing `--library`)."""
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
-from introspection.commands.trial_options import (add_data_options, add_training_options, load_all,
-                                                  settings_from, show_progress, skills_from,
+from introspection.commands.trial_options import (SETTING_OPTIONS, add_data_options, add_training_options,
+                                                  load_all, settings_from, show_progress, skills_from,
                                                   warnings_on_stderr)
-from introspection.skills import CONFIGS, SkillLibrary, get_config
+from introspection.skills import CONFIGS, SkillLibrary, TrainingSettings, get_config
 
 USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
+DEFAULT_CONFIG = "shdp-var2-wrench-pose"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="nominal trials: dataset, group or trial folders (own format or HIRO), or "
                              "ROS bags (see the topic options)")
     parser.add_argument("--out", type=Path, help="library folder to write (default with --library: that one)")
+    parser.add_argument("--force", action="store_true",
+                        help="overwrite the library an existing --out holds (other than --library's own)")
     parser.add_argument("--anomalies", nargs="+", type=Path, default=[], metavar="DATA",
                         help="labelled anomalous trials (trial.json's anomaly kind and onset_s, see "
                              "`introspect label`): learn their kinds")
@@ -33,9 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "--calibration trials, instead of training skills")
     parser.add_argument("--replace-kinds", action="store_true",
                         help="retrain kinds the library already has")
-    parser.add_argument("--config", default="shdp-var2-wrench-pose",
-                        help=f"model configuration ({', '.join(CONFIGS)}); default shdp-var2-wrench-pose")
-    add_training_options(parser)
+    parser.add_argument("--config", default=DEFAULT_CONFIG,
+                        help=f"model configuration ({', '.join(CONFIGS)}); default {DEFAULT_CONFIG}")
+    add_training_options(parser, calibration_option=True)
     add_data_options(parser)
     add_topic_options(parser)
 
@@ -45,13 +49,20 @@ def run(args) -> int:
         if args.data or not (args.anomalies or args.calibration):
             raise ValueError("--library adds anomaly kinds or recalibrates: give --anomalies DATA... or "
                              "--calibration DATA..., and no nominal DATA")
-        lib, out = SkillLibrary.load(args.library), args.out or args.library
+        ignored = options_not_applying(args)
+        with warnings_on_stderr():
+            lib = SkillLibrary.load(args.library)
+        if ignored:
+            print(f"warning: --library keeps its models and their settings: {', '.join(ignored)} "
+                  "ignored (train anew for other settings)", file=sys.stderr)
+        out = args.out or args.library
     else:
         if not args.data:
             raise ValueError("no nominal DATA to train on (or give --library LIBRARY to add --anomalies to)")
         if args.out is None:
             raise ValueError("--out LIBRARY is required")
         lib, out = None, args.out
+    refuse_overwrite(out, args)
     get_config(args.config)
     if args.calibration and args.paper_threshold:
         raise ValueError("--calibration calibrates a false-alarm rate; the paper's threshold (--paper-threshold) has none")
@@ -62,7 +73,8 @@ def run(args) -> int:
         if lib is None:
             trials = load_all(args.data, args, topics=topics, nominal=True)
             lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
-                                     n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler)
+                                     n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler,
+                                     calibrate=not held_out)
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
             print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
                   f"({seconds:.1f} s of final-model fitting)")
@@ -83,6 +95,26 @@ def run(args) -> int:
     lib.save(out)
     print(f"saved to {out}")
     return 0
+
+
+def refuse_overwrite(out: Path, args) -> None:
+    """A trained library in --out is not overwritten without --force, unless it is the --library
+    being recalibrated or given kinds in place."""
+    in_place = args.library is not None and out.resolve() == args.library.resolve()
+    if (out / "library.json").exists() and not (in_place or args.force):
+        raise ValueError(f"--out {out} holds a trained library: choose a new folder, or pass --force to "
+                         "overwrite it")
+
+
+def options_not_applying(args) -> list[str]:
+    """The training options given with --library that it cannot honour: a trained library keeps
+    its settings (--false-alarm-rate alone applies, to --calibration); a value no training could
+    take is refused as its option."""
+    given, default = settings_from(args), TrainingSettings()
+    ignored = [option for name, option in SETTING_OPTIONS.items()
+               if getattr(given, name) != getattr(default, name)
+               and not (name == "false_alarm_rate" and args.calibration)]
+    return ignored + (["--config"] if args.config != DEFAULT_CONFIG else []) + (["--skills"] if args.skills else [])
 
 
 def labelled_by_kind(trials) -> dict[str, list]:

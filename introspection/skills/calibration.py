@@ -33,11 +33,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from numbers import Real
 
 import numpy as np
 from scipy.stats import beta
 
 SCHEMES = ("conformal", "paper")
+FALSE_ALARM_RATE_RANGE = "must lie in (0, 1)"
+
+
+def is_false_alarm_rate(value) -> bool:
+    """A false-alarm rate is a share of nominal trials, strictly between 0 and 1."""
+    return isinstance(value, Real) and not isinstance(value, bool) and 0 < value < 1
+
+
+def check_false_alarm_rate(value) -> float:
+    if not is_false_alarm_rate(value):
+        raise ValueError(f"false_alarm_rate {FALSE_ALARM_RATE_RANGE}, not {value!r}")
+    return float(value)
 
 
 def streak_minimum(z: np.ndarray, consecutive: int) -> np.ndarray:
@@ -58,8 +71,7 @@ def segment_statistic(z: np.ndarray, order: int, consecutive: int) -> float:
 
 def conformal_rank(n: int, false_alarm_rate: float) -> int:
     """The order (1 = smallest) of the held-out statistic that is the threshold, of n."""
-    if not 0 < false_alarm_rate < 1:
-        raise ValueError(f"false_alarm_rate must lie in (0, 1), got {false_alarm_rate!r}")
+    check_false_alarm_rate(false_alarm_rate)
     return min(n, math.ceil((n + 1) * (1 - false_alarm_rate)))
 
 
@@ -162,7 +174,7 @@ class Calibration:
         if scheme == "conformal":
             if not stats:
                 raise ValueError("conformal calibration needs held-out trials: train on two trials or more")
-            cal.false_alarm_rate = float(false_alarm_rate)
+            cal.false_alarm_rate = check_false_alarm_rate(false_alarm_rate)
             groups = skill_groups([s for s, v in scores.items() if v], cal.n_trials, false_alarm_rate, n_groups)
             if len(groups) == 1:
                 cal.threshold, cal.bound = conformal_threshold(stats.values(), false_alarm_rate)
@@ -199,7 +211,46 @@ class Calibration:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Calibration":
+        """The calibration `to_dict` wrote; a missing, unknown or bad field raises ValueError naming it."""
+        if not isinstance(d, dict):
+            raise ValueError(f"must be an object, not {d!r:.60}")
         try:
-            return cls(**d)
+            cal = cls(**d)
         except TypeError as exc:
-            raise ValueError(f"calibration: bad fields ({exc})") from None
+            raise ValueError(f"bad fields ({exc})") from None
+        problem = cal._problem()
+        if problem:
+            raise ValueError(problem)
+        return cal
+
+    def _problem(self) -> str | None:
+        """What is wrong with a calibration read from a file, None if nothing."""
+        def number(v):
+            return isinstance(v, Real) and not isinstance(v, bool) and not math.isnan(v)
+
+        def whole(v, least):
+            return isinstance(v, int) and not isinstance(v, bool) and v >= least
+
+        if self.scheme not in SCHEMES:
+            return f"scheme must be one of {', '.join(SCHEMES)}, not {self.scheme!r}"
+        if not number(self.threshold):
+            return f"threshold must be a number, not {self.threshold!r}"
+        if not whole(self.consecutive, 1):
+            return f"consecutive must be a whole number >= 1, not {self.consecutive!r}"
+        if not whole(self.n_trials, 0):
+            return f"n_trials must be a whole number >= 0, not {self.n_trials!r}"
+        if self.scheme == "conformal":
+            if not is_false_alarm_rate(self.false_alarm_rate):
+                return f"false_alarm_rate {FALSE_ALARM_RATE_RANGE}, not {self.false_alarm_rate!r}"
+            if not (number(self.bound) and 0 < self.bound <= 1):
+                return f"bound must lie in (0, 1], not {self.bound!r}"
+        if not (isinstance(self.scores, dict) and all(
+                isinstance(v, dict) and all(number(x) for x in v.values()) for v in self.scores.values())):
+            return "scores must map each skill to its trials' statistics (numbers)"
+        if not (isinstance(self.groups, list) and all(isinstance(g, list) for g in self.groups)):
+            return "groups must be a list of lists of skills"
+        if not (isinstance(self.thresholds, dict) and all(number(t) for t in self.thresholds.values())):
+            return "thresholds must map skills to numbers"
+        if not isinstance(self.source, str):
+            return f"source must be a text, not {self.source!r}"
+        return None
