@@ -136,6 +136,12 @@ def test_train_with_calibration_and_recalibrating_a_library(tmp_path, capsys):
     for k, v in np.load(again / "skill-0.npz").items():    # the models are untouched
         np.testing.assert_array_equal(v, before[k])
 
+    # without --false-alarm-rate the library is recalibrated at its own rate, not the option's default
+    assert main(["train", "--library", str(lib), "--calibration", str(tmp_path / "later"), "--out",
+                 str(tmp_path / "own-rate")]) == 0
+    capsys.readouterr()
+    assert json.loads((tmp_path / "own-rate" / "library.json").read_text())["calibration"]["false_alarm_rate"] == 0.2
+
     # training options cannot change a trained library: named, and not applied
     assert main(["train", "--library", str(lib), "--calibration", str(tmp_path / "later"), "--out",
                  str(tmp_path / "ignored"), "--false-alarm-rate", "0.2", "--sweeps", "5", "--consecutive", "4"]) == 0

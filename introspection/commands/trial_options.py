@@ -43,9 +43,10 @@ def add_training_options(parser: argparse.ArgumentParser, calibration_option: bo
                              f"(default {d.model_rate_hz:g})")
     parser.add_argument("--truncation", type=int, default=d.truncation,
                         help=f"states of the weak-limit sticky HDP (default {d.truncation})")
-    parser.add_argument("--false-alarm-rate", type=float, default=d.false_alarm_rate, metavar="A",
+    parser.add_argument("--false-alarm-rate", type=float, metavar="A",
                         help=f"share of nominal trials the calibrated threshold may flag (split-conformal "
-                             f"{held_out}; default {d.false_alarm_rate:g})")
+                             f"{held_out}; default {d.false_alarm_rate:g}"
+                             + (", and when recalibrating a --library its own)" if calibration_option else ")"))
     parser.add_argument("--paper-threshold", action="store_true",
                         help="the paper's threshold mu - k sigma instead of the calibrated one")
     parser.add_argument("--k", type=float, default=d.k,
@@ -158,7 +159,8 @@ def settings_from(args) -> TrainingSettings:
                                 model_rate_hz=args.model_rate, truncation=args.truncation, k=args.k,
                                 robust_expected=args.robust_expected,
                                 threshold="paper" if args.paper_threshold else "conformal",
-                                false_alarm_rate=args.false_alarm_rate, consecutive=args.consecutive,
+                                false_alarm_rate=(TrainingSettings.false_alarm_rate if args.false_alarm_rate is None
+                                                  else args.false_alarm_rate), consecutive=args.consecutive,
                                 noise_floor=args.noise_floor, resolution=args.resolution,
                                 outlier_rate=args.outlier_rate, outlier_tail=args.outlier_tail,
                                 window_s=args.window, max_segment_s=args.max_segment_seconds,
