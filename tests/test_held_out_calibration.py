@@ -80,8 +80,11 @@ def test_training_trials_and_anomalous_ones_are_refused(library):
     with pytest.raises(ValueError, match="new-session-7 trained this library"):
         library.calibrate_on([renamed])
     anomalous = replace(make_trial(201, length=240), anomaly={"kind": "jam", "onset_s": 1.0})
-    with pytest.raises(ValueError, match="labelled anomalous"):
+    with pytest.raises(ValueError, match=r"synthetic-201 \(labelled anomalous: jam\) are not nominal"):
         library.calibrate_on([anomalous])
+    for outcome in ("failure", "aborted"):
+        with pytest.raises(ValueError, match=rf"synthetic-205 \(outcome {outcome}\) are not nominal"):
+            library.calibrate_on([replace(make_trial(205, length=240), outcome=outcome)])
     other_rate = replace(make_trial(202, length=240), rate_hz=200.0)
     with pytest.raises(ValueError, match="rate 200.0 Hz, the library's is 100.0 Hz"):
         library.calibrate_on([other_rate])

@@ -384,7 +384,7 @@ class SkillLibrary:
         the deployed models: the threshold then bounds the rate for new trials exchangeable with
         these, with no assumption that the inner-fold chains score as the deployed ones do. The
         skill groups are formed for their number; the rate defaults to the library's own. A trial
-        the library was trained on, one labelled anomalous, or one recorded through another signal
+        the library was trained on, one that is not nominal (`Trial.not_nominal`), or one recorded through another signal
         path (`path_differences`) is refused."""
         trials = list(trials)
         if not trials:
@@ -394,10 +394,10 @@ class SkillLibrary:
         if trained:
             raise ValueError(f"calibration trial(s) {', '.join(trained)} trained this library: calibrate "
                              "on nominal recordings it never saw (record more, or train on fewer)")
-        labelled = [t.name for t in trials if t.anomaly]
-        if labelled:
-            raise ValueError(f"calibration trial(s) {', '.join(labelled)} are labelled anomalous: "
-                             "calibrate on nominal recordings")
+        odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+        if odd:
+            raise ValueError(f"calibration trial(s) {', '.join(odd)} are not nominal: calibrate on nominal "
+                             "recordings (successes without an anomaly label)")
         for t in trials:
             differences = self.path_differences(t)
             if differences:
