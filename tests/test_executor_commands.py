@@ -1,6 +1,8 @@
 """`introspect simulate` and `introspect run` on the simulated world."""
 import json
 
+import pytest
+
 from introspection.cli import main
 from introspection.datasets import read_trial
 
@@ -125,6 +127,21 @@ def test_run_refuses_a_library_of_another_signal_path_before_the_arm_moves(tmp_p
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib2)]) == 2
     err = capsys.readouterr().err
     assert "through sim, this run reads --driver jr3-can" in err and "--driver jr3-can" in err
+
+
+def test_run_warns_when_consecutive_overrides_the_calibrated_operating_point(tmp_path, capsys):
+    from introspection.commands.run import load_introspector
+
+    lib = _library_through(tmp_path, 200.0, ["sim"])
+    skills = ["approach", "align", "insert", "mate"]
+    for consecutive in (None, 3):           # the library's own: nothing to say
+        load_introspector(lib, consecutive, 200.0, "sim", task_skills=skills)
+        assert capsys.readouterr().err == ""
+    plugin = load_introspector(lib, 5, 200.0, "sim", task_skills=skills)
+    assert plugin.consecutive == 5
+    assert "--consecutive 5 overrides the library's 3" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="--consecutive must be a whole number >= 1, not 0"):
+        load_introspector(lib, 0, 200.0, "sim", task_skills=skills)
 
 
 def test_run_refuses_a_library_without_a_skill_of_the_task_before_the_arm_moves(tmp_path, capsys):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -125,6 +126,12 @@ def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, dri
         library = SkillLibrary.load(folder)
     check_path(library, driver, rate_hz, folder, arm)
     check_skills(library, task_skills, folder)
+    if consecutive is not None and consecutive < 1:
+        raise ValueError(f"--consecutive must be a whole number >= 1, not {consecutive}")
+    if consecutive is not None and consecutive != library.consecutive:
+        print(f"warning: --consecutive {consecutive} overrides the library's {library.consecutive}, the "
+              "operating point its false-alarm rate was calibrated for: that rate no longer holds",
+              file=sys.stderr)
     return IntrospectionPlugin(Introspector(library, rate_hz=rate_hz), consecutive=consecutive,
                                watch_retries=watch_retries)
 
