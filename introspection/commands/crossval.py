@@ -52,6 +52,8 @@ def run(args) -> int:
     topics = topics_from(args, args.data, args.anomalous)
     nominal = load_all(args.data, args, topics=topics, nominal=True)
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
+    if args.folds > len(nominal):
+        raise ValueError(f"--folds {args.folds}: more outer folds than the {len(nominal)} nominal trials")
     note = length_mismatch(nominal, anomalous, args.first_seconds)
     if note:
         print(note, file=sys.stderr)
