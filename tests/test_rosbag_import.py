@@ -102,6 +102,10 @@ def test_a_segments_file_labels_a_bag_without_skill_topic(tmp_path, capsys):
     back = read_trial(tmp_path / "out" / "b")
     assert [(s.name, s.start, s.end) for s in back.skills] == [("approach", 0, 40), ("insert", 40, 99)]
     assert back.rate_hz == 100
+    seg.write_text(json.dumps([{"name": "approach", "start": 0.0, "end": 0.4},
+                               {"name": "insert", "start": 0.4, "end": 1.5}]))
+    code, out = _import([bag, "--out", tmp_path / "out2", *TOPICS, "--segments", seg, "--rate", 100], capsys)
+    _one_line_error(code, out, "segment 1 (insert, 0.4 to 1.5 s) runs past the recording (0 to 0.99 s")
 
 
 def _one_line_error(code, out, *words):

@@ -168,9 +168,14 @@ def read_segments_file(path) -> list[dict]:
 
 
 def _skills_from_file(path: Path, t: np.ndarray) -> list[Segment]:
-    half = 0.5 * _period(t)
+    period = _period(t)
+    half = 0.5 * period
+    span = float(t[-1] - t[0]) if len(t) else 0.0
     segments = []
-    for s in read_segments_file(path):
+    for i, s in enumerate(read_segments_file(path)):
+        if s["end"] > span + period + half:     # times count from the first row; a segment may end with the last
+            raise TrialError(f"{path}: segment {i} ({s['name']}, {s['start']:g} to {s['end']:g} s) runs past "
+                             f"the recording (0 to {span:g} s from its first row)")
         start, end = np.searchsorted(t, [s["start"] - half, s["end"] - half], side="left")
         if end > start:
             segments.append(Segment(s["name"], int(start), int(end)))
