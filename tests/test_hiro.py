@@ -105,6 +105,13 @@ def test_pose_longer_and_shorter_are_trimmed_to_common_span(tmp_path):
     assert tr.skills[-1].end == 399
 
 
+def test_a_trial_outside_a_success_or_failure_group_says_where_to_put_it(tmp_path):
+    _write(tmp_path / "copied" / "s")
+    with pytest.raises(TrialError, match="group folder 'copied': put the trial in a folder named success_"):
+        read_hiro_trial(tmp_path / "copied" / "s")
+    assert read_hiro_trial(tmp_path / "copied" / "s", outcome="success").outcome == "success"
+
+
 @pytest.mark.parametrize("short", ["R_CartPos.dat", "R_Torques.dat"])
 def test_a_signal_file_cut_before_a_skill_start_is_named(tmp_path, short):
     folder = tmp_path / "success_x" / "cut"

@@ -160,8 +160,8 @@ def read_hiro_trial(folder, outcome: str | None = None) -> Trial:
         outcome = outcome_from_group(folder)
         if outcome is None:
             raise TrialError(f"{folder}: cannot tell the outcome from the group folder "
-                             f"{folder.resolve().parent.name!r} (expected success_* or failure_*); "
-                             "pass outcome=")
+                             f"{folder.resolve().parent.name!r}: put the trial in a folder named success_* "
+                             "or failure_*, as the HIRO recordings are (in Python: outcome=)")
     repairs: list[str] = []
     meta: dict = {"source_format": "hiro", "group": folder.resolve().parent.name}
 
