@@ -66,6 +66,9 @@ def test_train_then_evaluate_with_plots(data, tmp_path, capsys):
     printed = capsys.readouterr()
     assert "overall accuracy" in printed.out and "note: the nominal trials run" not in printed.err
     assert "trained this library" not in printed.err
+    # the fixture's anomalous trials were recorded as plain successes: said, not refused
+    assert "note: --anomalous trial(s) a0, a1 succeeded and carry no anomaly label" in printed.err
+    assert "--nominal trial(s)" not in printed.err
     # a training trial among the nominal ones is named: its score is no held-out figure
     assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal"),
                  "--json", str(tmp_path / "own.json")]) == 0
@@ -260,3 +263,17 @@ def test_distinct_trials_that_share_a_name_are_told_apart_by_their_folders(tmp_p
                      "x/c/0000-nominal", "x/c/0001-nominal", "y/c/0000-nominal", "y/c/0001-nominal"]
     with pytest.raises(ValueError, match=r"--nominal: trial\(s\) given more than once: .*a[/\\]0001-nominal$"):
         load_all([tmp_path / "a", tmp_path / "b" / ".." / "a" / "0001-nominal"], args, "--nominal")
+
+
+def test_side_notes_name_trials_whose_recording_says_the_other_side():
+    from dataclasses import replace
+
+    from introspection.commands.evaluate import side_notes
+
+    failed = replace(make_trial(1, length=60), name="f", outcome="failure")
+    labelled = replace(make_trial(2, length=60), name="j", anomaly={"kind": "jam", "onset_s": 0.1})
+    plain = replace(make_trial(3, length=60), name="p")
+    assert side_notes([plain], [failed, labelled]) == []
+    assert side_notes([failed, plain], [plain]) == [
+        "note: --nominal trial(s) f (outcome failure) are not nominal recordings",
+        "note: --anomalous trial(s) p succeeded and carry no anomaly label"]

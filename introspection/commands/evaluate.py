@@ -44,7 +44,8 @@ def run(args) -> int:
               "not held-out figures", file=sys.stderr)
     nominal = first_seconds(nominal, args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
-    for note in [length_mismatch(nominal, anomalous), *path_notes(lib, nominal + anomalous)]:
+    for note in [length_mismatch(nominal, anomalous), *side_notes(nominal, anomalous),
+                 *path_notes(lib, nominal + anomalous)]:
         if note:
             print(note, file=sys.stderr)
     scored = score_trials(lib, nominal, anomalous)
@@ -80,6 +81,15 @@ def unscored_lines(unscored: dict[str, str], anomalous: set[str]) -> list[str]:
         groups.setdefault(("anomalous" if name in anomalous else "nominal", why), []).append(name)
     return [f"not scored, {len(names)} {side} trial(s) ({why}): {', '.join(names)}"
             for (side, why), names in sorted(groups.items())]
+
+
+def side_notes(nominal, anomalous) -> list[str]:
+    """Notes on trials whose recording says they belong to the other side: a --nominal trial that
+    failed, was aborted or is labelled anomalous, an --anomalous one that succeeded unlabelled."""
+    odd = [f"{t.name} ({t.not_nominal})" for t in nominal if t.not_nominal]
+    plain = [t.name for t in anomalous if not t.not_nominal]
+    return ([f"note: --nominal trial(s) {', '.join(odd)} are not nominal recordings"] if odd else []) + \
+        ([f"note: --anomalous trial(s) {', '.join(plain)} succeeded and carry no anomaly label"] if plain else [])
 
 
 def path_notes(lib, trials) -> list[str]:
