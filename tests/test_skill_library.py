@@ -341,6 +341,11 @@ def test_training_input_errors(trials):
     with pytest.raises(ValueError, match=r"trial 'synthetic-1': skill 'align' \(samples \d+ to \d+\) has 0 "
                                          "model frames with a finite wrench"):
         SkillLibrary.train([trials[0], no_wrench], "shdp-var1-wrench", SETTINGS)
+    failed = dataclasses.replace(trials[1], outcome="failure")
+    jammed = dataclasses.replace(trials[0], anomaly={"kind": "jam", "onset_s": 0.5})
+    with pytest.raises(ValueError, match=r"synthetic-0 \(labelled anomalous: jam\), synthetic-1 \(outcome "
+                                         r"failure\) are not nominal"):
+        SkillLibrary.train([jammed, failed], "shdp-var1-wrench", SETTINGS)
 
 
 def test_expected_spread_is_at_least_the_noise_of_the_frames(library):

@@ -205,6 +205,10 @@ class SkillLibrary:
         trials = list(trials)
         if not trials:
             raise ValueError("no trials to train on")
+        odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+        if odd:
+            raise ValueError(f"trial(s) {', '.join(odd)} are not nominal: train on nominal recordings "
+                             "(successes without an anomaly label)")
         cfg = get_config(config)
         settings = settings or TrainingSettings()
         # a recovery recorded in a training trial is the executor's state, not a skill to model
