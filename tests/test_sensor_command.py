@@ -27,6 +27,9 @@ def test_user_errors_are_one_line(capsys):
     assert "virtual bus" in capsys.readouterr().err
     assert main(["sensor", "--driver", "jr3-udp", "--option", "nonsense"]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
+    assert main(["sensor", "--driver", "sim", "--seconds", "0.2"]) == 2     # unpaced outside a trial
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "introspect sensor --driver jr3-can --emulate" in err
 
 
 def test_option_values_are_typed():

@@ -20,7 +20,8 @@ EMULATED_CHANNEL = "introspect-emulated"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--driver", required=True, help=f"sensor driver name ({', '.join(sensor_names())})")
+    parser.add_argument("--driver", required=True,
+                        help=f"sensor driver name ({', '.join(n for n in sensor_names() if n != 'sim')})")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="driver option, repeatable (e.g. channel=can0, node_id=1, host=192.168.1.1)")
     parser.add_argument("--seconds", type=float, default=10.0, help="stop after this long (0: until Ctrl-C)")
@@ -86,6 +87,10 @@ def _line(elapsed: float, rate: float, sample, stats: dict) -> str:
 def run(args) -> int:
     if args.seconds < 0 or not args.timeout > 0:
         raise ValueError(f"--seconds must be >= 0 and --timeout > 0, got {args.seconds} and {args.timeout}")
+    if args.driver == "sim":
+        raise ValueError("--driver sim: the simulated sensor reads its world, which only a trial steps, so "
+                         "its rate here would mean nothing; bench-check a sensor path through its protocol "
+                         "emulator: introspect sensor --driver jr3-can --emulate (or jr3-udp)")
     options = dict(parse_option(text) for text in args.option)
     emulator = start_emulator(args.driver, options) if args.emulate else None
     tty = sys.stdout.isatty()
