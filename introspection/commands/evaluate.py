@@ -11,6 +11,7 @@ from introspection.commands.trial_options import (add_first_seconds_option, firs
                                                   warnings_on_stderr)
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
+from introspection.datasets.trial import not_nominal
 from introspection.skills import SkillLibrary
 from introspection.skills.library import trial_digest
 
@@ -86,7 +87,7 @@ def unscored_lines(unscored: dict[str, str], anomalous: set[str]) -> list[str]:
 def side_notes(nominal, anomalous) -> list[str]:
     """Notes on trials whose recording says they belong to the other side: a --nominal trial that
     failed, was aborted or is labelled anomalous, an --anomalous one that succeeded unlabelled."""
-    odd = [f"{t.name} ({t.not_nominal})" for t in nominal if t.not_nominal]
+    odd = not_nominal(nominal)
     plain = [t.name for t in anomalous if not t.not_nominal]
     return ([f"note: --nominal trial(s) {', '.join(odd)} are not nominal recordings"] if odd else []) + \
         ([f"note: --anomalous trial(s) {', '.join(plain)} succeeded and carry no anomaly label"] if plain else [])

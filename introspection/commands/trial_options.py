@@ -13,6 +13,7 @@ import numpy as np
 
 from introspection.commands.whole_number import at_least, seed
 from introspection.datasets import load_trials
+from introspection.datasets.trial import not_nominal
 from introspection.skills import TrainingSettings
 from introspection.skills.config import SettingError
 
@@ -233,7 +234,7 @@ def unique_names(trials, what: str) -> list:
 def nominal_only(trials, what: str, skip_bad: bool) -> list:
     """`trials` if all are nominal; otherwise an error naming the others or, with `skip_bad`, the
     nominal ones and a warning naming the others."""
-    odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+    odd = not_nominal(trials)
     if not odd:
         return list(trials)
     if not skip_bad:

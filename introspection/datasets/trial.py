@@ -152,3 +152,8 @@ class Trial:
             if onset is not None and (isinstance(onset, bool) or not isinstance(onset, (int, float))):
                 raise TrialError(f"{where}: anomaly.onset_s must be a number or null, got {onset!r}")
         return self
+
+
+def not_nominal(trials) -> list[str]:
+    """Each of `trials` that is no nominal recording, as "NAME (why)" (`Trial.not_nominal`)."""
+    return [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from atomic_io import atomic_write, write_text
-from introspection.datasets.trial import RECOVERY_SEGMENT
+from introspection.datasets.trial import RECOVERY_SEGMENT, not_nominal
 from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve
 from introspection.features import Standardizer
 from introspection.skills.anomaly_kinds import AnomalyKinds
@@ -205,7 +205,7 @@ class SkillLibrary:
         trials = list(trials)
         if not trials:
             raise ValueError("no trials to train on")
-        odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+        odd = not_nominal(trials)
         if odd:
             raise ValueError(f"trial(s) {', '.join(odd)} are not nominal: train on nominal recordings "
                              "(successes without an anomaly label)")
@@ -398,7 +398,7 @@ class SkillLibrary:
         if trained:
             raise ValueError(f"calibration trial(s) {', '.join(trained)} trained this library: calibrate "
                              "on nominal recordings it never saw (record more, or train on fewer)")
-        odd = [f"{t.name} ({t.not_nominal})" for t in trials if t.not_nominal]
+        odd = not_nominal(trials)
         if odd:
             raise ValueError(f"calibration trial(s) {', '.join(odd)} are not nominal: calibrate on nominal "
                              "recordings (successes without an anomaly label)")
