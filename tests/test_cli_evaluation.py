@@ -188,7 +188,10 @@ def test_a_refused_training_setting_is_named_by_its_option(data, tmp_path, capsy
     (["synthetic", "--seed", "-1"], "argument --seed: must be a whole number >= 0, not '-1'"),
     (["train", "trials/", "--jobs", "0"], "argument --jobs: must be a whole number >= 1, not '0'"),
     (["crossval", "trials/", "--configs", "all", "--json", "x", "--folds", "1"],
-     "argument --folds: must be a whole number >= 2, not '1'")])
+     "argument --folds: must be a whole number >= 2, not '1'"),
+    (["train", "trials/", "--min-skill-samples", "-1"], "argument --min-skill-samples: must be a whole number >= 0"),
+    (["evaluate", "--library", "l", "--nominal", "n", "--json", "x", "--min-skill-samples", "-1"],
+     "argument --min-skill-samples: must be a whole number >= 0")])
 def test_a_bad_whole_number_is_refused_as_the_option(argv, words, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(argv)

@@ -422,3 +422,10 @@ def test_states_of_a_brief_ending_event_are_kept_for_scoring():
     assert np.all(ends[0.0].mean(axis=1) >= ends[0.5].mean(axis=1) - 1.0)   # chain by chain, never worse
     assert ends[0.0].mean() > 1.5 * ends[0.5].mean()                         # and far better overall
 
+
+
+def test_more_inner_folds_than_trials_trains_leave_one_out_and_says_so(trials):
+    settings = dataclasses.replace(SETTINGS, sweeps=10)
+    with pytest.warns(UserWarning, match="3 inner folds asked for 2 training trials: leave-one-out"):
+        lib = SkillLibrary.train(trials[:2], "shdp-var1-wrench", settings, progress=False)
+    assert lib.calibration.n_trials == 2

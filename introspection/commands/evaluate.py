@@ -7,8 +7,8 @@ from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import curve_panels, write_json, write_plots
-from introspection.commands.trial_options import (add_first_seconds_option, first_seconds, length_mismatch, load_all,
-                                                  warnings_on_stderr)
+from introspection.commands.trial_options import (add_first_seconds_option, add_min_skill_samples_option, first_seconds,
+                                                  length_mismatch, load_all, warnings_on_stderr)
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.datasets.trial import not_nominal
@@ -26,8 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="anomalous trials, for the ROC and AUC")
     parser.add_argument("--json", type=Path, required=True, help="write the results here")
     parser.add_argument("--plots", type=Path, help="folder for the Fig. 3 curves, the ROC and table.md")
-    parser.add_argument("--min-skill-samples", type=int, default=2, metavar="N",
-                        help="drop skills shorter than N samples (HIRO's one-sample align); default 2")
+    add_min_skill_samples_option(parser)
     parser.add_argument("--skip-bad", action="store_true", help="leave out unreadable trials with a warning")
     add_first_seconds_option(parser)
     add_topic_options(parser)

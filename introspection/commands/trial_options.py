@@ -18,10 +18,14 @@ from introspection.skills import TrainingSettings
 from introspection.skills.config import SettingError
 
 
-def add_data_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--min-skill-samples", type=int, default=2, metavar="N",
+def add_min_skill_samples_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--min-skill-samples", type=at_least(0), default=2, metavar="N",
                         help="drop skills shorter than N samples from every trial (HIRO's one-sample "
-                             "align from S-22 on); default 2")
+                             "align from S-22 on; 0 keeps every skill); default 2")
+
+
+def add_data_options(parser: argparse.ArgumentParser) -> None:
+    add_min_skill_samples_option(parser)
     parser.add_argument("--skip-bad", action="store_true",
                         help="leave out trials that cannot be read (and nominal DATA that are not nominal: "
                              "failed, aborted or labelled anomalous), with a warning, instead of stopping")

@@ -276,6 +276,9 @@ class SkillLibrary:
         floor = self.scoring_floor
         segments = {name: [self.standardizer.transform(y) for y in segs] for name, segs in raw.items()}
         trial_folds = fold_plan(len(trial_names), settings.folds, _seed(base, "", -1))
+        if settings.folds > len(trial_names) >= 2:
+            warnings.warn(f"{settings.folds} inner folds asked for {len(trial_names)} training trials: "
+                          f"leave-one-out ({len(trial_names)} folds) instead")
         chains = []
         for name, segs in segments.items():
             chains.append((name, (), _seed(base, name, 0)))
