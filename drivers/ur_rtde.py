@@ -46,12 +46,20 @@ def input_names(register_offset: int) -> list[str]:
             + [f"input_double_register_{o + i}" for i in range(6)])
 
 
+def check_register_offset(register_offset) -> None:
+    """The protocol uses registers offset..offset+5 of the controller's 0..47."""
+    if isinstance(register_offset, bool) or not isinstance(register_offset, int) or not 0 <= register_offset <= 42:
+        raise ValueError(f"ur-rtde: register_offset must be an integer in 0..42 (registers "
+                         f"offset..offset+5 of 0..47), got {register_offset!r}")
+
+
 def robot_program(register_offset: int = 24) -> str:
     """The URScript program that executes the register protocol at `register_offset`."""
+    check_register_offset(register_offset)
     text = resources.files("drivers").joinpath("urscript", PROGRAM).read_text(encoding="utf-8")
     if OFFSET_MARK not in text:
         raise DriverError(f"{PROGRAM}: no {OFFSET_MARK!r} line to set the offset")
-    return text.replace(OFFSET_MARK, f"REGISTER_OFFSET = {int(register_offset)}")
+    return text.replace(OFFSET_MARK, f"REGISTER_OFFSET = {register_offset}")
 
 
 def _next_counter(counter: int) -> int:
@@ -71,9 +79,7 @@ class UrRtdeArm(Arm):
             raise ValueError(f"ur-rtde: port must be an integer in 1..65535, got {port!r}")
         if not (isinstance(frequency, (int, float)) and 0 < frequency <= 500):
             raise ValueError(f"ur-rtde: frequency must be in (0, 500] Hz, got {frequency!r}")
-        if not isinstance(register_offset, int) or not 0 <= register_offset <= 42:
-            raise ValueError(f"ur-rtde: register_offset must be an integer in 0..42 (registers "
-                             f"offset..offset+5 of 0..47), got {register_offset!r}")
+        check_register_offset(register_offset)
         for name, value in (("timeout", timeout), ("connect_timeout", connect_timeout)):
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise ValueError(f"ur-rtde: {name} must be a positive number of seconds, got {value!r}")

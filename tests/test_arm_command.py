@@ -29,6 +29,9 @@ def test_arm_prints_the_robot_program_for_an_offset(capsys):
     (["--arm", "sim", "--emulate"], "works with --arm ur-rtde"),
     (["--arm", "sim", "--seconds", "1"], "bench-check it through the RTDE robot emulator"),
     (["--option", "host=127.0.0.1", "--option", "port=1"], "cannot connect"),
+    (["--program", "--option", "host=10.0.0.2"], "takes only --option register_offset=N, not host"),
+    (["--program", "--option", "register_offset=44"], "register_offset must be an integer in 0..42"),
+    (["--program", "--option", "register_offset=24.5"], "register_offset must be an integer in 0..42"),
 ])
 def test_arm_user_errors_are_one_line_and_exit_2(capsys, argv, message):
     assert main(["arm", *argv]) == 2

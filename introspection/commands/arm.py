@@ -144,6 +144,9 @@ def run(args) -> int:
     if args.program:
         if args.arm != "ur-rtde":
             raise ValueError(f"--program prints the ur-rtde robot program, not one for {args.arm!r}")
+        others = sorted(set(options) - {"register_offset"})
+        if others:
+            raise ValueError(f"--program takes only --option register_offset=N, not {', '.join(others)}")
         from drivers.ur_rtde import robot_program
         print(robot_program(options.get("register_offset", 24)), end="")
         return 0
