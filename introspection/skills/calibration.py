@@ -33,10 +33,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from numbers import Real
 
 import numpy as np
 from scipy.stats import beta
+
+from introspection.skills.values import is_int_at_least, is_number
 
 SCHEMES = ("conformal", "paper")
 FALSE_ALARM_RATE_RANGE = "must lie in (0, 1)"
@@ -44,7 +45,7 @@ FALSE_ALARM_RATE_RANGE = "must lie in (0, 1)"
 
 def is_false_alarm_rate(value) -> bool:
     """A false-alarm rate is a share of nominal trials, strictly between 0 and 1."""
-    return isinstance(value, Real) and not isinstance(value, bool) and 0 < value < 1
+    return is_number(value) and 0 < value < 1
 
 
 def check_false_alarm_rate(value) -> float:
@@ -225,31 +226,25 @@ class Calibration:
 
     def _problem(self) -> str | None:
         """What is wrong with a calibration read from a file, None if nothing."""
-        def number(v):
-            return isinstance(v, Real) and not isinstance(v, bool) and not math.isnan(v)
-
-        def whole(v, least):
-            return isinstance(v, int) and not isinstance(v, bool) and v >= least
-
         if self.scheme not in SCHEMES:
             return f"scheme must be one of {', '.join(SCHEMES)}, not {self.scheme!r}"
-        if not number(self.threshold):
+        if not is_number(self.threshold):
             return f"threshold must be a number, not {self.threshold!r}"
-        if not whole(self.consecutive, 1):
+        if not is_int_at_least(self.consecutive, 1):
             return f"consecutive must be a whole number >= 1, not {self.consecutive!r}"
-        if not whole(self.n_trials, 0):
+        if not is_int_at_least(self.n_trials, 0):
             return f"n_trials must be a whole number >= 0, not {self.n_trials!r}"
         if self.scheme == "conformal":
             if not is_false_alarm_rate(self.false_alarm_rate):
                 return f"false_alarm_rate {FALSE_ALARM_RATE_RANGE}, not {self.false_alarm_rate!r}"
-            if not (number(self.bound) and 0 < self.bound <= 1):
+            if not (is_number(self.bound) and 0 < self.bound <= 1):
                 return f"bound must lie in (0, 1], not {self.bound!r}"
         if not (isinstance(self.scores, dict) and all(
-                isinstance(v, dict) and all(number(x) for x in v.values()) for v in self.scores.values())):
+                isinstance(v, dict) and all(is_number(x) for x in v.values()) for v in self.scores.values())):
             return "scores must map each skill to its trials' statistics (numbers)"
         if not (isinstance(self.groups, list) and all(isinstance(g, list) for g in self.groups)):
             return "groups must be a list of lists of skills"
-        if not (isinstance(self.thresholds, dict) and all(number(t) for t in self.thresholds.values())):
+        if not (isinstance(self.thresholds, dict) and all(is_number(t) for t in self.thresholds.values())):
             return "thresholds must map skills to numbers"
         if not isinstance(self.source, str):
             return f"source must be a text, not {self.source!r}"

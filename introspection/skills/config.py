@@ -1,11 +1,10 @@
 """The model configurations of the paper's comparison, and the training settings."""
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
-from numbers import Real
 
 from introspection.skills.calibration import FALSE_ALARM_RATE_RANGE, is_false_alarm_rate
+from introspection.skills.values import is_number, is_whole
 
 
 @dataclass(frozen=True)
@@ -53,24 +52,16 @@ class SettingError(ValueError):
         self.name, self.requirement = name, requirement
 
 
-def _real(value) -> bool:
-    return isinstance(value, Real) and not isinstance(value, bool) and not math.isnan(value)
-
-
-def _whole(value) -> bool:
-    return _real(value) and math.isfinite(value) and int(value) == value
-
-
 # (settings, test, what a value must be); a float that is whole (5.0) counts as a whole number
 _RULES = (
     (("sweeps", "truncation", "scoring_samples", "hmm_states", "consecutive"),
-     lambda v: _whole(v) and v >= 1, "must be a whole number >= 1"),
-    (("folds",), lambda v: _whole(v) and v >= 2, "must be a whole number >= 2"),
-    (("seed",), lambda v: _whole(v) and v >= 0, "must be a whole number >= 0"),
+     lambda v: is_whole(v) and v >= 1, "must be a whole number >= 1"),
+    (("folds",), lambda v: is_whole(v) and v >= 2, "must be a whole number >= 2"),
+    (("seed",), lambda v: is_whole(v) and v >= 0, "must be a whole number >= 0"),
     (("model_rate_hz", "stray_frames_per_segment", "overtime", "window_s", "outlier_tail", "noise_floor",
-      "resolution", "max_segment_s", "frame_evidence_cap"), lambda v: _real(v) and v >= 0, "must be >= 0"),
-    (("k", "sigma_floor", "dynamics_precision", "chunk_s"), lambda v: _real(v) and v > 0, "must be positive"),
-    (("outlier_rate",), lambda v: _real(v) and 0 <= v < 1, "must lie in [0, 1)"),
+      "resolution", "max_segment_s", "frame_evidence_cap"), lambda v: is_number(v) and v >= 0, "must be >= 0"),
+    (("k", "sigma_floor", "dynamics_precision", "chunk_s"), lambda v: is_number(v) and v > 0, "must be positive"),
+    (("outlier_rate",), lambda v: is_number(v) and 0 <= v < 1, "must lie in [0, 1)"),
     (("false_alarm_rate",), is_false_alarm_rate, FALSE_ALARM_RATE_RANGE),
     (("threshold",), lambda v: v in ("conformal", "paper"), "must be 'conformal' or 'paper'"),
     (("relative_pose", "robust_expected"), lambda v: isinstance(v, bool), "must be true or false"),

@@ -3,12 +3,12 @@ with an error that names the file and the field."""
 from __future__ import annotations
 
 import math
-from numbers import Real
 from pathlib import Path
 
 import numpy as np
 
 from introspection.hmm.persistence import read_arrays
+from introspection.skills.values import is_number
 
 _MISSING = object()
 
@@ -28,7 +28,7 @@ def read_field(where, doc: dict, name: str, read, default=_MISSING):
 
 
 def positive_number(value) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not (math.isfinite(value) and value > 0):
+    if not (is_number(value) and math.isfinite(value) and value > 0):
         raise ValueError(f"must be a positive number, not {value!r}")
     return float(value)
 
