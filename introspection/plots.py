@@ -1,7 +1,8 @@
 """Figures and tables of the evaluation (matplotlib, Agg backend; files written atomically).
 
 - ``plot_loglik_curves``: per skill, the cumulative log-likelihood curves of nominal (and anomalous)
-  segments with the expected curve mu(t) and the band down to the threshold mu - k sigma (Fig. 3).
+  segments with the expected curve mu(t) and the band down to mu - threshold x sigma (Fig. 3), and
+  below them the frame scores z(t) against the threshold.
 - ``plot_roc``: ROC curves of several configurations on one plot (Fig. 4).
 - ``plot_trial``: the wrench of a trial with its skills as coloured bands, the labelled anomaly
   onset and any alarm times.
@@ -37,38 +38,66 @@ def _colour(name: str, i: int) -> str:
     return SKILL_COLOURS.get(name, f"C{i % 10}")
 
 
-def plot_loglik_curves(path, skills: Mapping[str, Mapping], k: float, rate_hz: float | None = None,
+def plot_loglik_curves(path, skills: Mapping[str, Mapping], rate_hz: float | None = None,
                        title: str | None = None) -> Path:
-    """One panel per skill. ``skills[name]`` holds ``curves`` (list of nominal curves), ``mu`` and
-    ``sigma`` (the expected curve), optionally ``anomalous`` (list of curves). The x axis is
-    seconds since the skill started when ``rate_hz`` is given, else frames."""
+    """One column per skill. ``skills[name]`` holds ``curves`` (nominal cumulative log-likelihood
+    curves), ``mu`` and ``sigma`` (the expected curve), ``threshold`` (the frame score above which
+    a frame is anomalous: the library's `threshold_for(name)`, or the paper's k), optionally
+    ``anomalous`` curves and, for a second row, ``scores`` and ``anomalous_scores`` (each curve's
+    frame score z(t), `metrics.anomaly_score_curve`). The top row draws mu - threshold x sigma, the
+    cumulative part of the decision; a windowed score (the library's `window_s`) alarms too, which
+    only the frame-score row shows. The x axis is seconds since the skill started when ``rate_hz``
+    is given, else frames."""
     if not skills:
         raise ValueError("plot_loglik_curves: no skills to plot")
     n = len(skills)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+    with_scores = any("scores" in d for d in skills.values())
+    fig, axes = plt.subplots(2 if with_scores else 1, n, figsize=(4.2 * n, 7.0 if with_scores else 3.6),
+                             squeeze=False)
     scale = 1.0 / rate_hz if rate_hz else 1.0
-    for i, (ax, (name, d)) in enumerate(zip(axes[0], skills.items())):
+    xlabel = "time in skill (s)" if rate_hz else "frames in skill"
+    for i, (name, d) in enumerate(skills.items()):
+        colour, tau = _colour(name, i), float(d["threshold"])
+        ax = axes[0][i]
         mu = np.asarray(d["mu"], float)
         sigma = np.asarray(d["sigma"], float)
         x = np.arange(len(mu)) * scale
-        for j, c in enumerate(d.get("curves", [])):
-            c = np.asarray(c, float)
-            ax.plot(np.arange(len(c)) * scale, c, color="0.55", lw=0.7,
-                    label="nominal" if j == 0 else None)
-        for j, c in enumerate(d.get("anomalous", [])):
-            c = np.asarray(c, float)
-            ax.plot(np.arange(len(c)) * scale, c, color="tab:red", lw=0.9,
-                    label="anomalous" if j == 0 else None)
-        ax.fill_between(x, mu - k * sigma, mu, color=_colour(name, i), alpha=0.2,
-                        label=f"mu - {k:g} sigma .. mu")
-        ax.plot(x, mu, color=_colour(name, i), lw=2, label="expected mu(t)")
-        ax.plot(x, mu - k * sigma, color=_colour(name, i), lw=1, ls="--", label="threshold")
+        shown = [mu]
+        for key, grey in (("curves", True), ("anomalous", False)):
+            for j, c in enumerate(d.get(key, [])):
+                c = np.asarray(c, float)
+                shown.append(c)
+                ax.plot(np.arange(len(c)) * scale, c, color="0.55" if grey else "tab:red", lw=0.7 if grey else 0.9,
+                        label=(("nominal" if grey else "anomalous") if j == 0 else None))
+        line = mu - tau * sigma
+        # the axes follow the curves: a calibrated threshold can lie far below every nominal curve
+        low, high = min(float(np.min(c)) for c in shown), max(float(np.max(c)) for c in shown)
+        pad = 0.05 * (high - low or 1.0)
+        below = bool(np.all(line < low - pad))
+        ax.fill_between(x, line, mu, color=colour, alpha=0.2)
+        ax.plot(x, mu, color=colour, lw=2, label="expected mu(t)")
+        ax.plot(x, line, color=colour, lw=1, ls="--",
+                label=f"mu - {tau:.3g} sigma" + (" (below the panel)" if below else ""))
+        ax.set_ylim(low - pad, high + pad)
         ax.set_title(name)
-        ax.set_xlabel("time in skill (s)" if rate_hz else "frames in skill")
-        if i == 0:
-            ax.set_ylabel("cumulative log-likelihood")
+        ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=7, loc="lower left")
+        if with_scores:
+            ax = axes[1][i]
+            for key, grey in (("scores", True), ("anomalous_scores", False)):
+                for j, z in enumerate(d.get(key, [])):
+                    z = np.asarray(z, float)
+                    ax.plot(np.arange(len(z)) * scale, z, color="0.55" if grey else "tab:red",
+                            lw=0.7 if grey else 0.9, label=(("nominal" if grey else "anomalous") if j == 0 else None))
+            ax.axhline(tau, color=colour, lw=1, ls="--", label=f"threshold {tau:.3g}")
+            ax.set_yscale("symlog", linthresh=1.0)
+            ax.set_xlabel(xlabel)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper left")
+    axes[0][0].set_ylabel("cumulative log-likelihood")
+    if with_scores:
+        axes[1][0].set_ylabel("frame score z(t)")
     if title:
         fig.suptitle(title)
     return _save(fig, path)

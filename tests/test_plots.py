@@ -32,9 +32,10 @@ def test_loglik_panels_draw_every_curve_the_expected_curve_and_its_threshold(tmp
     rng = np.random.default_rng(0)
     curves = [np.cumsum(rng.normal(-1, 0.2, 80 + i)) for i in range(5)]
     e = expected_curve(curves)
-    panels = {"approach": {"curves": curves, "mu": e.mu, "sigma": e.sigma, "anomalous": [curves[0] * 2]},
-              "insert": {"curves": curves[:2], "mu": e.mu[:60], "sigma": e.sigma[:60]}}
-    path = plot_loglik_curves(tmp_path / "f" / "fig3.png", panels, k=K, rate_hz=200)
+    panels = {"approach": {"curves": curves, "mu": e.mu, "sigma": e.sigma, "anomalous": [curves[0] * 2],
+                           "threshold": K},
+              "insert": {"curves": curves[:2], "mu": e.mu[:60], "sigma": e.sigma[:60], "threshold": 400.0}}
+    path = plot_loglik_curves(tmp_path / "f" / "fig3.png", panels, rate_hz=200)
     assert path.read_bytes()[:8] == PNG
     (fig,) = figures
     assert [ax.get_title() for ax in fig.axes] == ["approach", "insert"]
@@ -46,8 +47,29 @@ def test_loglik_panels_draw_every_curve_the_expected_curve_and_its_threshold(tmp
             np.testing.assert_array_equal(y, c)
             np.testing.assert_allclose(x, np.arange(len(c)) / 200)  # seconds in the skill
         np.testing.assert_array_equal(lines[-2][1], d["mu"])
-        np.testing.assert_allclose(lines[-1][1], d["mu"] - K * d["sigma"])
+        np.testing.assert_allclose(lines[-1][1], d["mu"] - d["threshold"] * d["sigma"])
     assert matplotlib.colors.to_hex(fig.axes[0].get_lines()[5].get_color()) == matplotlib.colors.to_hex("tab:red")
+    # the axes follow the curves, not a threshold far below them, and the legend says where it is
+    low = min(c.min() for c in curves[:2])
+    assert fig.axes[1].get_ylim()[0] > low - 0.1 * (max(c.max() for c in curves[:2]) - low)
+    assert "mu - 400 sigma (below the panel)" in [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+
+
+def test_loglik_panels_with_frame_scores_draw_them_against_the_threshold(tmp_path, figures):
+    rng = np.random.default_rng(1)
+    curves = [np.cumsum(rng.normal(-1, 0.2, 50)) for _ in range(3)]
+    e = expected_curve(curves)
+    scores = [(e.mu[:50] - c) / e.sigma[:50] for c in curves]
+    panels = {"mate": {"curves": curves, "mu": e.mu, "sigma": e.sigma, "threshold": 12.5, "scores": scores,
+                       "anomalous_scores": [scores[0] + 30]}}
+    plot_loglik_curves(tmp_path / "fig3.png", panels)
+    (fig,) = figures
+    top, bottom = fig.axes
+    lines = _lines(bottom)
+    assert len(lines) == 5  # three nominal, one anomalous, the threshold
+    for (_, y), z in zip(lines, scores + [scores[0] + 30]):
+        np.testing.assert_array_equal(y, z)
+    assert set(lines[-1][1]) == {12.5} and bottom.get_yscale() == "symlog"
 
 
 def test_roc_plot_draws_each_configurations_points_and_names_its_auc(tmp_path, figures):

@@ -64,7 +64,7 @@ def run(args) -> int:
     write_json(args.json, run_.result)
     if args.plots:
         panels = {c: curve_panels(run_.first_fold_scored[c], run_.first_fold_expected[c]) for c in configs}
-        write_plots(args.plots, run_.result, panels, settings.k, run_.frame_rate_hz)
+        write_plots(args.plots, run_.result, panels, run_.frame_rate_hz)
     for c, r in run_.result["configs"].items():
         an = r["anomaly"]
         print(f"{c}: overall accuracy {100 * r['overall_accuracy']:.2f} %"

@@ -248,6 +248,7 @@ def summarise(rows, ticks, segments, holdout: str | None = None) -> dict:
 
 
 def write_plots(out: Path, library, rows, segments, runs: Path) -> list[Path]:
+    from introspection.evaluation.metrics import anomaly_score_curve
     from introspection.plots import plot_loglik_curves, plot_trial
 
     out.mkdir(parents=True, exist_ok=True)
@@ -266,14 +267,15 @@ def write_plots(out: Path, library, rows, segments, runs: Path) -> list[Path]:
         exp = library.skills[skill].expected
         curves = [c[skill] for ident, c in segments if ident.skill == skill]
         if curves:
-            panels[skill] = {"curves": curves, "mu": exp.mu, "sigma": exp.sigma}
+            panels[skill] = {"curves": curves, "mu": exp.mu, "sigma": exp.sigma,
+                             "threshold": library.threshold_for(skill),
+                             "scores": [anomaly_score_curve(c, exp) for c in curves]}
     classified = {k: v for k, v in summary_classified(rows).items() if any(r["kind"] == k for r in rows)}
     if classified:
         written.append(demo_kinds.plot_confusion(out / "kind-confusion.png", classified,
                                                  "anomaly kinds of the test trials"))
     if panels:
-        written.append(plot_loglik_curves(out / "loglik.png", panels, library.settings.k,
-                                          rate_hz=library.rate_hz / library.q,
+        written.append(plot_loglik_curves(out / "loglik.png", panels, rate_hz=library.rate_hz / library.q,
                                           title="nominal test trials against the expected curves"))
     return written
 

@@ -57,9 +57,9 @@ def run(args) -> int:
     result["calibration"] = {k: v for k, v in lib.calibration.to_dict().items() if k != "scores"}
     write_json(args.json, result)
     if args.plots:
-        expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
+        expected = {n: (m.expected, lib.threshold_for(n)) for n, m in lib.skills.items()}
         write_plots(args.plots, {"configs": {lib.config.name: result}},
-                    {lib.config.name: curve_panels(scored, expected)}, lib.settings.k, lib.rate_hz / lib.q)
+                    {lib.config.name: curve_panels(scored, expected)}, lib.rate_hz / lib.q)
     an = result["anomaly"]
     print(f"{lib.config.name}: overall accuracy {100 * result['overall_accuracy']:.2f} % over "
           f"{len(scored.identifications)} segments"

@@ -12,22 +12,30 @@ def write_json(path: Path, obj) -> None:
 
 
 def curve_panels(scored, expected: dict) -> dict:
-    """``plot_loglik_curves`` input: per skill the nominal and anomalous curves and (mu, sigma)."""
-    return {name: {"curves": scored.curves.get(name, []), "anomalous": scored.anomalous_curves.get(name, []),
-                   "mu": mu, "sigma": sigma} for name, (mu, sigma) in expected.items()}
+    """``plot_loglik_curves`` input from ``expected[skill] = (ExpectedCurve, threshold)``: per skill
+    the nominal and anomalous curves, mu and sigma, the threshold and each curve's frame scores."""
+    from introspection.evaluation.metrics import anomaly_score_curve
+
+    panels = {}
+    for name, (exp, threshold) in expected.items():
+        nominal, anomalous = scored.curves.get(name, []), scored.anomalous_curves.get(name, [])
+        panels[name] = {"curves": nominal, "anomalous": anomalous, "mu": exp.mu, "sigma": exp.sigma,
+                        "threshold": threshold,
+                        "scores": [anomaly_score_curve(c, exp) for c in nominal],
+                        "anomalous_scores": [anomaly_score_curve(c, exp) for c in anomalous]}
+    return panels
 
 
-def write_plots(folder: Path, result: dict, panels: dict[str, dict], k: float, frame_rate_hz: float) -> list[Path]:
-    """Fig. 3 per configuration (``panels[config]``), Fig. 4 with every configuration that has an
-    ROC, and table.md (Table I beside the paper's rows)."""
+def write_plots(folder: Path, result: dict, panels: dict[str, dict], frame_rate_hz: float) -> list[Path]:
+    """Fig. 3 per configuration (``panels[config]``, from `curve_panels`), Fig. 4 with every
+    configuration that has an ROC, and table.md (Table I beside the paper's rows)."""
     from introspection.plots import PAPER_TABLE_I, plot_loglik_curves, plot_roc, results_table
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for config, skills in panels.items():
-        written.append(plot_loglik_curves(folder / f"loglik-{config}.png", skills, k, frame_rate_hz,
-                                          title=config))
+        written.append(plot_loglik_curves(folder / f"loglik-{config}.png", skills, frame_rate_hz, title=config))
     configs = result["configs"] if "configs" in result else {"result": result}
     rocs = {c: r["anomaly"] for c, r in configs.items() if r.get("anomaly")}
     if rocs:

@@ -37,8 +37,8 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from introspection.checkpoint import Checkpoint
-from introspection.evaluation.metrics import (Identification, anomaly_score_curve, auc_interval, identify,
-                                              pairs_standard_error, summary, tied_at_end)
+from introspection.evaluation.metrics import (ExpectedCurve, Identification, anomaly_score_curve, auc_interval,
+                                              identify, pairs_standard_error, summary, tied_at_end)
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic, streak_minimum
 from introspection.skills.config import TrainingSettings, get_config
@@ -232,10 +232,10 @@ def fold_settings(settings: TrainingSettings, fold: int) -> TrainingSettings:
 
 
 def _score_job(lib: SkillLibrary, held, anomalous):
-    """The held-out trials' results under one fold's library, with its operating point and
-    expected curves."""
+    """The held-out trials' results under one fold's library, with its operating point and, per
+    skill, its expected curve and threshold."""
     scored = score_trials(lib, held, anomalous)
-    expected = {n: (m.expected.mu, m.expected.sigma) for n, m in lib.skills.items()}
+    expected = {n: (m.expected, lib.threshold_for(n)) for n, m in lib.skills.items()}
     cal = lib.calibration
     scored.calibration = {"scheme": cal.scheme, "threshold": cal.threshold, "bound": cal.bound,
                           "n_trials": cal.n_trials, "thresholds": dict(cal.thresholds)}
@@ -249,7 +249,7 @@ class CrossvalRun:
 
     result: dict
     scored: dict[str, Scored]
-    first_fold_expected: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
+    first_fold_expected: dict[str, dict[str, tuple[ExpectedCurve, float]]]
     first_fold_scored: dict[str, Scored]
     frame_rate_hz: float
 
