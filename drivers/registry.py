@@ -62,10 +62,29 @@ def _open(group: str, kind: str, base: type, name: str, options: dict):
         raise DriverError(f"{kind} driver {name!r}: bad options {sorted(options)}: {exc}") from exc
     except ValueError:
         pass  # no introspectable signature: let the call itself check
-    driver = factory(**options)
+    try:
+        driver = factory(**options)
+    except Exception as exc:
+        named = _named(exc, kind, name)
+        if named is exc:
+            raise
+        raise named from exc
     if not isinstance(driver, base):
         raise DriverError(f"{kind} driver {name!r} returned {type(driver).__name__}, not a {base.__name__}")
     return driver
+
+
+def _named(exc: Exception, kind: str, name: str) -> Exception:
+    """The factory's error as the user should see it, naming the driver. A ValueError (a bad
+    option) or DriverError (a device that cannot be reached) keeps its type; one whose message
+    does not start with the driver's name, as the built-in drivers' do, gets it in front. Any
+    other error (an abstract method not implemented, an OSError) becomes a DriverError."""
+    if isinstance(exc, (ValueError, DriverError)):
+        if str(exc).startswith(name):
+            return exc
+        same_kind = ValueError if isinstance(exc, ValueError) else DriverError
+        return same_kind(f"{kind} driver {name!r}: {exc}")
+    return DriverError(f"{kind} driver {name!r} failed to open: {type(exc).__name__}: {exc}")
 
 
 def open_sensor(name: str, **options) -> ForceTorqueSensor:

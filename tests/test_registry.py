@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from drivers import DriverError, ForceTorqueSensor, open_arm, open_sensor, sensor_names
 from drivers import registry
+from introspection import cli
 from drivers.jr3_can import Jr3CanSensor
 from drivers.jr3_udp import Jr3UdpSensor
 from drivers.sequence import SequenceTracker
@@ -25,10 +26,38 @@ def test_the_builtin_drivers_come_from_the_projects_entry_points():
 
 
 def _declare(monkeypatch, name, target, group=registry.SENSOR_GROUP):
-    """Add an entry point as an installed plug-in would."""
-    real = registry.entry_points
+    """Add an entry point to `group` as an installed plug-in would."""
+    real, declared_in = registry.entry_points, group
     monkeypatch.setattr(registry, "entry_points", lambda group: [
-        *real(group=group), *([EntryPoint(name, target, group)] if group == registry.SENSOR_GROUP else [])])
+        *real(group=group), *([EntryPoint(name, target, group)] if group == declared_in else [])])
+
+
+class DocFT(ForceTorqueSensor):
+    """A plug-in written from an old list of the sensor's methods: no `full_scales`."""
+
+    def start(self): ...
+
+    def read(self, timeout=0.1): ...
+
+    def zero(self): ...
+
+    def stop(self): ...
+
+    @property
+    def stats(self):
+        return {}
+
+
+def no_device(**options):
+    raise OSError("no device at /dev/ft0")
+
+
+def bad_option(**options):
+    raise ValueError("rate_hz must be positive")
+
+
+def unnamed_driver_error(**options):
+    raise DriverError("handshake failed")
 
 
 def test_open_sensor_builds_the_named_drivers_with_the_design_calls():
@@ -81,6 +110,35 @@ def test_bad_options_and_wrong_types_are_driver_errors(monkeypatch):
     with pytest.raises(DriverError, match="returned dict, not a ForceTorqueSensor"):
         open_sensor("not-a-sensor")
     assert issubclass(Jr3CanSensor, ForceTorqueSensor)
+
+
+def test_a_factory_that_raises_is_named_as_the_driver(monkeypatch):
+    _declare(monkeypatch, "doc-ft", "test_registry:DocFT")
+    _declare(monkeypatch, "no-device", "test_registry:no_device")
+    with pytest.raises(DriverError, match=r"^sensor driver 'doc-ft' failed to open: TypeError: .*full_scales"):
+        open_sensor("doc-ft")
+    with pytest.raises(DriverError, match=r"^sensor driver 'no-device' failed to open: OSError: no device at /dev/ft0$"):
+        open_sensor("no-device")
+
+
+def test_a_drivers_own_errors_keep_their_type_and_name_the_driver(monkeypatch):
+    _declare(monkeypatch, "bad-option", "test_registry:bad_option")
+    _declare(monkeypatch, "unnamed", "test_registry:unnamed_driver_error")
+    with pytest.raises(ValueError, match=r"^sensor driver 'bad-option': rate_hz must be positive$"):
+        open_sensor("bad-option")
+    with pytest.raises(DriverError, match=r"^sensor driver 'unnamed': handshake failed$"):
+        open_sensor("unnamed")
+    with pytest.raises(DriverError, match=r"^jr3-udp: cannot resolve host"):   # names itself already
+        open_sensor("jr3-udp", host="no-such-host.invalid")
+
+
+def test_introspect_run_reports_a_broken_plug_in_in_one_line(monkeypatch, capsys):
+    _declare(monkeypatch, "doc-ft", "test_registry:DocFT")
+    _declare(monkeypatch, "fake-arm", "sim_drivers.backends:open_sim_arm", registry.ARM_GROUP)
+    assert cli.main(["run", "--driver", "doc-ft", "--arm", "fake-arm"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("introspect run: error: sensor driver 'doc-ft' failed to open: TypeError: ")
+    assert "full_scales" in err and len(err.splitlines()) == 1
 
 
 def _stream(draws, n):
