@@ -25,7 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("introspection.commands.simulate",
                  "record snap-assembly trials by running the executor on the simulated world"),
     "run": ("introspection.commands.run",
-            "run the snap assembly once with live introspection (simulated world, jr3-can or jr3-udp)"),
+            "run the snap assembly once with live introspection (the simulated world, or any sensor and arm driver)"),
     "train": ("introspection.commands.train",
               "train a skill library (one model per skill) on nominal trials, and anomaly kinds on labelled ones"),
     "label": ("introspection.commands.label",

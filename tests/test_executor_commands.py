@@ -58,6 +58,25 @@ def test_run_user_errors_are_one_line(capsys):
     assert "streams at its own rate" in capsys.readouterr().err
 
 
+def test_run_refuses_simulated_world_options_off_the_simulated_world(capsys):
+    assert main(["run", "--driver", "jr3-udp", "--arm", "ur-rtde", "--anomaly", "wedged", "--seed", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("introspect run: error: --anomaly wedged and --seed 3 configure the simulated world, which "
+                   "--driver jr3-udp does not read (only --driver sim and --emulate do): drop --anomaly and --seed\n")
+    assert main(["run", "--driver", "jr3-udp", "--arm", "ur-rtde", "--seed", "0"]) == 2
+    assert "--seed 0 configures the simulated world" in capsys.readouterr().err
+
+
+def test_run_help_names_every_arm_driver_for_every_sensor_driver(capsys):
+    from drivers import arm_names
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "jr3-can / jr3-udp (" not in out and "jr3-can or jr3-udp)" not in out
+    assert f"arm driver, for every --driver but sim ({', '.join(arm_names())})" in out
+
+
 def test_run_refuses_an_image_diagram_without_graphviz_before_anything_runs(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("fsm.chart.shutil.which", lambda name: None)
     record = tmp_path / "rec"

@@ -8,9 +8,10 @@ real force-torque sensor.
     introspect run --driver jr3-udp --option host=192.168.1.10 --arm my-arm ...
 
 With `--driver sim` the sensor and arm share one simulated world in lockstep (as fast as possible,
-or paced at `--rate` with `--realtime`). With jr3-can or jr3-udp the sensor's stream paces the loop;
-an arm driver is named with `--arm` (see `drivers.registry`), or `--emulate` starts the protocol
-emulator fed by the simulated world at 1 kHz and drives that world's arm (directly, or with
+or paced at `--rate` with `--realtime`). With any other sensor driver (jr3-can, jr3-udp or a
+plug-in, see `drivers.registry`) the sensor's stream paces the loop and an arm driver is named
+with `--arm`; for jr3-can and jr3-udp, `--emulate` instead starts the protocol emulator fed by
+the simulated world at 1 kHz and drives that world's arm (directly, or with
 `--arm ur-rtde --emulate` through the ur-rtde driver and the RTDE robot emulator). `--library` adds the
 learned introspector (its anomalies start the recoveries); the physical guard of the task runs
 unless `--no-guard`. Application code: it may use every robot package.
@@ -38,19 +39,21 @@ from introspection.telemetry import TelemetryError
 from sim_drivers.scenario import ANOMALY_KINDS, Scenario
 
 USER_ERRORS = (DriverError, FileExistsError, ImportError, TelemetryError)
+DEFAULT_SEED = 0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--driver", required=True, help=f"sensor driver ({', '.join(sensor_names())})")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                         help="sensor driver option, repeatable (e.g. channel=can0, host=192.168.1.1)")
-    parser.add_argument("--arm", help=f"arm driver for jr3-can / jr3-udp ({', '.join(arm_names())})")
+    parser.add_argument("--arm", help=f"arm driver, for every --driver but sim ({', '.join(arm_names())})")
     parser.add_argument("--arm-option", action="append", default=[], metavar="KEY=VALUE",
                         help="arm driver option, repeatable")
     add_emulate_option(parser, "jr3-can / jr3-udp: stream the simulated world through the protocol emulator")
     parser.add_argument("--anomaly", default="none", choices=("none",) + ANOMALY_KINDS,
-                        help="simulated world: the anomaly to inject")
-    parser.add_argument("--seed", type=seed, default=0, help="simulated world: seed")
+                        help="simulated world (--driver sim, or --emulate): the anomaly to inject")
+    parser.add_argument("--seed", type=seed,
+                        help=f"simulated world (--driver sim, or --emulate): seed (default {DEFAULT_SEED})")
     parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
     parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
     parser.add_argument("--consecutive", type=int,
@@ -136,7 +139,21 @@ def load_introspector(folder: Path, consecutive: int | None, rate_hz: float, dri
                                watch_retries=watch_retries)
 
 
-def _open(args, rate_hz: float):
+def simulated_seed(args) -> int | None:
+    """The simulated world's seed, or None where the run reads no simulated world; refuses the
+    options that set that world up (--anomaly, --seed) there, as --realtime is."""
+    if args.driver == "sim" or args.emulate:
+        return DEFAULT_SEED if args.seed is None else args.seed
+    given = ([f"--anomaly {args.anomaly}"] if args.anomaly != "none" else []) + \
+            ([f"--seed {args.seed}"] if args.seed is not None else [])
+    if given:
+        raise ValueError(f"{' and '.join(given)} configure{'s' if len(given) == 1 else ''} the simulated "
+                         f"world, which --driver {args.driver} does not read (only --driver sim and "
+                         f"--emulate do): drop {' and '.join(option.split()[0] for option in given)}")
+    return None
+
+
+def _open(args, rate_hz: float, world_seed: int | None):
     """(sensor, arm, world or None, emulator or None) for the chosen driver."""
     options = dict(parse_option(t) for t in args.option)
     arm_options = dict(parse_option(t) for t in args.arm_option)
@@ -144,7 +161,7 @@ def _open(args, rate_hz: float):
     if args.driver == "sim":
         if args.emulate or args.emulate_arm or args.arm:
             raise ValueError("--driver sim drives its own simulated arm: drop --emulate and --arm")
-        sensor = open_sensor("sim", scenario=scenario, seed=args.seed, rate_hz=rate_hz, **options)
+        sensor = open_sensor("sim", scenario=scenario, seed=world_seed, rate_hz=rate_hz, **options)
         return sensor, open_arm("sim", world=sensor.world), sensor.world, None
     if args.emulate:
         if args.arm and not args.emulate_arm:
@@ -152,7 +169,7 @@ def _open(args, rate_hz: float):
                              "arm through a driver with --arm ur-rtde --emulate")
         if rate_hz != EMULATED_RATE_HZ:
             raise ValueError(f"--emulate streams at 1 kHz: --rate must be 1000, got {rate_hz:g}")
-        return open_emulated(args.driver, options, scenario, args.seed, args.arm, arm_options)
+        return open_emulated(args.driver, options, scenario, world_seed, args.arm, arm_options)
     if args.emulate_arm:
         raise ValueError(f"--arm {args.arm} --emulate serves the simulated world's arm: the sensor must "
                          f"read that world too (--driver {args.driver} --emulate --arm {args.arm} --emulate)")
@@ -192,6 +209,7 @@ def run(args) -> int:
         # a timer on top of a stream lets samples queue up behind it: stale wrenches, unstable control
         raise ValueError(f"--realtime paces the simulated world; --driver {args.driver} streams at "
                          "its own rate, which paces the loop already")
+    world_seed = simulated_seed(args)
     kit = SnapAssembly(detect=not args.no_guard)
     if args.diagram:
         write_diagram(kit.task, args.diagram)
@@ -204,7 +222,7 @@ def run(args) -> int:
     if args.mcap and not args.record:
         raise ValueError("--mcap writes into the recording: give --record DIR")
     introspection, telemetry = (plugins[-1] if args.library else None), None
-    sensor, arm, world, emulator = _open(args, rate_hz)
+    sensor, arm, world, emulator = _open(args, rate_hz, world_seed)
     # a lockstep world's clock is the trial's; an emulated world ran ahead before the trial began
     truth = world_truth(world, rate_hz) if world is not None and emulator is None else None
     try:
@@ -216,7 +234,7 @@ def run(args) -> int:
                            recorder=trial_recorder(args.record), max_duration_s=args.max_seconds,
                            read_timeout=0.5, ground_truth=truth,
                            meta={"source": "introspect run", "driver": args.driver, "arm": arm_name,
-                                 "seed": args.seed, "library": str(args.library or "")})
+                                 "seed": world_seed, "library": str(args.library or "")})
     finally:
         sensor.close()
         arm.close()
