@@ -322,8 +322,14 @@ def test_training_input_errors(trials):
         SkillLibrary.train([], "shdp-var1-wrench", SETTINGS)
     with pytest.raises(ValueError, match="unknown configuration"):
         SkillLibrary.train(trials, "var7", SETTINGS)
-    with pytest.raises(ValueError, match="no usable segment of skill"):
-        SkillLibrary.train(trials[:2], "shdp-var1-wrench", SETTINGS, skills=["screw"])
+    with pytest.raises(ValueError, match=r"^no training trial has a skill named 'screw'; the trials' skills: "
+                                         r"approach, align, insert, mate$"):
+        SkillLibrary.train(trials[:2], "shdp-var1-wrench", SETTINGS, skills=["approach", "screw"])
+    with pytest.raises(ValueError, match=r"named 'insrt' \(did you mean 'insert'\?\)"):
+        SkillLibrary.train(trials[:2], "shdp-var1-wrench", SETTINGS, skills=["insrt"])
+    with pytest.raises(TypeError, match=r"skills='approach' is a string: give a list of skill names, "
+                                        r"e.g. skills=\['approach'\]"):
+        SkillLibrary.train(trials[:2], "shdp-var1-wrench", SETTINGS, skills="approach")
     no_pose = make_trial(7, length=300)
     no_pose.pose[:] = np.nan
     with pytest.raises(ValueError, match="needs it"):
@@ -346,6 +352,15 @@ def test_training_input_errors(trials):
     with pytest.raises(ValueError, match=r"synthetic-0 \(labelled anomalous: jam\), synthetic-1 \(outcome "
                                          r"failure\) are not nominal"):
         SkillLibrary.train([jammed, failed], "shdp-var1-wrench", SETTINGS)
+
+
+def test_skill_names_that_differ_only_by_case_are_warned_of(trials):
+    relabelled = dataclasses.replace(trials[2], skills=[dataclasses.replace(s, name="Align") if s.name == "align"
+                                                        else s for s in trials[2].skills])
+    with pytest.warns(UserWarning, match=r"skill names 'align' and 'Align' differ only by case \('align' in "
+                                         r"synthetic-0, synthetic-1; 'Align' in synthetic-2\): they train as "
+                                         r"separate skills; label the trials with one spelling"):
+        SkillLibrary.plan_training([*trials[:2], relabelled], "shdp-var1-wrench", SETTINGS)
 
 
 def test_expected_spread_is_at_least_the_noise_of_the_frames(library):

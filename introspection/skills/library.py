@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from atomic_io import atomic_write, write_text
-from introspection.datasets.trial import RECOVERY_SEGMENT, not_nominal
+from introspection.datasets.trial import not_nominal
 from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve
 from introspection.features import Standardizer
 from introspection.skills.anomaly_kinds import AnomalyKinds
@@ -26,6 +26,7 @@ from introspection.skills.scorer import SkillScorer
 from introspection.skills.signals import decimation, raw_features
 from introspection.skills.training import (calibration_scores, expected_from, feature_noise, fold_plan,
                                            run_fold)
+from introspection.skills.training_skills import training_skills
 
 FORMAT = "introspection-skill-library/1"
 
@@ -189,7 +190,8 @@ class SkillLibrary:
     def train(cls, trials, config: str = "shdp-var2-wrench-pose", settings: TrainingSettings | None = None,
               skills=None, n_jobs: int = 1, progress: bool | None = None,
               scheduler: str | None = None, calibrate: bool = True) -> "SkillLibrary":
-        """Train one model per skill on the skill segments of nominal `trials`; the chains run in
+        """Train one model per skill on the skill segments of nominal `trials` (`skills`: a list of
+        the names to model, each a skill of the trials; default every one); the chains run in
         `n_jobs` local processes or on the Dask scheduler at `scheduler` (same results).
         `calibrate=False` leaves the threshold to `calibrate_on` held-out trials (no inner-fold
         calibration, nor its warnings)."""
@@ -211,9 +213,7 @@ class SkillLibrary:
                              "(successes without an anomaly label)")
         cfg = get_config(config)
         settings = settings or TrainingSettings()
-        # a recovery recorded in a training trial is the executor's state, not a skill to model
-        names = skills or list(dict.fromkeys(s.name for t in trials for s in t.skills
-                                             if s.name != RECOVERY_SEGMENT))
+        names = training_skills(trials, skills)
         if not names:
             raise ValueError("no trial has labelled skills to train on (no skill segments in "
                              f"{', '.join(t.name for t in trials)})")
