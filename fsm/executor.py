@@ -111,6 +111,7 @@ class Executor:
         self.rate_hz = float(rate_hz)
         self.controller = controller or HybridController(period_s=1.0 / self.rate_hz)
         self.recoveries = recoveries or RecoveryRegistry()
+        self.recoveries.check_task(task)
         self.scheduler = scheduler or Lockstep(self.rate_hz)
         self.max_duration_s = max_duration_s
         self.read_timeout = read_timeout

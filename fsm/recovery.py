@@ -12,6 +12,8 @@ False -> give up, the trial fails safe (arm stopped).
         yield from ctx.move_to(ctx.start_pose, speed=0.005)
         return "approach"
 
+A recovery registered for a skill the task does not have is refused when the trial starts.
+
 Lookup order: (skill, kind), then skill, then kind, then the default (`back_off_and_retry`).
 An anomaly of kind "unknown" (`UNKNOWN_KIND`: the detector knows something is wrong, but no
 learned kind explains it) gets only what is registered for that kind, (skill, "unknown") then
@@ -128,6 +130,15 @@ class RecoveryRegistry:
             self.default = fn
         else:
             self._table[(skill, kind)] = fn
+
+    def check_task(self, task) -> None:
+        """Refuse a recovery registered for a skill `task` does not have: a misspelt skill name
+        would never be looked up, and its anomalies would get another recovery."""
+        for (skill, _), fn in self._table.items():
+            if skill is not None and skill not in task.skill_names:
+                raise ValueError(f"recovery {getattr(fn, '__name__', fn)} is registered for skill {skill!r}, "
+                                 f"which task {task.name!r} does not have (its skills: "
+                                 f"{', '.join(task.skill_names)})")
 
     def lookup(self, skill: str, kind: str | None):
         if kind == UNKNOWN_KIND:

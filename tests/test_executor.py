@@ -5,6 +5,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from controllers import ForceWatchdog, HybridController
 from fsm import IntrospectionPlugin, RecoveryRegistry, run_trial
@@ -81,6 +82,20 @@ def test_exception_in_recovery_hook_fails_safe_and_is_recorded(tmp_path):
     assert trial.outcome == "failure" and trial.meta["failure_reason"] == res.reason
     assert trial.skills[-1].name == "recovering"
     assert trial.meta["events"][-1]["event"] == "failed"
+
+
+def test_a_recovery_for_a_skill_the_task_does_not_have_is_refused_before_the_trial_starts():
+    world, sensor, arm = fake_rig(start_pose=START)
+    registry = RecoveryRegistry()
+
+    @registry.register(skill="pres", kind="wedged")
+    def lift(ctx):
+        return True
+
+    with pytest.raises(ValueError, match=r"^recovery lift is registered for skill 'pres', which task 'floor_press' "
+                                         r"does not have \(its skills: approach, press\)$"):
+        run_trial(sensor, arm, floor_task(), recoveries=registry)
+    assert world.t == 0.0
 
 
 def test_exception_in_a_plugin_names_it():
