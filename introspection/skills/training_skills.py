@@ -7,7 +7,7 @@ import warnings
 from introspection.datasets.trial import RECOVERY_SEGMENT
 
 
-def trials_skills(trials) -> dict[str, list[str]]:
+def _skill_owners(trials) -> dict[str, list[str]]:
     """Skill name -> the trials labelling a segment with it, in the order first seen; a recorded
     recovery ("recovering") is the executor's state, not a skill to model."""
     owners: dict[str, list[str]] = {}
@@ -24,7 +24,7 @@ def training_skills(trials, skills=None) -> list[str]:
     if isinstance(skills, str):
         # a string is iterable too: it would be read letter by letter as skill names
         raise TypeError(f"skills={skills!r} is a string: give a list of skill names, e.g. skills=[{skills!r}]")
-    owners = trials_skills(trials)
+    owners = _skill_owners(trials)
     _warn_of_case_variants(owners)
     if not skills:
         return list(owners)
