@@ -77,6 +77,20 @@ def test_tick_features_reset_restarts_the_derivative():
     np.testing.assert_array_equal(live.push(np.full(12, 4.0))[6:], 0.0)
 
 
+def test_a_tick_row_of_another_shape_is_refused_before_it_is_read():
+    pose_features = TickFeatures(100.0, 1, True, Standardizer(np.zeros(18), np.ones(18)))
+    for row, got in [(np.zeros(6), "got 6"), (np.zeros(13), "got 13"),
+                     (np.zeros((1, 12)), r"got an array of shape \(1, 12\)")]:
+        with pytest.raises(ValueError, match=r"a tick row holds 12 values \(fx, fy, fz, mx, my, mz, "
+                                             r"x, y, z, roll, pitch, yaw\), " + got):
+            pose_features.push(row)
+    np.testing.assert_array_equal(pose_features.push(np.ones(12))[12:], 1.0)   # nothing was taken in
+    wrench_features = TickFeatures(100.0, 1, False, Standardizer(np.zeros(12), np.ones(12)))
+    with pytest.raises(ValueError, match=r"or the wrench's 6 \(fx, fy, fz, mx, my, mz\), got 7"):
+        wrench_features.push(np.zeros(7))
+    np.testing.assert_array_equal(wrench_features.push(np.ones(6)), wrench_features.push(np.ones(12)))
+
+
 def test_bad_input():
     with pytest.raises(ValueError, match=r"shape \(T, 6\)"):
         features(np.zeros((4, 5)), 100)

@@ -177,6 +177,24 @@ def test_unknown_skill_raises(library):
         Introspector(library).update(np.zeros(12))
 
 
+def test_a_tick_row_of_the_wrong_length_is_refused_and_changes_nothing(library, trials):
+    intro = Introspector(library)
+    reference, _ = online_curves(intro, trials[5], "align")
+    sl = trials[5].segment("align")
+    intro.reset("align")
+    fresh = []
+    for i in range(sl.start, sl.stop):
+        with pytest.raises(ValueError, match="a tick row holds 12 values .* got 13"):
+            intro.update(np.zeros(13), skill="align")
+        v = intro.update(np.r_[trials[5].wrench[i], trials[5].pose[i]], skill="align")
+        if v.fresh:
+            fresh.append([v.loglik[n] for n in intro.names])
+    last, v = intro.verdict, intro.flush()
+    if v is not last:
+        fresh.append([v.loglik[n] for n in intro.names])
+    np.testing.assert_array_equal(fresh, reference)
+
+
 def test_save_and_load_give_identical_curves(library, trials, tmp_path):
     library.save(tmp_path / "lib")
     loaded = SkillLibrary.load(tmp_path / "lib")

@@ -145,7 +145,8 @@ class Introspector:
     """Per-tick skill identification and anomaly detection with a `SkillLibrary`.
 
     `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
-    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. A frame is anomalous when its score
+    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw (a row of another shape raises
+    ValueError; a wrench-only library also takes the 6 of the wrench). A frame is anomalous when its score
     (mu(t) - c(t)) / sigma(t) exceeds the library's calibrated threshold for the running skill
     (`k`, the threshold of the skill running since the last `reset`; `k=` overrides it, which
     voids the calibration's false-alarm bound); `consecutive` is the number of anomalous frames in
@@ -269,7 +270,7 @@ class Introspector:
             self.reset(skill)
         elif self.skill is None:
             raise RuntimeError("call reset(skill) before the first update")
-        f = self.features.push(np.asarray(row, dtype=np.float64))
+        f = self.features.push(row)
         published = None
         if f is not None and self._pending is not None:
             published = self._advance(everything=True)   # the previous frame finishes first

@@ -121,6 +121,9 @@ class TickFeatures:
                  relative_pose: bool = False):
         self.q, self.with_pose, self.relative = q, with_pose, with_pose and relative_pose
         self.width = 12 if with_pose else 6
+        # the kernel reads row[:width] unchecked: the shapes a row may have (a wrench-only model
+        # reads the wrench of the usual 12-value row, or a row of the wrench alone)
+        self._shapes = ((12,),) if with_pose else ((12,), (6,))
         self.rate = float(rate_hz) / q
         self.mean = np.ascontiguousarray(standardizer.mean, dtype=float)
         self.std = np.ascontiguousarray(standardizer.std, dtype=float)
@@ -135,11 +138,22 @@ class TickFeatures:
         self._counters = np.zeros(5, dtype=np.int64)
 
     def push(self, row: np.ndarray):
-        """Add one tick (12 raw values: wrench then pose). Returns the standardised feature row
-        (a buffer reused by the next block) when a block completes, None otherwise, or an all-NaN
-        row for a block with no finite tick."""
+        """Add one tick (12 raw values: wrench then pose; the 6 of the wrench alone also do
+        without the pose). Returns the standardised feature row (a buffer reused by the next
+        block) when a block completes, None otherwise, or an all-NaN row for a block with no
+        finite tick. A row of another shape raises ValueError."""
+        row = np.asarray(row, dtype=np.float64)
+        if row.shape not in self._shapes:
+            raise ValueError(self._bad_row(row.shape))
         code = _push_tick(row, self.width, self.q, self.relative, self.rate, self.mean, self.std,
                           self._acc, self._origin, self._prev, self._counters, self._out)
         if code == 0:
             return None
         return self._out if code == 1 else self.missing
+
+    def _bad_row(self, shape: tuple) -> str:
+        got = f"{shape[0]}" if len(shape) == 1 else f"an array of shape {shape}"
+        wanted = "12 values (fx, fy, fz, mx, my, mz, x, y, z, roll, pitch, yaw)"
+        if not self.with_pose:
+            wanted += " or the wrench's 6 (fx, fy, fz, mx, my, mz)"
+        return f"a tick row holds {wanted}, got {got}"
