@@ -180,6 +180,11 @@ def test_the_online_introspector_decides_the_kind_as_offline(library):
         assert v.kind_posterior == pytest.approx(offline.posterior, rel=1e-9)
 
 
+def test_an_alarm_marked_before_any_skill_started_is_ignored(library):
+    intro = Introspector(library)
+    assert intro.mark_alarm() is None and intro.flush() is None
+
+
 def test_save_and_load_keep_the_kinds(library, tmp_path):
     library.save(tmp_path / "lib")
     loaded = SkillLibrary.load(tmp_path / "lib")

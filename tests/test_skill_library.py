@@ -177,6 +177,11 @@ def test_unknown_skill_raises(library):
         Introspector(library).update(np.zeros(12))
 
 
+def test_flush_before_the_first_reset_has_nothing_to_finish(library):
+    intro = Introspector(library)
+    assert intro.flush() is None and intro.mark_alarm() is None
+
+
 def test_a_tick_row_of_the_wrong_length_is_refused_and_changes_nothing(library, trials):
     intro = Introspector(library)
     reference, _ = online_curves(intro, trials[5], "align")

@@ -289,7 +289,10 @@ class Introspector:
         return published or self._idle
 
     def flush(self) -> Verdict:
-        """Finish the pending frame (and the kind of a pending alarm) now; returns the latest verdict."""
+        """Finish the pending frame (and the kind of a pending alarm) now; returns the latest
+        verdict. Before the first `reset` nothing is pending and there is no verdict: None."""
+        if self.skill is None:
+            return None
         if self._pending is not None:
             self._advance(everything=True)
         if self._alarm is not None:
@@ -301,8 +304,8 @@ class Introspector:
         """An anomaly was raised on the latest verdict: decide its kind from the window around
         that frame. Returns the verdict carrying the kind if it is decided at once (no hold), else
         None (a later verdict carries it; meanwhile verdicts say kind_pending). Without kind
-        models, does nothing and returns None."""
-        if self.kinds is None or self._alarm is not None or self._decided is not None:
+        models or before the first `reset`, does nothing and returns None."""
+        if self.kinds is None or self.skill is None or self._alarm is not None or self._decided is not None:
             return None
         self._alarm = max(self._finished - 1, 0)
         self._idle.kind_pending = True
