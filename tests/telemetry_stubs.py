@@ -26,8 +26,16 @@ class StubVerdict:
     fresh: bool
 
 
+@dataclass
+class ScoredStubVerdict(StubVerdict):
+    score: float = 0.0
+    overtime: bool = False
+
+
 class StubIntrospector:
-    """A fresh verdict every 5th tick of a skill, the log-likelihood falling by 1 per frame."""
+    """A fresh verdict every 5th tick of a skill, the log-likelihood falling by 1 per frame and the
+    frame score rising by 1 (anomalous past 10, overtime past 12); the approach's verdicts carry
+    no frame score or overtime, as an introspector's need not."""
 
     def reset(self, skill):
         self.n, self.v = 0, None
@@ -36,7 +44,9 @@ class StubIntrospector:
         if self.n % 5 == 0:
             frame = self.n // 5
             self.v = StubVerdict(skill, 0.75, {skill: -float(frame)}, -10.0, frame > 10, True)
+            if skill != "approach":
+                self.v = ScoredStubVerdict(**self.v.__dict__, score=float(frame), overtime=frame > 12)
         elif self.v.fresh:
-            self.v = StubVerdict(**{**self.v.__dict__, "fresh": False})
+            self.v = type(self.v)(**{**self.v.__dict__, "fresh": False})
         self.n += 1
         return self.v

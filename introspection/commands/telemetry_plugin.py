@@ -112,7 +112,9 @@ class TelemetryPlugin(Plugin):
                     tel.tick_verdict(obs.t, obs.sample.wrench, obs.state.pose, code(obs.skill),
                                      code(v.identified), float(v.confidence),
                                      float(v.loglik.get(obs.skill, math.nan)), float(v.threshold),
-                                     1.0 if v.anomaly else 0.0, code(getattr(v, "kind", None)))
+                                     1.0 if v.anomaly else 0.0, code(getattr(v, "kind", None)),
+                                     float(getattr(v, "score", math.nan)),
+                                     1.0 if getattr(v, "overtime", False) else 0.0)
                 except OSError as exc:
                     self._safely(_raise, exc)
                 return None

@@ -30,10 +30,14 @@ class Verdict:
     `frame_evidence_cap` nats behind that frame's best (`evaluation.metrics.capped_evidence`);
     confidence: its posterior probability over the library's skills from that capped evidence
     (uniform prior);
-    expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill; score:
-    (mu(t) - c(t)) / sigma(t); anomaly: c(t) below the threshold; skipped: this tick held no
-    finite signal and was left out; fresh: the models advanced on this tick; overtime: the skill
-    has run longer than `overtime` times its longest training segment (also an anomaly).
+    expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill, c(t) its cumulative
+    log-likelihood; score: the frame score z(t), the larger of (mu(t) - c(t)) / sigma(t) and,
+    with the library's window, the window score (wmu(t) - (c(t) - c(t - W))) / wsigma(t);
+    anomaly: past the model order, score above the skill's threshold k, or overtime (so c(t) may
+    be above the threshold line on an anomalous frame); skipped: the block of ticks this tick
+    completes held no tick whose wrench (and pose, for a `-pose` library) was all finite, and was
+    left out; fresh: the models advanced on this tick; overtime: the skill has run longer
+    than `overtime` times its longest training segment.
     After `mark_alarm()`, with anomaly kinds in the library, the verdict that decides the alarm's
     kind carries kind (a learned kind or "unknown"), kind_posterior (over the known kinds and
     "unknown") and kind_t (the frames since the skill start at the decision); kind_pending: an

@@ -37,8 +37,10 @@ CHANNELS: dict[str, tuple[str, dict]] = {
                        "confidence": _or_null("number", "when not finite"),
                        "loglik": _or_null("number", "when not finite"),
                        "threshold": _or_null("number", "when not finite"),
-                       "anomaly": {"type": "boolean"},
-                       "kind": _or_null("string", "unless this verdict decides an alarm's kind")}}),
+                       "anomaly": {"type": "boolean", "description": "score above the skill's threshold, or overtime"},
+                       "kind": _or_null("string", "unless this verdict decides an alarm's kind"),
+                       "score": _or_null("number", "when not finite or the introspector has no frame score"),
+                       "overtime": {"type": "boolean", "description": "the skill ran over its overtime"}}}),
     "/events": ("introspection.Event", {
         "type": "object", "title": "skill starts, anomalies raised by plugins, the trial's end",
         "properties": {"t": _T, "event": {"type": "string"},
@@ -96,7 +98,7 @@ def pose_message(t: float, p) -> bytes:
 
 
 _VERDICT = ('{"t":%.17g,"skill":%s,"identified":%s,"confidence":%s,"loglik":%s,"threshold":%s,'
-            '"anomaly":%s,"kind":%s}')
+            '"anomaly":%s,"kind":%s,"score":%s,"overtime":%s}')
 
 
 def _json_num(x: float) -> str:
@@ -104,10 +106,11 @@ def _json_num(x: float) -> str:
 
 
 def verdict_message(t: float, skill: str, identified, confidence: float, loglik: float,
-                    threshold: float, anomaly: bool, kind) -> bytes:
+                    threshold: float, anomaly: bool, kind, score: float, overtime: bool) -> bytes:
     """Names as JSON text already (json.dumps(name), or "null"), by the worker's cache."""
     return (_VERDICT % (t, skill, identified, _json_num(confidence), _json_num(loglik),
-                        _json_num(threshold), "true" if anomaly else "false", kind)).encode()
+                        _json_num(threshold), "true" if anomaly else "false", kind, _json_num(score),
+                        "true" if overtime else "false")).encode()
 
 
 def plain(obj):

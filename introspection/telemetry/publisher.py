@@ -7,13 +7,15 @@ trial's end go by a pipe (rare, off the per-tick path).
     tel.skill(0.0, "approach")
     tel.tick(t, wrench, pose)                    # every tick, or on a tick with a fresh verdict:
     tel.tick_verdict(t, wrench, pose, tel.code(skill), tel.code(identified), confidence, loglik,
-                     threshold, 1.0 if anomaly else 0.0, tel.code(kind))
+                     threshold, 1.0 if anomaly else 0.0, tel.code(kind), score,
+                     1.0 if overtime else 0.0)
     info = tel.end_trial(t, outcome="success")   # waits until the MCAP file is complete
     tel.close()
 """
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import socket
 import subprocess
@@ -98,7 +100,7 @@ class Telemetry:
         frozen.flags.writeable = False      # a sensor sample's wrench is read-only
         for w in (scratch, frozen):
             write_tick(rows, count, 0, 0.0, w, scratch)
-            write_verdict_tick(rows, count, 0, 0.0, w, scratch, *([0.0] * 7))
+            write_verdict_tick(rows, count, 0, 0.0, w, scratch, *([0.0] * 9))
 
     def _reap(self) -> None:
         """Wait for a worker that is ending on its own; a busy machine may take seconds to let it."""
@@ -153,10 +155,11 @@ class Telemetry:
 
     def tick_verdict(self, t: float, wrench, pose, skill: float, identified: float,
                      confidence: float, loglik: float, threshold: float, anomaly: float,
-                     kind: float) -> None:
-        """A tick with a fresh verdict: names as `code(name)`, the rest as floats."""
+                     kind: float, score: float = math.nan, overtime: float = 0.0) -> None:
+        """A tick with a fresh verdict: names as `code(name)`, the rest as floats (score: the
+        frame score compared with the threshold, NaN from an introspector without one)."""
         write_verdict_tick(self._rows, self._count, self._n, t, wrench, pose, skill, identified,
-                           confidence, loglik, threshold, anomaly, kind)
+                           confidence, loglik, threshold, anomaly, kind, score, overtime)
         self._n += 1
 
     def end_trial(self, t: float, **fields) -> dict:

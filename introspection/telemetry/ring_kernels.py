@@ -24,7 +24,7 @@ def write_tick(rows, count, n, t, wrench, pose):
 
 @njit(cache=True)
 def write_verdict_tick(rows, count, n, t, wrench, pose, skill, identified, confidence, loglik,
-                       threshold, anomaly, kind):
+                       threshold, anomaly, kind, score, overtime):
     """Row n (mod the capacity): a tick with a fresh verdict (names as ring codes)."""
     row = rows[n % rows.shape[0]]
     _fill(row, t, wrench, pose)
@@ -36,4 +36,6 @@ def write_verdict_tick(rows, count, n, t, wrench, pose, skill, identified, confi
     row[18] = threshold
     row[19] = anomaly
     row[20] = kind
+    row[21] = score
+    row[22] = overtime
     count[0] = n + 1
