@@ -91,6 +91,14 @@ def test_a_tick_row_of_another_shape_is_refused_before_it_is_read():
     np.testing.assert_array_equal(wrench_features.push(np.ones(6)), wrench_features.push(np.ones(12)))
 
 
+def test_a_tick_with_a_nan_pose_is_missing_only_where_the_pose_is_a_feature():
+    row = np.r_[np.ones(6), np.nan, np.zeros(5)]
+    pose_features = TickFeatures(100.0, 1, True, Standardizer(np.zeros(18), np.ones(18)))
+    assert pose_features.push(row) is pose_features.missing
+    wrench_features = TickFeatures(100.0, 1, False, Standardizer(np.zeros(12), np.ones(12)))
+    np.testing.assert_array_equal(wrench_features.push(row)[:6], 1.0)
+
+
 def test_bad_input():
     with pytest.raises(ValueError, match=r"shape \(T, 6\)"):
         features(np.zeros((4, 5)), 100)
