@@ -16,6 +16,7 @@ from fsm import IntrospectionPlugin
 from introspection.cli import main
 from introspection.commands.sim_trials import run_sim_trial
 from introspection.commands.telemetry_options import with_telemetry
+from introspection import SkillLibrary
 from introspection.datasets import read_trial
 from introspection.telemetry import Telemetry, TelemetryError
 
@@ -170,6 +171,8 @@ def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch,
     assert "ws://127.0.0.1:" in capsys.readouterr().out
     runs = sorted((out / "runs").iterdir())
     assert len(runs) == 2
+    library = SkillLibrary.load(out / "library")
+    k = {skill: library.threshold_for(skill) for skill in library.skills}
     for folder in runs:
         trial = read_trial(folder)
         msgs, _ = read_mcap(folder / "trial.mcap")
@@ -179,7 +182,9 @@ def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch,
         skill_ticks = sum(len(s) for s in trial.skills if s.name != "recovering")
         assert 0.9 * skill_ticks < len(verdicts) <= skill_ticks
         assert {v["identified"] for v in verdicts} - {None} <= set(demo.SKILLS)
-        assert all(isinstance(v["score"], float) for v in verdicts)   # the real verdict's frame score
+        # the real verdict's frame score, over the skill's threshold on every anomalous frame but overtime
+        assert all(v["score"] is not None for v in verdicts)
+        assert all(v["score"] > k[v["skill"]] or v["overtime"] for v in verdicts if v["anomaly"])
         recorded = trial.extra["loglik"][np.isfinite(trial.extra["loglik"])]
         assert set(np.round([v["loglik"] for v in verdicts if v["loglik"] is not None], 6)) \
             <= set(np.round(recorded, 6))
