@@ -30,10 +30,14 @@ class Verdict:
     `frame_evidence_cap` nats behind that frame's best (`evaluation.metrics.capped_evidence`);
     confidence: its posterior probability over the library's skills from that capped evidence
     (uniform prior);
-    expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill; score:
-    (mu(t) - c(t)) / sigma(t); anomaly: c(t) below the threshold; skipped: this tick held no
-    finite signal and was left out; fresh: the models advanced on this tick; overtime: the skill
-    has run longer than `overtime` times its longest training segment (also an anomaly).
+    expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill, c(t) its cumulative
+    log-likelihood; score: the frame score z(t), the larger of (mu(t) - c(t)) / sigma(t) and,
+    with the library's window, the window score (wmu(t) - (c(t) - c(t - W))) / wsigma(t);
+    anomaly: past the model order, score above the skill's threshold k, or overtime (so c(t) may
+    be above the threshold line on an anomalous frame); skipped: the block of ticks this tick
+    completes held no tick whose wrench (and pose, for a `-pose` library) was all finite, and was
+    left out; fresh: the models advanced on this tick; overtime: the skill has run longer
+    than `overtime` times its longest training segment.
     After `mark_alarm()`, with anomaly kinds in the library, the verdict that decides the alarm's
     kind carries kind (a learned kind or "unknown"), kind_posterior (over the known kinds and
     "unknown") and kind_t (the frames since the skill start at the decision); kind_pending: an
@@ -145,7 +149,8 @@ class Introspector:
     """Per-tick skill identification and anomaly detection with a `SkillLibrary`.
 
     `reset(skill)` when the executor starts a skill, then `update(row, skill)` at every tick with
-    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw. A frame is anomalous when its score
+    the 12 raw values fx fy fz mx my mz x y z roll pitch yaw (a row of another shape raises
+    ValueError; a wrench-only library also takes the 6 of the wrench). A frame is anomalous when its score
     (mu(t) - c(t)) / sigma(t) exceeds the library's calibrated threshold for the running skill
     (`k`, the threshold of the skill running since the last `reset`; `k=` overrides it, which
     voids the calibration's false-alarm bound); `consecutive` is the number of anomalous frames in
@@ -269,7 +274,7 @@ class Introspector:
             self.reset(skill)
         elif self.skill is None:
             raise RuntimeError("call reset(skill) before the first update")
-        f = self.features.push(np.asarray(row, dtype=np.float64))
+        f = self.features.push(row)
         published = None
         if f is not None and self._pending is not None:
             published = self._advance(everything=True)   # the previous frame finishes first
@@ -288,7 +293,10 @@ class Introspector:
         return published or self._idle
 
     def flush(self) -> Verdict:
-        """Finish the pending frame (and the kind of a pending alarm) now; returns the latest verdict."""
+        """Finish the pending frame (and the kind of a pending alarm) now; returns the latest
+        verdict. Before the first `reset` nothing is pending and there is no verdict: None."""
+        if self.skill is None:
+            return None
         if self._pending is not None:
             self._advance(everything=True)
         if self._alarm is not None:
@@ -300,8 +308,8 @@ class Introspector:
         """An anomaly was raised on the latest verdict: decide its kind from the window around
         that frame. Returns the verdict carrying the kind if it is decided at once (no hold), else
         None (a later verdict carries it; meanwhile verdicts say kind_pending). Without kind
-        models, does nothing and returns None."""
-        if self.kinds is None or self._alarm is not None or self._decided is not None:
+        models or before the first `reset`, does nothing and returns None."""
+        if self.kinds is None or self.skill is None or self._alarm is not None or self._decided is not None:
             return None
         self._alarm = max(self._finished - 1, 0)
         self._idle.kind_pending = True
