@@ -292,7 +292,7 @@ class Introspector:
             published = self._advance() or published
         return published or self._idle
 
-    def flush(self) -> Verdict:
+    def flush(self) -> Verdict | None:
         """Finish the pending frame (and the kind of a pending alarm) now; returns the latest
         verdict. Before the first `reset` nothing is pending and there is no verdict: None."""
         if self.skill is None:
