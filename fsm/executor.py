@@ -5,7 +5,8 @@ One tick: read the sensor, read the arm, compute the contact wrench, get the ski
 recovery's) set-point, step the controller and command the arm, call the plugins, record the row,
 then turn the skill's completion test and the plugins' events into chart events. A sensor timeout,
 the force watchdog, a driver error or an exception in user code (skills, plugins, recoveries)
-stop the arm and end the trial as "failure" with the reason in the result and the recording.
+stop the arm and end the trial as "failure" with the reason in the result and the recording. A
+sensor whose time stamps disagree with the control rate stops it too, as "aborted" (`PeriodCheck`).
 """
 from __future__ import annotations
 
@@ -27,10 +28,50 @@ from fsm.scheduler import Lockstep
 
 
 ZERO_SETTLE_S = 0.02  # samples read and dropped after the sensor's tare
+# The sensor's sample spacing may differ from the control period by this factor either way (the
+# common rates lie a factor 1.25 or more apart); checked over the first PERIOD_CHECK_SAMPLES ticks,
+# each window of PERIOD_WINDOW samples averaged (a driver that stamps arrival times drains a
+# backlog in bursts) and the median taken over the windows (it ignores a stall or a few drops).
+# Measured on the JR3 emulators on a loaded host: within 12% of the period at 200 samples. The
+# trial format checks a recording the same way (introspection.datasets.trial.sample_period).
+PERIOD_TOLERANCE = 1.2
+PERIOD_WINDOW = 20
+PERIOD_CHECK_SAMPLES = 200
 
 
 class UserCodeError(RuntimeError):
     """User code (a skill, plugin or recovery) raised; the message names where."""
+
+
+class RateMismatch(RuntimeError):
+    """The sensor's samples are not spaced at the control period: the controller's gains, the
+    skills' speeds and the recording's rate would all be wrong."""
+
+
+class PeriodCheck:
+    """Collects the first PERIOD_CHECK_SAMPLES sample times and raises RateMismatch, naming
+    both rates, if their spacing does not match `rate_hz`."""
+
+    def __init__(self, rate_hz: float):
+        self.rate_hz = rate_hz
+        self.times: list = []
+
+    def add(self, t: float) -> bool:
+        """Note one sample's time; True once the check has passed (no more times needed)."""
+        self.times.append(t)
+        if len(self.times) < PERIOD_CHECK_SAMPLES:
+            return False
+        t = np.asarray(self.times)
+        period = float(np.median((t[PERIOD_WINDOW:] - t[:-PERIOD_WINDOW]) / PERIOD_WINDOW))
+        if not 1 / PERIOD_TOLERANCE <= period * self.rate_hz <= PERIOD_TOLERANCE:
+            if not period > 0:
+                raise RateMismatch(f"the sensor's time stamps do not increase over {PERIOD_WINDOW} samples "
+                                   "(WrenchSample.t must be seconds on the driver's clock)")
+            sensor = f"{1 / period:.4g}"
+            raise RateMismatch(f"the sensor's samples are {period * 1e3:.4g} ms apart ({sensor} Hz) but the "
+                               f"control loop ticks at {self.rate_hz:g} Hz ({1e3 / self.rate_hz:.4g} ms): "
+                               f"give the sensor's rate (--rate {sensor}; rate_hz={sensor} in run_trial)")
+        return True
 
 
 @dataclass
@@ -157,6 +198,8 @@ class Executor:
             outcome = "failure"
             reason = (f"sensor timeout: {exc}" if isinstance(exc, SensorTimeout)
                       else f"driver error: {exc}" if isinstance(exc, DriverError) else str(exc))
+        except RateMismatch as exc:   # the loop was misconfigured: the trial says nothing of the task
+            outcome, reason = "aborted", str(exc)
         except BaseException as exc:  # KeyboardInterrupt or a bug: stop, record, re-raise
             reason = f"{type(exc).__name__}: {exc}"
             self._fail_safe("aborted", reason)
@@ -181,6 +224,7 @@ class Executor:
                 self.sensor.read(timeout=self.read_timeout)
         self.controller.reset()
         self.scheduler.start()
+        period_check = PeriodCheck(self.rate_hz)
         self._skill = self.task.skills[0]
         self._phase, self._recovery, self._rctx, self._t_phase = "start", None, None, 0.0
         while True:
@@ -188,6 +232,8 @@ class Executor:
             tick_start = time.perf_counter()
             sample = self.sensor.read(timeout=self.read_timeout)
             read_end = time.perf_counter()
+            if period_check is not None and period_check.add(sample.t):
+                period_check = None
             ended = self._tick(sample)
             tick_end = time.perf_counter()
             self._tick_us.append((tick_end - tick_start) * 1e6)

@@ -51,7 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--anomaly", default="none", choices=("none",) + ANOMALY_KINDS,
                         help="simulated world: the anomaly to inject")
     parser.add_argument("--seed", type=seed, default=0, help="simulated world: seed")
-    parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
+    parser.add_argument("--rate", type=float, help="control rate [Hz], the sensor's sample rate (sim: 200; "
+                                                   "jr3 drivers: 1000; other drivers: required)")
     parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
     parser.add_argument("--consecutive", type=int,
                         help="anomalous verdicts in a row before the introspector raises an anomaly "

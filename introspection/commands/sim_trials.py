@@ -18,9 +18,15 @@ EMULATED_RATE_HZ = 1000.0   # the emulators stream one sample per millisecond of
 
 
 def default_rate_hz(driver: str) -> float:
-    """The control rate when none is given: the lockstep world's 200 Hz with `sim`, else the JR3
-    drivers' 1 kHz (their emulators stream at it; --emulate needs it)."""
-    return 200.0 if driver == "sim" else EMULATED_RATE_HZ
+    """The control rate when none is given: the lockstep world's 200 Hz with `sim`, the JR3
+    drivers' 1 kHz (their emulators stream at it; --emulate needs it). The loop ticks once per
+    sample, and the sensor interface does not tell its rate: another driver's must be given."""
+    if driver == "sim":
+        return 200.0
+    if driver in EMULATED_DRIVERS:
+        return EMULATED_RATE_HZ
+    raise ValueError(f"--driver {driver}: give the sensor's sample rate with --rate HZ (the control loop "
+                     f"ticks once per sample; the rate is known for sim, {', '.join(EMULATED_DRIVERS)} only)")
 
 
 def trial_kinds(anomaly: str, n: int) -> list:

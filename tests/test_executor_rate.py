@@ -1,0 +1,80 @@
+"""The control rate against the sensor's own time stamps: the executor stops a loop that ticks at
+another rate than its sensor streams, and `introspect run` asks a plug-in driver's rate."""
+from __future__ import annotations
+
+import json
+from importlib.metadata import EntryPoint
+
+import pytest
+
+from drivers import WrenchSample, registry
+from fake_world import FakeSensor, fake_rig
+from fsm import run_trial
+from fsm.executor import PERIOD_CHECK_SAMPLES
+from fsm_helpers import floor_task
+from introspection.cli import main
+from introspection.datasets import TrialError, read_trial, trial_recorder
+
+START = (0, 0, 0.004, 0, 0, 0)
+
+
+def _long_task():
+    return floor_task(hold_s=5.0)   # longer than the check at every rate tried here
+
+
+def test_a_sensor_slower_than_the_loop_aborts_the_trial_naming_both_rates_and_keeps_the_recording(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START, period_s=0.005)     # a 200 Hz stream
+    res = run_trial(sensor, arm, _long_task(), rate_hz=1000.0, recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "aborted" and world.stopped
+    assert res.reason == ("the sensor's samples are 5 ms apart (200 Hz) but the control loop ticks at "
+                          "1000 Hz (1 ms): give the sensor's rate (--rate 200; rate_hz=200 in run_trial)")
+    assert res.ticks == PERIOD_CHECK_SAMPLES - 1
+    doc = json.loads((tmp_path / "t" / "trial.json").read_text())
+    assert doc["outcome"] == "aborted" and doc["meta"]["failure_reason"] == res.reason
+    rows = (tmp_path / "t" / "signals.csv").read_text().splitlines()[1:]
+    assert len(rows) == res.ticks
+    with pytest.raises(TrialError, match=r"rate_hz is 1000 \(samples 1 ms apart\) but t is spaced 5 ms"):
+        read_trial(tmp_path / "t")
+
+
+def test_a_sensor_faster_than_the_loop_aborts_before_the_skill_gets_far():
+    world, sensor, arm = fake_rig(start_pose=START, period_s=0.001)     # a 1 kHz stream
+    res = run_trial(sensor, arm, _long_task(), rate_hz=200.0)
+    assert res.outcome == "aborted" and world.stopped
+    assert "1 ms apart (1000 Hz) but the control loop ticks at 200 Hz" in res.reason
+    assert "--rate 1000" in res.reason and res.ticks < PERIOD_CHECK_SAMPLES
+
+
+class BurstySensor(FakeSensor):
+    """Time stamps of a driver that stamps arrival times on a busy host: the reader thread wakes
+    every 10 ms and drains 10 samples in 0.2 ms, and once stalls for 60 ms, losing those samples."""
+
+    def read(self, timeout=0.1):
+        sample = super().read(timeout)
+        n = sample.seq + (60 if sample.seq > 50 else 0)
+        t = (n // 10) * 0.010 + (n % 10) * 20e-6
+        return WrenchSample(t, sample.force, sample.torque, n)
+
+
+def test_jitter_bursts_and_a_stall_at_the_right_rate_pass_the_check():
+    world, _, arm = fake_rig(start_pose=START, period_s=0.001)
+    res = run_trial(BurstySensor(world), arm, floor_task(hold_s=0.3), rate_hz=1000.0)
+    assert res.outcome == "success", res.reason
+    assert res.ticks > PERIOD_CHECK_SAMPLES
+
+
+def _declare_sensor(monkeypatch, name):
+    """Add a sensor driver entry point as an installed plug-in would."""
+    real = registry.entry_points
+    extra = EntryPoint(name, "fake_world:FakeSensor", registry.SENSOR_GROUP)
+    monkeypatch.setattr(registry, "entry_points",
+                        lambda group: [*real(group=group), *([extra] if group == registry.SENSOR_GROUP else [])])
+
+
+def test_run_with_a_plug_in_sensor_asks_for_its_rate(monkeypatch, capsys, tmp_path):
+    _declare_sensor(monkeypatch, "my-sensor")
+    assert main(["run", "--driver", "my-sensor", "--arm", "sim", "--record", str(tmp_path / "rec")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "--driver my-sensor: give the sensor's sample rate with --rate HZ" in err
+    assert not (tmp_path / "rec").exists()
