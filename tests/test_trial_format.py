@@ -248,3 +248,67 @@ def test_process_killed_while_recording_leaves_readable_trial(tmp_path):
     assert len(tr) > 500
     np.testing.assert_array_equal(tr.wrench[:, 0], np.arange(len(tr)))
     assert [(s.name, s.start, s.end) for s in tr.skills] == [("approach", 0, 500), ("align", 500, len(tr))]
+
+
+def _spaced(folder, rate, t):
+    writer = TrialWriter(folder, rate_hz=rate)
+    writer.start_skill("approach")
+    for ti in t:
+        writer.append(ti, [0.0] * 6, [0.0] * 6)
+    writer.finish("success")
+
+
+@pytest.mark.parametrize("rate, t, message", [
+    (1000.0, np.arange(400) / 200.0, r"rate_hz is 1000 \(samples 1 ms apart\) but t is spaced 5 ms: "
+                                     r"the recording's rate is about 200 Hz: set rate_hz to it"),
+    (200.0, np.arange(400) * 5.0, r"rate_hz is 200 \(samples 5 ms apart\) but t is spaced 5000 ms: "
+                                  r"t looks like milliseconds: give it in seconds"),
+])
+def test_a_rate_that_the_time_stamps_contradict_is_refused_before_a_label_uses_it(tmp_path, rate, t, message):
+    from introspection.datasets.labels import label_trial
+
+    _spaced(tmp_path / "r", rate, t)
+    with pytest.raises(TrialError, match=message) as info:
+        read_trial(tmp_path / "r")
+    assert str(tmp_path / "r") in str(info.value)
+    with pytest.raises(TrialError, match=message):
+        label_trial(tmp_path / "r", "wedged", 1.0)
+
+
+def test_time_stamps_with_bursts_stalls_and_drops_at_the_right_rate_are_accepted(tmp_path):
+    n = np.arange(3000)
+    arrival = (n // 10) * 0.010 + (n % 10) * 20e-6    # a reader draining 10 samples every 10 ms
+    arrival[1500:] += 0.5                              # a half-second stall
+    kept = np.random.default_rng(1).random(len(n)) > 0.03   # 3% of the samples dropped
+    _spaced(tmp_path / "j", 1000.0, arrival[kept])
+    assert len(read_trial(tmp_path / "j")) == kept.sum()
+
+
+def _trial(**change):
+    n = 10
+    fields = dict(name="x", rate_hz=200.0, t=np.arange(n) / 200.0, wrench=np.zeros((n, 6)),
+                  pose=np.full((n, 6), np.nan), skills=[Segment("approach", 0, n)])
+    return Trial(**{**fields, **change})
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"t": list(np.arange(10) / 200.0)}, r"t must be a 1-D numpy array of seconds, got list"),
+    ({"pose": None}, r"pose must be a numpy array of shape \(10, 6\) \(all NaN where not recorded\), got NoneType None"),
+    ({"wrench": [[0.0] * 6] * 10}, r"wrench must be a numpy array of shape \(10, 6\), got list"),
+    ({"rate_hz": "200"}, r"rate_hz must be a positive number, got '200'"),
+    ({"rate_hz": True}, r"rate_hz must be a positive number, got True"),
+    ({"skills": [("approach", 0, 10)]}, r"skills\[0\] must be a Segment\(name, start, end\), got tuple \('approach', 0, 10\)"),
+    ({"skills": (Segment("approach", 0, 10),)}, r"skills must be a list of Segment, got tuple"),
+    ({"skills": [Segment("approach", 0.0, 10)]}, r"skills\[0\] \(approach\) needs whole-number sample indices"),
+    ({"skills": [Segment(None, 0, 10)]}, r"skills\[0\] needs a non-empty name, got None"),
+    ({"extra": {"cmd": [0.0] * 10}}, r"extra column 'cmd' must be a numpy array of shape \(10,\), got list"),
+])
+def test_validate_names_a_field_of_the_wrong_type(change, message):
+    with pytest.raises(TrialError, match=r"trial 'x': " + message):
+        _trial(**change).validate()
+
+
+def test_validate_accepts_missing_samples_as_nan_rows():
+    trial = _trial()
+    trial.wrench[3] = np.nan
+    assert trial.validate() is trial and not trial.has_pose

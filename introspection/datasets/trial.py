@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import numbers
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -10,6 +11,20 @@ import numpy as np
 OUTCOMES = ("success", "failure", "aborted")
 # the segment name under which the executor records a recovery behaviour; it is no skill
 RECOVERY_SEGMENT = "recovering"
+# The time stamps' spacing may differ from 1/rate_hz by this factor either way: the common rates
+# (100, 125, 200, 250, 500, 1000 Hz) lie a factor 1.25 or more apart, and a driver that stamps
+# arrival times on a busy host or drops a few samples stays within a few percent (sample_period).
+PERIOD_TOLERANCE = 1.2
+PERIOD_WINDOW = 20  # samples averaged per window in sample_period
+
+
+def sample_period(t: np.ndarray) -> float:
+    """The recording's sample spacing [s]: the median over windows of PERIOD_WINDOW samples of
+    their mean spacing. Averaging over a window absorbs the bursts of a driver that drains a
+    backlog (time stamps microseconds apart after a stall); the median ignores the windows that
+    hold a stall or dropped samples. The executor checks a live stream the same way."""
+    k = min(PERIOD_WINDOW, len(t) - 1)
+    return float(np.median((t[k:] - t[:-k]) / k))
 
 
 class TrialError(ValueError):
@@ -111,19 +126,26 @@ class Trial:
         return bool(len(self.pose)) and bool(np.isfinite(self.pose).all())
 
     def validate(self, where: str | None = None) -> "Trial":
-        """Check shapes, the time axis, skill indices, outcome and anomaly; return self."""
+        """Check types, shapes, the time axis against the rate, skill indices, outcome and anomaly;
+        return self. NaN rows in the wrench or pose are allowed (a dropped or unrecorded sample)."""
         where = where or f"trial {self.name!r}"
+        if not isinstance(self.t, np.ndarray) or self.t.ndim != 1:
+            raise TrialError(f"{where}: t must be a 1-D numpy array of seconds, got {_described(self.t)}")
         n = len(self.t)
-        if self.t.ndim != 1:
-            raise TrialError(f"{where}: t must be 1-D, got shape {self.t.shape}")
-        for label, arr in (("wrench", self.wrench), ("pose", self.pose)):
-            if arr.shape != (n, 6):
-                raise TrialError(f"{where}: {label} has shape {arr.shape}, expected ({n}, 6)")
-        for col, arr in self.extra.items():
-            if arr.shape != (n,):
-                raise TrialError(f"{where}: extra column {col!r} has shape {arr.shape}, expected ({n},)")
-        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise TrialError(f"{where}: rate_hz must be a positive number, got {self.rate_hz!r}")
+        arrays = [("wrench", self.wrench, (n, 6)), ("pose", self.pose, (n, 6))]
+        if not isinstance(self.extra, dict):
+            raise TrialError(f"{where}: extra must be a dict of column name to array, got {_described(self.extra)}")
+        arrays += [(f"extra column {col!r}", arr, (n,)) for col, arr in self.extra.items()]
+        for label, arr, shape in arrays:
+            if not isinstance(arr, np.ndarray):
+                what = " (all NaN where not recorded)" if label == "pose" else ""
+                raise TrialError(f"{where}: {label} must be a numpy array of shape {shape}{what}, "
+                                 f"got {_described(arr)}")
+            if arr.shape != shape:
+                raise TrialError(f"{where}: {label} has shape {arr.shape}, expected {shape}")
+        rate = self.rate_hz
+        if isinstance(rate, bool) or not isinstance(rate, numbers.Real) or not (np.isfinite(rate) and rate > 0):
+            raise TrialError(f"{where}: rate_hz must be a positive number, got {rate!r}")
         if n and not np.isfinite(self.t).all():
             raise TrialError(f"{where}: t holds non-finite values")
         if n > 1:
@@ -131,10 +153,18 @@ class Trial:
             if bad.size:
                 raise TrialError(f"{where}: t is not increasing at sample {bad[0] + 1} "
                                  f"({self.t[bad[0]]!r} then {self.t[bad[0] + 1]!r})")
+            self._check_period(where)
+        if not isinstance(self.skills, list):
+            raise TrialError(f"{where}: skills must be a list of Segment, got {_described(self.skills)}")
         prev_end = 0
         for i, s in enumerate(self.skills):
-            if not s.name:
-                raise TrialError(f"{where}: skills[{i}] has an empty name")
+            if not isinstance(s, Segment):
+                raise TrialError(f"{where}: skills[{i}] must be a Segment(name, start, end), got {_described(s)}")
+            if not isinstance(s.name, str) or not s.name:
+                raise TrialError(f"{where}: skills[{i}] needs a non-empty name, got {s.name!r}")
+            if not all(isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in (s.start, s.end)):
+                raise TrialError(f"{where}: skills[{i}] ({s.name}) needs whole-number sample indices, "
+                                 f"got start={s.start!r}, end={s.end!r}")
             if not (0 <= s.start <= s.end <= n):
                 raise TrialError(f"{where}: skills[{i}] ({s.name}) has start={s.start}, end={s.end}, "
                                  f"outside 0..{n} or reversed")
@@ -152,6 +182,27 @@ class Trial:
             if onset is not None and (isinstance(onset, bool) or not isinstance(onset, (int, float))):
                 raise TrialError(f"{where}: anomaly.onset_s must be a number or null, got {onset!r}")
         return self
+
+    def _check_period(self, where: str) -> None:
+        """Refuse time stamps whose spacing does not match rate_hz (`sample_period`): the rate
+        turns sample counts into seconds everywhere (features, labels, onsets)."""
+        period, expected = sample_period(self.t), 1.0 / self.rate_hz
+        ratio = period / expected
+        if 1 / PERIOD_TOLERANCE <= ratio <= PERIOD_TOLERANCE:
+            return
+        if 1000 / PERIOD_TOLERANCE <= ratio <= 1000 * PERIOD_TOLERANCE:
+            cause = "t looks like milliseconds: give it in seconds"
+        else:
+            cause = (f"the recording's rate is about {1 / period:.4g} Hz: set rate_hz to it, or correct "
+                     "the time stamps")
+        raise TrialError(f"{where}: rate_hz is {self.rate_hz:g} (samples {expected * 1e3:.4g} ms apart) but "
+                         f"t is spaced {period * 1e3:.4g} ms: {cause}")
+
+
+def _described(value) -> str:
+    """A value for an error message: its type, and the value itself when short."""
+    text = repr(value)
+    return f"{type(value).__name__} {text}" if len(text) <= 40 else type(value).__name__
 
 
 def not_nominal(trials) -> list[str]:
