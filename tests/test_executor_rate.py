@@ -63,6 +63,22 @@ def test_jitter_bursts_and_a_stall_at_the_right_rate_pass_the_check():
     assert res.ticks > PERIOD_CHECK_SAMPLES
 
 
+class FrozenClockSensor(FakeSensor):
+    """A driver that stamps every sample with the same time."""
+
+    def read(self, timeout=0.1):
+        sample = super().read(timeout)
+        return WrenchSample(1.0, sample.force, sample.torque, sample.seq)
+
+
+def test_time_stamps_that_do_not_increase_abort_the_trial_naming_the_field():
+    world, _, arm = fake_rig(start_pose=START, silent_after=1000)   # a loop that sees no time pass ends
+    res = run_trial(FrozenClockSensor(world), arm, _long_task())
+    assert res.outcome == "aborted" and world.stopped
+    assert res.reason == ("the sensor's time stamps do not increase over 20 samples "
+                          "(WrenchSample.t must be seconds on the driver's clock)")
+
+
 def _declare_sensor(monkeypatch, name):
     """Add a sensor driver entry point as an installed plug-in would."""
     real = registry.entry_points
