@@ -54,7 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated world (--driver sim, or --emulate): the anomaly to inject")
     parser.add_argument("--seed", type=seed,
                         help=f"simulated world (--driver sim, or --emulate): seed (default {DEFAULT_SEED})")
-    parser.add_argument("--rate", type=float, help="control rate [Hz] (sim: 200; jr3 drivers: 1000)")
+    parser.add_argument("--rate", type=float, help="control rate [Hz], the sensor's sample rate (sim: 200; "
+                                                   "jr3 drivers: 1000; other drivers: required)")
     parser.add_argument("--library", type=Path, help="skill library folder: live introspection")
     parser.add_argument("--consecutive", type=int,
                         help="anomalous verdicts in a row before the introspector raises an anomaly "
