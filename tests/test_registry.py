@@ -135,7 +135,7 @@ def test_a_drivers_own_errors_keep_their_type_and_name_the_driver(monkeypatch):
 def test_introspect_run_reports_a_broken_plug_in_in_one_line(monkeypatch, capsys):
     _declare(monkeypatch, "doc-ft", "test_registry:DocFT")
     _declare(monkeypatch, "fake-arm", "sim_drivers.backends:open_sim_arm", registry.ARM_GROUP)
-    assert cli.main(["run", "--driver", "doc-ft", "--arm", "fake-arm"]) == 2
+    assert cli.main(["run", "--driver", "doc-ft", "--arm", "fake-arm", "--rate", "200"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("introspect run: error: sensor driver 'doc-ft' failed to open: TypeError: ")
     assert "full_scales" in err and len(err.splitlines()) == 1
