@@ -112,23 +112,23 @@ def test_bad_options_and_wrong_types_are_driver_errors(monkeypatch):
     assert issubclass(Jr3CanSensor, ForceTorqueSensor)
 
 
-def test_a_factory_that_raises_is_named_as_the_driver(monkeypatch):
-    _declare(monkeypatch, "doc-ft", "test_registry:DocFT")
-    _declare(monkeypatch, "no-device", "test_registry:no_device")
-    with pytest.raises(DriverError, match=r"^sensor driver 'doc-ft' failed to open: TypeError: .*full_scales"):
-        open_sensor("doc-ft")
-    with pytest.raises(DriverError, match=r"^sensor driver 'no-device' failed to open: OSError: no device at /dev/ft0$"):
-        open_sensor("no-device")
+@pytest.mark.parametrize("name, target, error, message", [
+    # an error that is no ValueError or DriverError becomes a DriverError naming the driver
+    ("doc-ft", "test_registry:DocFT", DriverError, r"^sensor driver 'doc-ft' failed to open: TypeError: .*full_scales"),
+    ("no-device", "test_registry:no_device", DriverError,
+     r"^sensor driver 'no-device' failed to open: OSError: no device at /dev/ft0$"),
+    # the driver's own errors keep their type and get its name in front
+    ("bad-option", "test_registry:bad_option", ValueError, r"^sensor driver 'bad-option': rate_hz must be positive$"),
+    ("unnamed", "test_registry:unnamed_driver_error", DriverError, r"^sensor driver 'unnamed': handshake failed$"),
+])
+def test_an_error_of_a_drivers_factory_names_the_driver(monkeypatch, name, target, error, message):
+    _declare(monkeypatch, name, target)
+    with pytest.raises(error, match=message):
+        open_sensor(name)
 
 
-def test_a_drivers_own_errors_keep_their_type_and_name_the_driver(monkeypatch):
-    _declare(monkeypatch, "bad-option", "test_registry:bad_option")
-    _declare(monkeypatch, "unnamed", "test_registry:unnamed_driver_error")
-    with pytest.raises(ValueError, match=r"^sensor driver 'bad-option': rate_hz must be positive$"):
-        open_sensor("bad-option")
-    with pytest.raises(DriverError, match=r"^sensor driver 'unnamed': handshake failed$"):
-        open_sensor("unnamed")
-    with pytest.raises(DriverError, match=r"^jr3-udp: cannot resolve host"):   # names itself already
+def test_a_driver_error_that_names_its_driver_passes_unchanged():
+    with pytest.raises(DriverError, match=r"^jr3-udp: cannot resolve host"):
         open_sensor("jr3-udp", host="no-such-host.invalid")
 
 
