@@ -1,4 +1,5 @@
 """The evaluation protocol (evaluate, crossval) on small synthetic trials."""
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -196,3 +197,15 @@ def test_length_matched_auc_by_hand():
     # row means 1, 0, 3/4, 1/2 (variance 35/192), column means 5/8 and 1/2 (variance 1/128)
     assert se == pytest.approx(np.sqrt(35 / 192 / 4 + 1 / 128 / 2))
     assert length_matched_auc(running, {}, {}) is None
+
+
+def test_crossval_checks_the_skill_names_once_for_every_fold(trials):
+    with pytest.raises(TypeError, match="skills='approach' is a string"):
+        crossval(trials, folds=2, configs=["hmm-wrench"], settings=SETTINGS, skills="approach")
+    relabelled = [replace(t, skills=[replace(s, name="Align") if s.name == "align" else s for s in t.skills])
+                  for t in trials[:2]]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        crossval([*relabelled, *trials[2:4]], folds=2, configs=["hmm-wrench"], settings=SETTINGS, progress=False)
+    clashes = [w for w in caught if "differ only by case" in str(w.message)]
+    assert len(clashes) == 1, [str(w.message) for w in clashes]

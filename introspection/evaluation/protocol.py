@@ -42,8 +42,8 @@ from introspection.evaluation.metrics import (ExpectedCurve, Identification, ano
 from introspection.parallel import run_jobs
 from introspection.skills.calibration import segment_statistic, streak_minimum
 from introspection.skills.config import TrainingSettings, get_config
-from introspection.datasets.trial import RECOVERY_SEGMENT
 from introspection.skills.library import SkillLibrary
+from introspection.skills.training_skills import CASE_CLASH, training_skills
 
 
 @dataclass
@@ -288,8 +288,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
         get_config(c)
     plan = outer_folds(len(trials), folds, settings.seed)
     k = len(plan)
-    names = list(skills) if skills else list(dict.fromkeys(
-        s.name for t in trials for s in t.skills if s.name != RECOVERY_SEGMENT))
+    names = training_skills(trials, skills)   # checked, and a case clash warned of, once for every fold
     folds_ = [(c, f, held) for c in configs for f, held in enumerate(plan)]
     show = os.isatty(2) if progress is None else progress
     start = time.perf_counter()
@@ -297,7 +296,9 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
     for c, f, held in folds_:
         held_set = set(held.tolist())
         train = [t for i, t in enumerate(trials) if i not in held_set]
-        lib, chains = SkillLibrary.plan_training(train, c, fold_settings(settings, f), skills=names)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=CASE_CLASH)
+            lib, chains = SkillLibrary.plan_training(train, c, fold_settings(settings, f), skills=names)
         libraries.append((lib, chains, len(chain_jobs)))
         chain_jobs += chains.jobs
         chain_costs += chains.costs

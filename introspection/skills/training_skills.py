@@ -6,6 +6,8 @@ import warnings
 
 from introspection.datasets.trial import RECOVERY_SEGMENT
 
+CASE_CLASH = "skill names .* differ only by case"   # the start of the warning, as a filter pattern
+
 
 def _skill_owners(trials) -> dict[str, list[str]]:
     """Skill name -> the trials labelling a segment with it, in the order first seen; a recorded
