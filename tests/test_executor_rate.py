@@ -13,6 +13,7 @@ from fsm import run_trial
 from fsm.executor import PERIOD_CHECK_SAMPLES
 from fsm_helpers import floor_task
 from introspection.cli import main
+from introspection.commands.sim_trials import default_rate_hz
 from introspection.datasets import TrialError, read_trial, trial_recorder
 
 START = (0, 0, 0.004, 0, 0, 0)
@@ -94,3 +95,12 @@ def test_run_with_a_plug_in_sensor_asks_for_its_rate(monkeypatch, capsys, tmp_pa
     assert err.count("\n") == 1
     assert "--driver my-sensor: give the sensor's sample rate with --rate HZ" in err
     assert not (tmp_path / "rec").exists()
+
+
+@pytest.mark.parametrize("driver, options, rate", [
+    ("sim", {}, 200.0), ("jr3-udp", {}, 1000.0), ("jr3-can", {}, 1000.0),
+    ("jr3-can", {"period_us": 2000}, 500.0),      # the node streams at the period the driver asks for
+    ("jr3-can", {"period_us": 0}, 1000.0),        # refused by the driver itself, not turned into a rate
+])
+def test_the_default_rate_is_the_drivers_own(driver, options, rate):
+    assert default_rate_hz(driver, options) == rate

@@ -203,7 +203,8 @@ def tick_line(result) -> str:
 def run(args) -> int:
     if args.driver not in sensor_names():
         raise ValueError(f"--driver {args.driver}: unknown sensor driver; known: {', '.join(sensor_names())}")
-    rate_hz = default_rate_hz(args.driver) if args.rate is None else args.rate
+    sensor_options = dict(parse_option(t) for t in args.option)
+    rate_hz = default_rate_hz(args.driver, sensor_options) if args.rate is None else args.rate
     if not rate_hz > 0 or not args.max_seconds > 0:
         raise ValueError(f"--rate and --max-seconds must be > 0, got {rate_hz} and {args.max_seconds}")
     if args.realtime and args.driver != "sim":

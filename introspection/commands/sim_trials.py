@@ -17,12 +17,17 @@ EMULATED_DRIVERS = ("jr3-can", "jr3-udp")
 EMULATED_RATE_HZ = 1000.0   # the emulators stream one sample per millisecond of the world
 
 
-def default_rate_hz(driver: str) -> float:
+def default_rate_hz(driver: str, options: dict | None = None) -> float:
     """The control rate when none is given: the lockstep world's 200 Hz with `sim`, the JR3
-    drivers' 1 kHz (their emulators stream at it; --emulate needs it). The loop ticks once per
+    drivers' 1 kHz (their emulators stream at it; --emulate needs it), or jr3-can's own
+    `period_us` option where the driver's options (`options`) set it. The loop ticks once per
     sample, and the sensor interface does not tell its rate: another driver's must be given."""
     if driver == "sim":
         return 200.0
+    period_us = (options or {}).get("period_us")
+    if driver == "jr3-can" and isinstance(period_us, (int, float)) and not isinstance(period_us, bool) \
+            and period_us > 0:
+        return 1e6 / period_us
     if driver in EMULATED_DRIVERS:
         return EMULATED_RATE_HZ
     raise ValueError(f"--driver {driver}: give the sensor's sample rate with --rate HZ (the control loop "
