@@ -30,12 +30,13 @@ class StubVerdict:
 class ScoredStubVerdict(StubVerdict):
     score: float = 0.0
     overtime: bool = False
+    limit: float = 10.0
 
 
 class StubIntrospector:
     """A fresh verdict every 5th tick of a skill, the log-likelihood falling by 1 per frame and the
-    frame score rising by 1 (anomalous past 10, overtime past 12); the approach's verdicts carry
-    no frame score or overtime, as an introspector's need not."""
+    frame score rising by 1 (anomalous past its limit 10, overtime past 12); the mate's verdicts
+    carry no frame score, limit or overtime, as an introspector's need not."""
 
     def reset(self, skill):
         self.n, self.v = 0, None
@@ -44,7 +45,7 @@ class StubIntrospector:
         if self.n % 5 == 0:
             frame = self.n // 5
             self.v = StubVerdict(skill, 0.75, {skill: -float(frame)}, -10.0, frame > 10, True)
-            if skill != "approach":
+            if skill != "mate":
                 self.v = ScoredStubVerdict(**self.v.__dict__, score=float(frame), overtime=frame > 12)
         elif self.v.fresh:
             self.v = type(self.v)(**{**self.v.__dict__, "fresh": False})

@@ -62,10 +62,12 @@ def test_the_verdicts_and_plugin_events_are_recorded(tmp_path):
     assert first[0]["threshold"] == -10.0 and first[0]["identified"] == "align"
     assert [v["anomaly"] for v in first[10:13]] == [False, True, True]
     assert first[0]["kind"] is None
-    # the frame score that decides the anomaly flag, and the overtime that also raises it
-    assert [(v["score"], v["anomaly"], v["overtime"]) for v in first[10:14]] == [
-        (10.0, False, False), (11.0, True, False), (12.0, True, False), (13.0, True, True)]
-    assert all(v["score"] is None and v["overtime"] is False for v in verdicts if v["skill"] == "approach")
+    # the frame score that decides the anomaly flag against the limit, and the overtime that also raises it
+    assert [(v["score"], v["limit"], v["anomaly"], v["overtime"]) for v in first[10:14]] == [
+        (10.0, 10.0, False, False), (11.0, 10.0, True, False), (12.0, 10.0, True, False),
+        (13.0, 10.0, True, True)]
+    assert all(v["score"] is None and v["limit"] is None and v["overtime"] is False
+               for v in verdicts if v["skill"] == "mate")
     starts = [m for _, m in msgs["/events"] if m["event"] == "skill_start"]
     assert [m["skill"] for m in starts] == ["approach", "align", "insert", "mate"]
 
@@ -182,9 +184,10 @@ def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch,
         skill_ticks = sum(len(s) for s in trial.skills if s.name != "recovering")
         assert 0.9 * skill_ticks < len(verdicts) <= skill_ticks
         assert {v["identified"] for v in verdicts} - {None} <= set(demo.SKILLS)
-        # the real verdict's frame score, over the skill's threshold on every anomalous frame but overtime
-        assert all(v["score"] is not None for v in verdicts)
-        assert all(v["score"] > k[v["skill"]] or v["overtime"] for v in verdicts if v["anomaly"])
+        # the real verdict's frame score, over its limit (the skill's threshold) on every anomalous
+        # frame but overtime
+        assert all(v["score"] is not None and v["limit"] == k[v["skill"]] for v in verdicts)
+        assert all(v["score"] > v["limit"] or v["overtime"] for v in verdicts if v["anomaly"])
         recorded = trial.extra["loglik"][np.isfinite(trial.extra["loglik"])]
         assert set(np.round([v["loglik"] for v in verdicts if v["loglik"] is not None], 6)) \
             <= set(np.round(recorded, 6))

@@ -114,7 +114,8 @@ class TelemetryPlugin(Plugin):
                                      float(v.loglik.get(obs.skill, math.nan)), float(v.threshold),
                                      1.0 if v.anomaly else 0.0, code(getattr(v, "kind", None)),
                                      float(getattr(v, "score", math.nan)),
-                                     1.0 if getattr(v, "overtime", False) else 0.0)
+                                     1.0 if getattr(v, "overtime", False) else 0.0,
+                                     float(getattr(v, "limit", math.nan)))
                 except OSError as exc:
                     self._safely(_raise, exc)
                 return None

@@ -33,6 +33,7 @@ class Verdict:
     expected and threshold: mu(t) and mu(t) - k sigma(t) of the running skill, c(t) its cumulative
     log-likelihood; score: the frame score z(t), the larger of (mu(t) - c(t)) / sigma(t) and,
     with the library's window, the window score (wmu(t) - (c(t) - c(t - W))) / wsigma(t);
+    limit: the running skill's threshold k, the line score must cross (`Introspector.k`);
     anomaly: past the model order, score above the skill's threshold k, or overtime (so c(t) may
     be above the threshold line on an anomalous frame); skipped: the block of ticks this tick
     completes held no tick whose wrench (and pose, for a `-pose` library) was all finite, and was
@@ -60,6 +61,7 @@ class Verdict:
     kind_posterior: dict | None = None
     kind_t: int | None = None
     kind_pending: bool = False
+    limit: float = math.nan
 
 
 @njit(cache=True)
@@ -374,7 +376,7 @@ class Introspector:
         v = self.verdict = self._verdict(fresh=True, skipped=False)
         self._idle = Verdict(v.skill, v.t, v.loglik, v.identified, v.confidence, v.expected,
                              v.threshold, v.score, v.anomaly, False, False, v.overtime,
-                             kind_pending=v.kind_pending)
+                             kind_pending=v.kind_pending, limit=v.limit)
         return v
 
     def _verdict(self, fresh: bool, skipped: bool) -> Verdict:
@@ -398,7 +400,7 @@ class Introspector:
         overtime = t > self.max_frames[self.skill]
         v = Verdict(self.skill, t, loglik, identified, confidence, mu, mu - self.k * sigma, score,
                     bool((t > self.order and score > self.k) or overtime), skipped, fresh, overtime,
-                    kind_pending=self._alarm is not None)
+                    kind_pending=self._alarm is not None, limit=self.k)
         if self._decided is not None and self._decided[1] == t:   # the verdict that decides the kind
             decision = self._decided[0]
             v.kind, v.kind_posterior, v.kind_t = decision.kind, decision.posterior, t

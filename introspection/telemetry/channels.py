@@ -40,7 +40,9 @@ CHANNELS: dict[str, tuple[str, dict]] = {
                        "anomaly": {"type": "boolean", "description": "score above the skill's threshold, or overtime"},
                        "kind": _or_null("string", "unless this verdict decides an alarm's kind"),
                        "score": _or_null("number", "when not finite or the introspector has no frame score"),
-                       "overtime": {"type": "boolean", "description": "the skill ran over its overtime"}}}),
+                       "overtime": {"type": "boolean", "description": "the skill ran over its overtime"},
+                       "limit": {"type": "number", "description": "the skill's threshold k that score must "
+                                 "cross; null when not finite or the introspector has none"}}}),
     "/events": ("introspection.Event", {
         "type": "object", "title": "skill starts, anomalies raised by plugins, the trial's end",
         "properties": {"t": _T, "event": {"type": "string"},
@@ -98,7 +100,7 @@ def pose_message(t: float, p) -> bytes:
 
 
 _VERDICT = ('{"t":%.17g,"skill":%s,"identified":%s,"confidence":%s,"loglik":%s,"threshold":%s,'
-            '"anomaly":%s,"kind":%s,"score":%s,"overtime":%s}')
+            '"anomaly":%s,"kind":%s,"score":%s,"overtime":%s,"limit":%s}')
 
 
 def _json_num(x: float) -> str:
@@ -106,11 +108,12 @@ def _json_num(x: float) -> str:
 
 
 def verdict_message(t: float, skill: str, identified, confidence: float, loglik: float,
-                    threshold: float, anomaly: bool, kind, score: float, overtime: bool) -> bytes:
+                    threshold: float, anomaly: bool, kind, score: float, overtime: bool,
+                    limit: float) -> bytes:
     """Names as JSON text already (json.dumps(name), or "null"), by the worker's cache."""
     return (_VERDICT % (t, skill, identified, _json_num(confidence), _json_num(loglik),
                         _json_num(threshold), "true" if anomaly else "false", kind, _json_num(score),
-                        "true" if overtime else "false")).encode()
+                        "true" if overtime else "false", _json_num(limit))).encode()
 
 
 def plain(obj):

@@ -8,7 +8,7 @@ trial's end go by a pipe (rare, off the per-tick path).
     tel.tick(t, wrench, pose)                    # every tick, or on a tick with a fresh verdict:
     tel.tick_verdict(t, wrench, pose, tel.code(skill), tel.code(identified), confidence, loglik,
                      threshold, 1.0 if anomaly else 0.0, tel.code(kind), score,
-                     1.0 if overtime else 0.0)
+                     1.0 if overtime else 0.0, limit)
     info = tel.end_trial(t, outcome="success")   # waits until the MCAP file is complete
     tel.close()
 """
@@ -100,7 +100,7 @@ class Telemetry:
         frozen.flags.writeable = False      # a sensor sample's wrench is read-only
         for w in (scratch, frozen):
             write_tick(rows, count, 0, 0.0, w, scratch)
-            write_verdict_tick(rows, count, 0, 0.0, w, scratch, *([0.0] * 9))
+            write_verdict_tick(rows, count, 0, 0.0, w, scratch, *([0.0] * 10))
 
     def _reap(self) -> None:
         """Wait for a worker that is ending on its own; a busy machine may take seconds to let it."""
@@ -155,11 +155,13 @@ class Telemetry:
 
     def tick_verdict(self, t: float, wrench, pose, skill: float, identified: float,
                      confidence: float, loglik: float, threshold: float, anomaly: float,
-                     kind: float, score: float = math.nan, overtime: float = 0.0) -> None:
+                     kind: float, score: float = math.nan, overtime: float = 0.0,
+                     limit: float = math.nan) -> None:
         """A tick with a fresh verdict: names as `code(name)`, the rest as floats (score: the
-        frame score compared with the threshold, NaN from an introspector without one)."""
+        frame score compared with the threshold, limit: that threshold, NaN from an introspector
+        without them)."""
         write_verdict_tick(self._rows, self._count, self._n, t, wrench, pose, skill, identified,
-                           confidence, loglik, threshold, anomaly, kind, score, overtime)
+                           confidence, loglik, threshold, anomaly, kind, score, overtime, limit)
         self._n += 1
 
     def end_trial(self, t: float, **fields) -> dict:

@@ -13,8 +13,8 @@ import numpy as np
 
 # columns of a row
 T, WRENCH, POSE = 0, slice(1, 7), slice(7, 13)
-FRESH, SKILL, IDENTIFIED, CONFIDENCE, LOGLIK, THRESHOLD, ANOMALY, KIND, SCORE, OVERTIME = range(13, 23)
-WIDTH = 23
+FRESH, SKILL, IDENTIFIED, CONFIDENCE, LOGLIK, THRESHOLD, ANOMALY, KIND, SCORE, OVERTIME, LIMIT = range(13, 24)
+WIDTH = 24
 NONE = -1.0   # the code of "no name"
 CAPACITY = 1 << 16   # 65 s at 1 kHz: the worker reads every 10 ms
 

@@ -24,7 +24,7 @@ def write_tick(rows, count, n, t, wrench, pose):
 
 @njit(cache=True)
 def write_verdict_tick(rows, count, n, t, wrench, pose, skill, identified, confidence, loglik,
-                       threshold, anomaly, kind, score, overtime):
+                       threshold, anomaly, kind, score, overtime, limit):
     """Row n (mod the capacity): a tick with a fresh verdict (names as ring codes)."""
     row = rows[n % rows.shape[0]]
     _fill(row, t, wrench, pose)
@@ -38,4 +38,5 @@ def write_verdict_tick(rows, count, n, t, wrench, pose, skill, identified, confi
     row[20] = kind
     row[21] = score
     row[22] = overtime
+    row[23] = limit
     count[0] = n + 1

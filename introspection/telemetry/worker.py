@@ -60,7 +60,7 @@ class _Worker:
                 self.emit("/introspection", t, verdict_message(
                     t, name(r[ring.SKILL], "null"), name(r[ring.IDENTIFIED], "null"),
                     r[ring.CONFIDENCE], r[ring.LOGLIK], r[ring.THRESHOLD], r[ring.ANOMALY] > 0,
-                    name(r[ring.KIND], "null"), r[ring.SCORE], r[ring.OVERTIME] > 0))
+                    name(r[ring.KIND], "null"), r[ring.SCORE], r[ring.OVERTIME] > 0, r[ring.LIMIT]))
 
     def command(self, cmd) -> bool:
         """Handle one command; False on stop."""
