@@ -95,7 +95,8 @@ def test_every_message_path_names_a_published_channel_and_field():
     """Against the schemas of the code: a channel or field renamed there breaks this test."""
     paths = message_paths(layout())
     assert {p for _, p, _ in paths} >= {"/wrench.force.x", "/wrench.torque.z", "/skill.name",
-                                        "/introspection.loglik", "/introspection.threshold", "/events"}
+                                        "/introspection.loglik", "/introspection.threshold",
+                                        "/introspection.score", "/introspection.limit", "/events"}
     for pid, path, leaf_types in paths:
         topic, fields = resolve(path)
         assert topic in CHANNELS, f"{pid}: {path}: no channel {topic}"
