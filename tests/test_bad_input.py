@@ -118,6 +118,29 @@ def test_a_constant_channel_trains_and_scores(trials, held_out):
     assert max(lib.deployed_statistics(quiet).values()) < lib.threshold
 
 
+def scale_warnings(trials, config="shdp-var1-wrench"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        SkillLibrary.plan_training(trials, config, SETTINGS)
+    return [str(w.message) for w in caught if "farthest from its median" in str(w.message)]
+
+
+def test_a_few_samples_that_set_a_channels_scale_are_warned_of_naming_the_farthest(trials):
+    """A finite but corrupted sample (200 where the channel spreads by 1) would set the
+    standardisation's scale; a tail of the task's own (6 sd) does not."""
+    assert scale_warnings(trials) == [] and scale_warnings(trials, "shdp-var1-wrench-pose") == []
+    assert scale_warnings([edited(trials[0], "wrench", (130, 2), 6.0), *trials[1:]]) == []
+    found = scale_warnings([edited(trials[0], "wrench", (130, 2), 200.0), *trials[1:]])
+    assert len(found) == 1
+    assert re.fullmatch(r"channel fz: its 2 training samples farthest from its median widen its standard deviation "
+                        r"from 0\.\d+ to 5\.\d+; the farthest, fz = 200 at sample 130 of trial 'synthetic-0' "
+                        r"\(skill 'align'\): a corrupted sample\? Correct it or mark it missing with NaN: the "
+                        r"standardisation would squeeze the rest of the channel \d\.\d+-fold", found[0]), found[0]
+    moved = edited(trials[1], "pose", (400, 0), 50.0)
+    assert scale_warnings([trials[0], moved, trials[2]]) == []
+    assert [w.split(":")[0] for w in scale_warnings([trials[0], moved, trials[2]], "shdp-var1-wrench-pose")] == ["channel x"]
+
+
 def test_quantised_channels_train_and_score(trials, held_out):
     def quantised(t):
         return dataclasses.replace(t, wrench=np.round(t.wrench * 2) / 2)

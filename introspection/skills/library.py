@@ -15,7 +15,7 @@ import numpy as np
 from atomic_io import atomic_write, write_text
 from introspection.datasets.trial import not_nominal, refuse_implausible
 from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve
-from introspection.features import WRENCH_NAMES, Standardizer
+from introspection.features import Standardizer
 from introspection.skills.anomaly_kinds import AnomalyKinds
 from introspection.parallel import Job, run_jobs
 from introspection.skills.calibration import Calibration, segment_statistic
@@ -26,6 +26,7 @@ from introspection.skills.scorer import SkillScorer
 from introspection.skills.signals import decimation, missing_samples, pose_missing, raw_features
 from introspection.skills.training import (calibration_scores, expected_from, feature_noise, fold_plan,
                                            run_fold)
+from introspection.skills.training_data_checks import warn_of_constant_channels, warn_of_scale_setting_samples
 from introspection.skills.training_skills import training_skills
 
 FORMAT = "introspection-skill-library/1"
@@ -82,16 +83,6 @@ def trial_digest(trial) -> str:
     h = hashlib.sha256(np.ascontiguousarray(trial.wrench, dtype=float).tobytes())
     h.update(repr(float(trial.rate_hz)).encode())
     return h.hexdigest()[:16]
-
-
-def _warn_of_constant_channels(wrench: np.ndarray) -> None:
-    """Warn of wrench channels that read one value in every training frame (a disconnected axis):
-    no model learns anything of them, and a live signal there online is an anomaly."""
-    still = [f"{name} (always {col[0]:g})" for name, col in zip(WRENCH_NAMES, wrench.T) if np.ptp(col) == 0]
-    if still:
-        warnings.warn(f"wrench channel(s) {', '.join(still)} read one value in every training frame: a "
-                      "disconnected channel? The models learn nothing of it, and a signal there online "
-                      "will score as an anomaly")
 
 
 def _trial_names(trials) -> list[str]:
@@ -243,7 +234,8 @@ class SkillLibrary:
                              f"segment needs {need} samples, the longest has {longest}; leave such skills out "
                              "(--skills, or --min-skill-samples N drops those shorter than N samples)")
         every = [y for segs in raw.values() for y in segs]
-        _warn_of_constant_channels(np.vstack(every)[:, :6])
+        warn_of_constant_channels(np.vstack(every)[:, :6])
+        warn_of_scale_setting_samples(trials, names, cfg.with_pose)
         lib.standardizer = Standardizer.fit(every)
         lib.noise_floor = settings.noise_floor * feature_noise(every) / lib.standardizer.std
         return lib, lib._plan(raw, owners, _trial_names(trials))
