@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from introspection.datasets import (Segment, Trial, TrialError, TrialWriter, load_trials, read_trial,
-                                    segments_from_labels)
+from introspection.datasets import (Segment, Trial, TrialError, TrialWriter, fill_dropped_rows, load_trials,
+                                    read_trial, segments_from_labels)
 
 
 def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100), ("insert", 180)),
@@ -301,6 +301,55 @@ def test_loading_a_trial_whose_stamps_span_more_periods_than_rows_warns(tmp_path
         assert [t.periods_without_rows for t in load_trials(tmp_path / "many")] == [50]
     [warning] = caught
     assert f"{tmp_path / 'many'}: its time stamps span 50 sample periods more than its 950 rows" in str(warning.message)
+
+
+def test_a_loggers_dropped_rows_become_nan_rows_on_its_rate_grid():
+    """500 Hz rows with a clock jittering by up to 0.2 periods, rows 5, 6, 200 (the insert's
+    first) and 300 dropped: each row lands in its own slot, the dropped ones are NaN rows in the
+    skill of the row before them, and the trial then spans as many periods as it has rows."""
+    rng = np.random.default_rng(3)
+    n = 400
+    t = 7.0 + (np.arange(n) + rng.uniform(-0.2, 0.2, n)) / 500.0
+    wrench, pose = rng.normal(size=(n, 6)), rng.normal(size=(n, 6))
+    labels = ["approach"] * 200 + ["insert"] * 200
+    keep = np.ones(n, bool)
+    keep[[5, 6, 200, 300]] = False
+    grid, w, p, names = fill_dropped_rows(t[keep], 500.0, wrench[keep], pose[keep], labels=np.array(labels)[keep])
+    np.testing.assert_allclose(grid, 7.0 + np.arange(n) / 500.0, atol=0.05 / 500.0)
+    np.testing.assert_array_equal(np.isnan(w).all(axis=1), ~keep)
+    np.testing.assert_array_equal(w[keep], wrench[keep])
+    np.testing.assert_array_equal(p[keep], pose[keep])
+    assert list(names) == ["approach"] * 201 + ["insert"] * 199   # the dropped row 200 goes on with the approach
+    trial = Trial("logger", 500.0, grid - grid[0], w, p, segments_from_labels(names)).validate()
+    assert trial.periods_without_rows == 0
+    assert trial.skills == [Segment("approach", 0, 201), Segment("insert", 201, 400)]
+
+
+@pytest.mark.parametrize("rate, message", [
+    (1000.0, r"row 1 \(t = 0\.002000 s from the first\) lies 0\.00 periods off"),
+    (700.0, r"row 1 \(t = 0\.002000 s from the first\) lies 0\.40 periods off the 700 Hz grid \(at most 0\.25\): "
+            r"is 700 Hz the logger's rate\? Its median spacing says 500 Hz"),
+])
+def test_rows_that_do_not_fit_the_rate_grid_are_refused_naming_them(rate, message):
+    t = np.arange(10) / 500.0
+    if rate == 1000.0:   # a grid finer than the rows is no error: every other slot is dropped
+        grid, w = fill_dropped_rows(t, rate, np.zeros((10, 6)))
+        assert len(grid) == 19 and np.isnan(w).all(axis=1).sum() == 9
+        return
+    with pytest.raises(ValueError, match=r"^fill_dropped_rows: " + message):
+        fill_dropped_rows(t, rate, np.zeros((10, 6)))
+
+
+def test_rows_out_of_order_or_unlike_their_stamps_are_refused():
+    with pytest.raises(ValueError, match=r"^fill_dropped_rows: rows 1 and 2 fall in one slot of the 500 Hz grid: "
+                                         r"is 500 Hz the logger's rate\?$"):
+        fill_dropped_rows(np.array([0.0, 0.002, 0.0021, 0.004, 0.006]), 500.0)
+    with pytest.raises(ValueError, match=r"time stamps not increasing at rows 1 and 2 \(0\.002000, 0\.002000 s\)"):
+        fill_dropped_rows(np.array([0.0, 0.002, 0.002]), 500.0)
+    with pytest.raises(ValueError, match=r"a column of 2 rows beside 3 time stamps"):
+        fill_dropped_rows(np.arange(3) / 500.0, 500.0, np.zeros((2, 6)))
+    with pytest.raises(ValueError, match=r"rate_hz must be a positive number of Hz, got nan"):
+        fill_dropped_rows(np.arange(3) / 500.0, float("nan"))
 
 
 def _trial(**change):

@@ -95,7 +95,7 @@ def load_trials(path, skip_bad: bool = False, min_skill_samples: int = 0,
         if trial.periods_without_rows >= GAPS_WARNED * len(trial):
             warnings.warn(f"{folder}: its time stamps span {trial.periods_without_rows} sample periods more than its "
                           f"{len(trial)} rows (samples dropped?): the models count rows, so put a NaN row where each "
-                          "was dropped", stacklevel=2)
+                          "was dropped (`fill_dropped_rows` does)", stacklevel=2)
         if min_skill_samples > 0:
             trial = trial.without_short_skills(min_skill_samples)
         trials.append(trial)
