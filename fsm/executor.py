@@ -264,6 +264,7 @@ class Executor:
         period_check = PeriodCheck(self.rate_hz)
         self._skill = self.task.skills[0]
         self._phase, self._recovery, self._rctx, self._t_phase = "start", None, None, 0.0
+        self._recovery_name = None   # "recovery NAME of SKILL", for the messages of a failing one
         while True:
             self.scheduler.wait()
             tick_start = time.perf_counter()
@@ -316,7 +317,7 @@ class Executor:
             sp = _call(("{}.setpoint", skill), skill.setpoint, obs)
         else:
             self._rctx.obs = obs
-            sp, result, finished = self._advance_recovery(self._recovery, skill)
+            sp, result, finished = self._advance_recovery(self._recovery)
         if not finished:
             obs.command = ctrl.step(sample, state, sp, wrench)
             ctrl.send(self.arm, obs.command)
@@ -366,10 +367,10 @@ class Executor:
         elif finished:
             if result is False:
                 self._send("failed", skill.name, reason="recovery gave up")
-                return "failure", f"recovery of {skill.name} gave up"
+                return "failure", f"{self._recovery_name} gave up"
             resume = skill.name if result is True or result is None else result
             if resume not in task.skill_names:
-                raise UserCodeError(f"recovery of {skill.name} returned {result!r}: not True, "
+                raise UserCodeError(f"{self._recovery_name} returned {result!r}: not True, "
                                     f"False, None or a skill of {task.skill_names}")
             self.chart.resume = resume
             self._recoveries += 1
@@ -395,13 +396,14 @@ class Executor:
                                 "call Skill.start(obs) (super().start(obs))")
         self._rctx = RecoveryContext(self.sensor, self.arm, self.controller, skill, anomaly,
                                      attempt, self.log, obs, task, np.array(start_pose, float))
-        self._recovery = _call(f"recovery {getattr(fn, '__name__', fn)}", fn, self._rctx)
+        self._recovery_name = f"recovery {getattr(fn, '__name__', fn)} of {skill.name}"
+        self._recovery = _call(self._recovery_name, fn, self._rctx)
         self.controller.begin(obs.sample, obs.state)
         self._start_segment("recovering")
         self._phase, self._t_phase = "recovering", obs.t
         return None
 
-    def _advance_recovery(self, recovery, skill):
+    def _advance_recovery(self, recovery):
         """(set-point, result, finished) for one recovery tick."""
         if not inspect.isgenerator(recovery):
             return None, recovery, True
@@ -412,7 +414,7 @@ class Executor:
         except (SensorTimeout, ForceLimitExceeded, DriverError, UserCodeError):
             raise
         except Exception as exc:
-            raise UserCodeError(f"exception in recovery of {skill.name}: "
+            raise UserCodeError(f"exception in {self._recovery_name}: "
                                 f"{type(exc).__name__}: {exc}") from exc
 
     # --- bookkeeping -----------------------------------------------------------------------------

@@ -210,8 +210,11 @@ def snap_recoveries(task: Task, guard: SnapGuard, lift=0.005, speed=0.005, trave
         yield from ctx.hold(settle_s)
         return getattr(ctx.event, "skill", None) or True
 
+    def not_recoverable(ctx):
+        return ctx.give_up(f"{ctx.kind} is not recoverable")
+
     for kind in UNRECOVERABLE:
-        reg.add(lambda ctx: ctx.give_up(f"{ctx.kind} is not recoverable"), kind=kind)
+        reg.add(not_recoverable, kind=kind)
 
     def by_diagnosis(ctx):
         kind = diagnose(ctx, guard)

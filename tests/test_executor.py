@@ -77,12 +77,31 @@ def test_exception_in_recovery_hook_fails_safe_and_is_recorded(tmp_path):
     res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)],
                     recoveries=registry, recorder=trial_recorder(tmp_path / "t"))
     assert res.outcome == "failure"
-    assert res.reason == "exception in recovery of press: KeyError: 'gripper'"
+    assert res.reason == "exception in recovery broken of press: KeyError: 'gripper'"
     assert world.stopped
     trial = read_trial(tmp_path / "t")
     assert trial.outcome == "failure" and trial.meta["failure_reason"] == res.reason
     assert trial.skills[-1].name == "recovering"
     assert trial.meta["events"][-1]["event"] == "failed"
+
+
+@pytest.mark.parametrize("result, reason", [
+    (False, "recovery wiggle of press gave up"),
+    (42, "recovery wiggle of press returned 42: not True, False, None or a skill of"),
+])
+def test_a_recovery_that_gives_up_or_returns_nonsense_fails_safe_naming_it(result, reason):
+    world, sensor, arm = fake_rig(start_pose=START)
+    registry = RecoveryRegistry()
+
+    @registry.register(skill="press")
+    def wiggle(ctx):
+        yield from ctx.hold(0.01)
+        return result
+
+    intro = FakeIntrospector(skill="press", anomalous_calls=(3,))
+    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], recoveries=registry)
+    assert res.outcome == "failure" and res.reason.startswith(reason)
+    assert world.stopped
 
 
 def test_a_skill_whose_start_skips_skill_start_fails_safe_at_its_recovery_naming_it(tmp_path):
