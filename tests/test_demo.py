@@ -2,6 +2,8 @@
 and its plots."""
 import json
 
+import pytest
+
 from introspection import cli
 from introspection.commands import demo
 
@@ -91,6 +93,19 @@ def test_demo_refuses_a_used_output_folder(tmp_path, capsys):
     (tmp_path / "used" / "file").write_text("x")
     assert cli.main(["demo", "--quick", "--out", str(tmp_path / "used"), "--quiet"]) == 2
     assert "not empty" in capsys.readouterr().err
+
+
+def test_demo_refuses_a_live_port_in_use_before_recording(tmp_path, monkeypatch, capsys):
+    import socket
+    monkeypatch.setattr(demo, "record_nominal", lambda *a, **k: pytest.fail("recorded before the port was taken"))
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert cli.main(["demo", "--quick", "--out", str(tmp_path / "d"), "--quiet", "--live", str(port)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"127.0.0.1:{port}" in err[0] and "in use" in err[0]
+    assert not (tmp_path / "d").exists()
 
 
 def test_demo_rejects_an_unknown_configuration_before_recording(tmp_path, capsys):

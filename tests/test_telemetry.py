@@ -160,7 +160,7 @@ def test_run_options_errors(tmp_path, capsys, monkeypatch):
 
 def test_a_taken_port_is_a_clear_error():
     with Telemetry(live_port=0) as tel:
-        with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}"):
+        with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}: port {tel.port} is in use.*--live 0"):
             Telemetry(live_port=tel.port)
 
 

@@ -337,6 +337,17 @@ def run(args) -> int:
         settings = TrainingSettings(sweeps=plan.sweeps, folds=plan.folds, seed=args.seed, relative_pose=True,
                                     consecutive=args.consecutive, false_alarm_rate=args.false_alarm_rate,
                                     resolution=args.resolution, frame_evidence_cap=plan.evidence_cap)
+    # the live server's port is taken now: one in use fails before minutes of recording and training
+    telemetry = open_telemetry(args)
+    try:
+        return _record_train_and_test(args, plan, out, settings, calibration, telemetry)
+    finally:
+        if telemetry is not None:
+            telemetry.close()
+
+
+def _record_train_and_test(args, plan: Plan, out: Path, settings: TrainingSettings, calibration: int,
+                           telemetry) -> int:
     start = time.perf_counter()
     _say(args, f"recording {plan.train} nominal trials on the simulated world ...")
     trials = record_nominal(out / "train", plan.train, world_seeds(args.seed), _progress(args))
@@ -366,13 +377,7 @@ def run(args) -> int:
     library.save(out / "library")
     _say(args, f"running {plan.nominal} nominal and {plan.per_kind * len(ANOMALY_KINDS)} anomalous trials "
                "with live introspection and recovery ...")
-    telemetry = open_telemetry(args)
-    try:
-        library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s,
-                                                   telemetry)
-    finally:
-        if telemetry is not None:
-            telemetry.close()
+    library, rows, ticks, segments = run_tests(args, plan, out / "library", out / "runs", task_s, telemetry)
     summary = summarise(rows, ticks, segments, args.holdout_kind)
     summary["seconds"] = round(time.perf_counter() - start, 1)
     cal = library.calibration

@@ -9,6 +9,7 @@ replies ("status", the live server's clients and subscriptions), ("stop", n).
 """
 from __future__ import annotations
 
+import errno
 import json
 import os
 import socket
@@ -124,6 +125,11 @@ def main(shm_name: str, capacity: int, fd: int, host: str, port: int | None) -> 
             from introspection.telemetry.foxglove_server import FoxgloveServer
             server = FoxgloveServer(host, port)
         conn.send(("ready", None if server is None else server.port))
+    except OSError as exc:
+        conn.send(("error", f"port {port} is in use, by another program or run: give another port "
+                            "(--live 0 takes a free one)" if exc.errno == errno.EADDRINUSE
+                   else f"{type(exc).__name__}: {exc}"))
+        return
     except Exception as exc:
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
