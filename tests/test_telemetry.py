@@ -147,6 +147,34 @@ def test_a_live_run_streams_to_a_websocket_client(tmp_path, protocol):
     assert last["event"] == "trial_end" and last["ticks"] == result.ticks
 
 
+def test_a_client_message_the_server_cannot_use_gets_a_status_and_keeps_the_client():
+    from websockets.sync.client import connect
+    from introspection.telemetry.foxglove_server import FoxgloveServer
+    server = FoxgloveServer(port=0)
+    try:
+        with connect(f"ws://127.0.0.1:{server.port}", subprotocols=["foxglove.websocket.v1"],
+                     open_timeout=10) as ws:
+            assert [json.loads(ws.recv(timeout=10))["op"] for _ in range(2)] == ["serverInfo", "advertise"]
+            bad = ["not json", "[1, 2]", '{"op": "subscribe", "subscriptions": "all"}',
+                   '{"op": "subscribe", "subscriptions": [{"channelId": 1}]}',
+                   '{"op": "subscribe", "subscriptions": [{"id": 7, "channelId": 4242}]}',
+                   '{"op": "advertise"}', b"\x01binary"]
+            for message in bad:
+                ws.send(message)
+            statuses = [json.loads(ws.recv(timeout=10)) for _ in bad]
+            assert all(s["op"] == "status" and s["level"] == 1 and s["message"] for s in statuses)
+            assert "4242" in statuses[4]["message"] and "'advertise'" in statuses[5]["message"]
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 9, "channelId": 3}]}))
+            deadline = time.monotonic() + 10
+            while server.status()["subscriptions"] < 1 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            server.publish([("/skill", 5, b'{"t":0,"name":"approach","attempt":1}')])
+            frame = ws.recv(timeout=10)   # still connected: the good subscription works
+            assert struct.unpack_from("<BIQ", frame) == (1, 9, 5) and b"approach" in frame[13:]
+    finally:
+        server.close()
+
+
 def test_run_options_errors(tmp_path, capsys, monkeypatch):
     assert main(["run", "--driver", "sim", "--mcap"]) == 2
     assert "--record" in capsys.readouterr().err

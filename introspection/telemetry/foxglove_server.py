@@ -7,8 +7,9 @@ both are accepted). On connecting a client gets `serverInfo` and `advertise` (ev
 encoding, JSON Schema); it sends `subscribe` / `unsubscribe`; each message then comes as a binary
 frame: opcode 0x01, subscription id (uint32 LE), log time in ns (uint64 LE), the JSON payload.
 A new subscription gets the channel's latest message at once (a viewer that connects mid-run
-sees the running skill). A client that cannot keep up loses messages (its queue is bounded),
-never the publisher's time.
+sees the running skill). A client message the server cannot use (not JSON, an unknown op or
+channel) is answered with a `status` warning saying why; the client stays connected. A client
+that cannot keep up loses messages (its queue is bounded), never the publisher's time.
 """
 from __future__ import annotations
 
@@ -23,6 +24,11 @@ from .channels import CHANNELS, schema_bytes
 SUBPROTOCOLS = ("foxglove.websocket.v1", "foxglove.sdk.v1")
 MESSAGE_DATA = 0x01
 CLIENT_QUEUE = 20_000   # frames a client may lag behind (20 s of wrench at 1 kHz)
+WARNING = 1             # the protocol's status levels: 0 info, 1 warning, 2 error
+
+
+def _whole(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 2 ** 32
 
 
 class _Client:
@@ -91,22 +97,53 @@ class FoxgloveServer:
             sender.cancel()
 
     def _on_client_message(self, client: _Client, text) -> None:
+        """Apply a client's message; one the server cannot use is answered with a status message
+        saying why, and the client stays connected (one bad message must not end its view)."""
+        problem = self._apply(client, text)
+        if problem is not None:
+            self._status(client, WARNING, problem)
+
+    def _apply(self, client: _Client, text) -> str | None:
         if not isinstance(text, str):
-            return
+            return "binary client messages are not supported (no client publishing)"
         try:
             msg = json.loads(text)
         except json.JSONDecodeError:
-            return
-        if msg.get("op") == "subscribe":
-            for s in msg.get("subscriptions", []):
-                cid = s.get("channelId")
-                if cid in self._channel_ids.values():
-                    client.subscriptions[cid] = int(s["id"])
-                    if cid in self._latest:
-                        self._put(client, int(s["id"]), *self._latest[cid])
-        elif msg.get("op") == "unsubscribe":
-            gone = set(msg.get("subscriptionIds", []))
+            return f"not JSON: {text[:80]!r}"
+        if not isinstance(msg, dict):
+            return f"not a JSON object: {text[:80]!r}"
+        op = msg.get("op")
+        if op == "subscribe":
+            subscriptions = msg.get("subscriptions")
+            if not isinstance(subscriptions, list):
+                return "subscribe: subscriptions must be a list of {id, channelId}"
+            unusable = []
+            for s in subscriptions:
+                sid, cid = (s.get("id"), s.get("channelId")) if isinstance(s, dict) else (None, None)
+                if not (_whole(sid) and cid in self._channel_ids.values()):
+                    unusable.append(s)
+                    continue
+                client.subscriptions[cid] = sid
+                if cid in self._latest:
+                    self._put(client, sid, *self._latest[cid])
+            if unusable:
+                return (f"subscribe: no channel of these ids, or no whole-number id: {unusable!r:.200} "
+                        f"(channels {sorted(self._channel_ids.values())})")
+        elif op == "unsubscribe":
+            gone = msg.get("subscriptionIds")
+            if not isinstance(gone, list):
+                return "unsubscribe: subscriptionIds must be a list"
+            gone = {g for g in gone if _whole(g)}
             client.subscriptions = {c: s for c, s in client.subscriptions.items() if s not in gone}
+        else:
+            return f"unsupported op {op!r} (this server takes subscribe and unsubscribe)"
+        return None
+
+    def _status(self, client: _Client, level: int, message: str) -> None:
+        try:
+            client.queue.put_nowait(json.dumps({"op": "status", "level": level, "message": message}))
+        except asyncio.QueueFull:
+            client.dropped += 1
 
     async def _send_frames(self, client: _Client):
         while True:
