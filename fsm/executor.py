@@ -383,13 +383,14 @@ class Executor:
         attempt = self._attempts.get(skill.name, 0) + 1
         self._attempts[skill.name] = attempt
         self._anomalies += 1
-        self._send("anomaly", skill.name, kind=anomaly.kind, reason=anomaly.reason,
-                   source=anomaly.source, attempt=attempt)
-        if attempt > task.max_retries:
+        fn = self.recoveries.lookup(skill.name, anomaly.kind) if attempt <= task.max_retries else None
+        # the event names the recovery the anomaly's skill and kind chose
+        self._send("anomaly", skill.name, kind=anomaly.kind, reason=anomaly.reason, source=anomaly.source,
+                   attempt=attempt, recovery=None if fn is None else getattr(fn, "__name__", repr(fn)))
+        if fn is None:
             self._send("failed", skill.name, reason="retries exhausted")
             return "failure", (f"anomaly in {skill.name} persisted after {task.max_retries} "
                                f"recoveries: {anomaly.reason}")
-        fn = self.recoveries.lookup(skill.name, anomaly.kind)
         start_pose = getattr(skill, "start_pose", None)
         if start_pose is None:   # a skill's own start() that skipped Skill.start
             raise UserCodeError(f"skill {skill.name} has no start_pose to recover to: its start(obs) must "

@@ -45,6 +45,7 @@ def test_anomaly_runs_default_recovery_and_retries_the_skill(tmp_path):
     assert [s[0] for s in res.skills] == ["approach", "press", "recovering", "press"]
     assert res.anomalies == 1 and res.recoveries == 1
     assert [e["event"] for e in res.events] == ["done", "anomaly", "recovered", "done"]
+    assert res.events[1]["recovery"] == "back_off_and_retry"   # the recovery its skill and kind chose
     assert intro.resets == ["approach", "press", "press"]
     trial = read_trial(tmp_path / "t")
     assert [s.name for s in trial.skills] == ["approach", "press", "recovering", "press"]
@@ -61,6 +62,8 @@ def test_retries_exhausted_fail_safe_with_arm_stopped():
     assert res.outcome == "failure" and res.final_state == "failure"
     assert "persisted after 1 recoveries" in res.reason
     assert res.anomalies == 2 and res.recoveries == 1
+    anomalies = [e for e in res.events if e["event"] == "anomaly"]
+    assert "recovery" in anomalies[0] and "recovery" not in anomalies[1]   # the second ran none
     assert world.stopped
 
 

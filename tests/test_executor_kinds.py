@@ -102,6 +102,7 @@ def test_a_learned_kind_picks_its_recovery(library, tmp_path):
     assert 0 < t_decided - t_alarm <= library.kinds.hold_s + 0.01
     event = next(e for e in res.events if e["event"] == "anomaly")
     assert event["kind"] == "push" and event["t"] == pytest.approx(t_decided)
+    assert event["recovery"] == "lift_and_restart"
 
 
 def test_a_kind_never_learned_is_unknown_and_stops_the_arm(library, tmp_path):
@@ -111,7 +112,7 @@ def test_a_kind_never_learned_is_unknown_and_stops_the_arm(library, tmp_path):
     res, plugin, world = run_with(library, 8, 1, registry, tmp_path)   # pushed along y, not x
     assert res.outcome == "failure" and world.stopped and not called
     anomaly, gave_up = [e for e in res.events if e["event"] in ("anomaly", "gave_up")]
-    assert anomaly["kind"] == gave_up["kind"] == "unknown"
+    assert anomaly["kind"] == gave_up["kind"] == "unknown" and anomaly["recovery"] == "stop_safely"
     assert "unknown kind" in gave_up["reason"]
     assert res.events[-1]["event"] == "failed"
     assert read_trial(tmp_path / "t").outcome == "failure"
