@@ -102,8 +102,10 @@ class IntrospectionPlugin(Plugin):
         flush = getattr(self.introspector, "flush", None)
         if flush is not None and self.verdict is not None:
             v = flush()
-            if v is not self.verdict and self.keep_history:
-                self.history.append((obs.t, v.skill, v))
+            if v is not self.verdict:
+                if self.keep_history:
+                    self.history.append((obs.t, v.skill, v))
+                self.verdict = v   # the finished skill's last verdict, for whoever watches it
             if self._held is not None and getattr(v, "kind", None) is not None:
                 self._decided = v
         self.introspector.reset(skill)

@@ -51,3 +51,17 @@ class StubIntrospector:
             self.v = type(self.v)(**{**self.v.__dict__, "fresh": False})
         self.n += 1
         return self.v
+
+
+@dataclass
+class KindStubVerdict(ScoredStubVerdict):
+    kind: str | None = None
+
+
+class FlushingStubIntrospector(StubIntrospector):
+    """As StubIntrospector, and `flush()` (at each skill's end) finishes a last verdict, not fresh,
+    that decides an alarm's kind, "wedged", as the real one does for an alarm pending then."""
+
+    def flush(self):
+        self.v = KindStubVerdict(**{**self.v.__dict__, "fresh": False}, kind="wedged")
+        return self.v

@@ -20,7 +20,7 @@ from introspection import SkillLibrary
 from introspection.datasets import read_trial
 from introspection.telemetry import Telemetry, TelemetryError
 
-from telemetry_stubs import StubIntrospector, read_mcap
+from telemetry_stubs import FlushingStubIntrospector, StubIntrospector, read_mcap
 
 
 def test_a_recorded_run_writes_one_wrench_message_per_tick(tmp_path, capsys):
@@ -70,6 +70,23 @@ def test_the_verdicts_and_plugin_events_are_recorded(tmp_path):
                for v in verdicts if v["skill"] == "mate")
     starts = [m for _, m in msgs["/events"] if m["event"] == "skill_start"]
     assert [m["skill"] for m in starts] == ["approach", "align", "insert", "mate"]
+
+
+def test_the_verdict_finished_as_a_skill_ends_is_recorded(tmp_path):
+    # the last frame of a skill, and a kind decided then, come from the introspector's flush at
+    # the next skill's start, on no tick of the skill they belong to
+    with Telemetry() as tel:
+        plugin = IntrospectionPlugin(FlushingStubIntrospector(), consecutive=1000)
+        plugins, probe = with_telemetry(tel, [plugin], plugin, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    assert result.outcome == "success"
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    decided = [m for _, m in msgs["/introspection"] if m["kind"] is not None]
+    assert [(m["skill"], m["kind"]) for m in decided] == [("approach", "wedged"), ("align", "wedged"),
+                                                         ("insert", "wedged")]
+    starts = {m["skill"]: m["t"] for _, m in msgs["/events"] if m["event"] == "skill_start"}
+    assert [m["t"] for m in decided] == [starts["align"], starts["insert"], starts["mate"]]
+    assert len(msgs["/wrench"]) == result.ticks   # no tick added for them
 
 
 class Client(threading.Thread):

@@ -65,6 +65,7 @@ class TelemetryPlugin(Plugin):
         self._started = False
         self._phase = None
         self._verdict = None
+        self._running = None   # the skill last started
         self._attempts: dict = {}
 
     def watch(self, plugin) -> WatchedPlugin:
@@ -88,10 +89,26 @@ class TelemetryPlugin(Plugin):
         if not self._started:
             self._started = True
             self._safely(self.telemetry.start_trial, self.mcap_path)
+        else:
+            self._finished_verdict(obs)
+        self._running = skill
         attempt = self._attempts[skill] = self._attempts.get(skill, 0) + 1
         self._phase = "skill"
         self._safely(self.telemetry.skill, obs.t, skill, attempt)
         self._safely(self.telemetry.event, obs.t, event="skill_start", skill=skill, attempt=attempt)
+
+    def _finished_verdict(self, obs) -> None:
+        """The verdict the introspection plugin finished as the previous skill ended (its last
+        frame, and the kind of an alarm decided then), which no tick of that skill carried."""
+        v = getattr(self.introspection, "verdict", None)
+        if v is None or v is self._verdict or not (getattr(v, "fresh", True) or getattr(v, "kind", None)):
+            return
+        self._verdict = v
+        skill = self._running
+        self._safely(self.telemetry.verdict, obs.t, skill, v.identified, float(v.confidence),
+                     float(v.loglik.get(skill, math.nan)), float(v.threshold), bool(v.anomaly),
+                     getattr(v, "kind", None), float(getattr(v, "score", math.nan)),
+                     bool(getattr(v, "overtime", False)), float(getattr(v, "limit", math.nan)))
 
     def on_tick(self, obs):
         if not self._alive:

@@ -164,6 +164,14 @@ class Telemetry:
                            confidence, loglik, threshold, anomaly, kind, score, overtime, limit)
         self._n += 1
 
+    def verdict(self, t: float, skill: str, identified: str | None, confidence: float, loglik: float,
+                threshold: float, anomaly: bool, kind: str | None, score: float, overtime: bool,
+                limit: float) -> None:
+        """A verdict that no tick carries (a skill's last, finished as the next one starts), by the
+        pipe: rare, off the per-tick path."""
+        self._send("verdict", float(t), (skill, identified, confidence, loglik, threshold, anomaly, kind,
+                                         score, overtime, limit))
+
     def end_trial(self, t: float, **fields) -> dict:
         """Publish the trial's end event, close its MCAP file; returns {"mcap", "messages", "lost"}."""
         self._send("end", float(t), {"event": "trial_end", **fields})

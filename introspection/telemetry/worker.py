@@ -4,7 +4,8 @@ writes them to the trial's MCAP file and hands them to the live server.
 Commands (tuples, the second item the number of ring rows written when it was sent, so that the
 worker handles rows and commands in the order the control loop produced them):
 ("names", n, {code: name}), ("start", n, mcap_path or None), ("skill", n, t, name, attempt),
-("event", n, t, fields), ("end", n, t, fields) -> replies ("closed", info), ("status", n) ->
+("event", n, t, fields), ("verdict", n, t, (skill, identified, confidence, loglik, threshold,
+anomaly, kind, score, overtime, limit)), ("end", n, t, fields) -> replies ("closed", info), ("status", n) ->
 replies ("status", the live server's clients and subscriptions), ("stop", n).
 """
 from __future__ import annotations
@@ -81,6 +82,11 @@ class _Worker:
             self.emit("/skill", t, encode({"t": t, "name": name, "attempt": attempt}))
         elif op == "event":
             self.emit("/events", cmd[2], encode(plain({"t": cmd[2], **cmd[3]})))
+        elif op == "verdict":
+            skill, identified, confidence, loglik, threshold, anomaly, kind, score, overtime, limit = cmd[3]
+            self.emit("/introspection", cmd[2], verdict_message(
+                cmd[2], json.dumps(skill), json.dumps(identified), confidence, loglik, threshold, anomaly,
+                json.dumps(kind), score, overtime, limit))
         elif op == "end":
             self.emit("/events", cmd[2], encode(plain({"t": cmd[2], **cmd[3]})))
             self.flush()
