@@ -89,6 +89,16 @@ def test_the_verdict_finished_as_a_skill_ends_is_recorded(tmp_path):
     assert len(msgs["/wrench"]) == result.ticks   # no tick added for them
 
 
+def test_each_recovery_of_a_trial_has_its_own_attempt(tmp_path):
+    with Telemetry() as tel:   # every skill anomalous after 10 frames: recovered until retries run out
+        plugin = IntrospectionPlugin(StubIntrospector(), consecutive=1)
+        plugins, _ = with_telemetry(tel, [plugin], plugin, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    recovering = [m["attempt"] for _, m in msgs["/skill"] if m["name"] == "recovering"]
+    assert result.recoveries >= 2 and recovering == list(range(1, len(recovering) + 1))
+
+
 class Client(threading.Thread):
     """Subscribes to every channel; keeps (wall time, topic, payload) of each message frame."""
 

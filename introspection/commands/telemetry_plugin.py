@@ -115,8 +115,9 @@ class TelemetryPlugin(Plugin):
             return None
         if obs.phase != self._phase:      # a recovery started (skill starts come by on_skill_start)
             self._phase = obs.phase
-            if obs.phase == RECOVERING:
-                self._safely(self.telemetry.skill, obs.t, RECOVERING)
+            if obs.phase == RECOVERING:   # its attempt: the how-manyth recovery of the trial
+                attempt = self._attempts[RECOVERING] = self._attempts.get(RECOVERING, 0) + 1
+                self._safely(self.telemetry.skill, obs.t, RECOVERING, attempt)
         tel = self.telemetry
         if self.introspection is not None and obs.phase == "skill":
             v = self.introspection.verdict
