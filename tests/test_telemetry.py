@@ -99,6 +99,18 @@ def test_each_recovery_of_a_trial_has_its_own_attempt(tmp_path):
     assert result.recoveries >= 2 and recovering == list(range(1, len(recovering) + 1))
 
 
+def test_ticks_lost_by_a_worker_a_whole_ring_behind_are_reported(tmp_path, capsys):
+    with Telemetry(capacity=16) as tel:   # an unpaced trial fills 16 rows in far less than a poll
+        plugins, probe = with_telemetry(tel, [], None, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    lost = probe.info["lost"]
+    assert 0 < lost < result.ticks
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    assert len(msgs["/wrench"]) == result.ticks - lost
+    err = capsys.readouterr().err
+    assert f"{lost} of {result.ticks} ticks are missing" in err and "trial.mcap" in err
+
+
 class Client(threading.Thread):
     """Subscribes to every channel; keeps (wall time, topic, payload) of each message frame."""
 

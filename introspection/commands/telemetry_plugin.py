@@ -145,6 +145,10 @@ class TelemetryPlugin(Plugin):
             self.info = self._safely(self.telemetry.end_trial, result.duration_s, outcome=result.outcome,
                                      reason=result.reason, anomalies=result.anomalies,
                                      recoveries=result.recoveries, ticks=result.ticks)
+            if self.info and self.info["lost"]:
+                print(f"warning: telemetry fell a whole ring behind the loop: {self.info['lost']} of "
+                      f"{result.ticks} ticks are missing from the live view"
+                      + (f" and {self.info['mcap']}" if self.info["mcap"] else ""), file=sys.stderr)
         self._new_trial()
 
 
