@@ -20,7 +20,7 @@ from introspection import SkillLibrary
 from introspection.datasets import read_trial
 from introspection.telemetry import Telemetry, TelemetryError
 
-from telemetry_stubs import StubIntrospector, read_mcap
+from telemetry_stubs import FlushingStubIntrospector, StubIntrospector, read_mcap
 
 
 def test_a_recorded_run_writes_one_wrench_message_per_tick(tmp_path, capsys):
@@ -70,6 +70,45 @@ def test_the_verdicts_and_plugin_events_are_recorded(tmp_path):
                for v in verdicts if v["skill"] == "mate")
     starts = [m for _, m in msgs["/events"] if m["event"] == "skill_start"]
     assert [m["skill"] for m in starts] == ["approach", "align", "insert", "mate"]
+
+
+def test_the_verdict_finished_as_a_skill_ends_is_recorded(tmp_path):
+    # the last frame of a skill, and a kind decided then, come from the introspector's flush at
+    # the next skill's start, on no tick of the skill they belong to
+    with Telemetry() as tel:
+        plugin = IntrospectionPlugin(FlushingStubIntrospector(), consecutive=1000)
+        plugins, probe = with_telemetry(tel, [plugin], plugin, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    assert result.outcome == "success"
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    decided = [m for _, m in msgs["/introspection"] if m["kind"] is not None]
+    assert [(m["skill"], m["kind"]) for m in decided] == [("approach", "wedged"), ("align", "wedged"),
+                                                         ("insert", "wedged")]
+    starts = {m["skill"]: m["t"] for _, m in msgs["/events"] if m["event"] == "skill_start"}
+    assert [m["t"] for m in decided] == [starts["align"], starts["insert"], starts["mate"]]
+    assert len(msgs["/wrench"]) == result.ticks   # no tick added for them
+
+
+def test_each_recovery_of_a_trial_has_its_own_attempt(tmp_path):
+    with Telemetry() as tel:   # every skill anomalous after 10 frames: recovered until retries run out
+        plugin = IntrospectionPlugin(StubIntrospector(), consecutive=1)
+        plugins, _ = with_telemetry(tel, [plugin], plugin, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    recovering = [m["attempt"] for _, m in msgs["/skill"] if m["name"] == "recovering"]
+    assert result.recoveries >= 2 and recovering == list(range(1, len(recovering) + 1))
+
+
+def test_ticks_lost_by_a_worker_a_whole_ring_behind_are_reported(tmp_path, capsys):
+    with Telemetry(capacity=16) as tel:   # an unpaced trial fills 16 rows in far less than a poll
+        plugins, probe = with_telemetry(tel, [], None, tmp_path / "t", mcap=True)
+        result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
+    lost = probe.info["lost"]
+    assert 0 < lost < result.ticks
+    msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")
+    assert len(msgs["/wrench"]) == result.ticks - lost
+    err = capsys.readouterr().err
+    assert f"{lost} of {result.ticks} ticks are missing" in err and "trial.mcap" in err
 
 
 class Client(threading.Thread):
@@ -147,6 +186,34 @@ def test_a_live_run_streams_to_a_websocket_client(tmp_path, protocol):
     assert last["event"] == "trial_end" and last["ticks"] == result.ticks
 
 
+def test_a_client_message_the_server_cannot_use_gets_a_status_and_keeps_the_client():
+    from websockets.sync.client import connect
+    from introspection.telemetry.foxglove_server import FoxgloveServer
+    server = FoxgloveServer(port=0)
+    try:
+        with connect(f"ws://127.0.0.1:{server.port}", subprotocols=["foxglove.websocket.v1"],
+                     open_timeout=10) as ws:
+            assert [json.loads(ws.recv(timeout=10))["op"] for _ in range(2)] == ["serverInfo", "advertise"]
+            bad = ["not json", "[1, 2]", '{"op": "subscribe", "subscriptions": "all"}',
+                   '{"op": "subscribe", "subscriptions": [{"channelId": 1}]}',
+                   '{"op": "subscribe", "subscriptions": [{"id": 7, "channelId": 4242}]}',
+                   '{"op": "advertise"}', b"\x01binary"]
+            for message in bad:
+                ws.send(message)
+            statuses = [json.loads(ws.recv(timeout=10)) for _ in bad]
+            assert all(s["op"] == "status" and s["level"] == 1 and s["message"] for s in statuses)
+            assert "4242" in statuses[4]["message"] and "'advertise'" in statuses[5]["message"]
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 9, "channelId": 3}]}))
+            deadline = time.monotonic() + 10
+            while server.status()["subscriptions"] < 1 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            server.publish([("/skill", 5, b'{"t":0,"name":"approach","attempt":1}')])
+            frame = ws.recv(timeout=10)   # still connected: the good subscription works
+            assert struct.unpack_from("<BIQ", frame) == (1, 9, 5) and b"approach" in frame[13:]
+    finally:
+        server.close()
+
+
 def test_run_options_errors(tmp_path, capsys, monkeypatch):
     assert main(["run", "--driver", "sim", "--mcap"]) == 2
     assert "--record" in capsys.readouterr().err
@@ -160,7 +227,7 @@ def test_run_options_errors(tmp_path, capsys, monkeypatch):
 
 def test_a_taken_port_is_a_clear_error():
     with Telemetry(live_port=0) as tel:
-        with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}"):
+        with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}: port {tel.port} is in use.*--live 0"):
             Telemetry(live_port=tel.port)
 
 
