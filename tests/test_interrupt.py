@@ -99,11 +99,11 @@ def test_sigterm_during_introspect_run_ends_the_trial_as_ctrl_c_does(tmp_path):
                              "--record", str(record), "--json", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not (record.is_dir() and any(record.iterdir())) and time.monotonic() < deadline \
+        deadline, signals = time.monotonic() + 60, record / "signals.csv"
+        # the loop is running once rows past the header are flushed (every 10 ms of signal)
+        while not (signals.is_file() and signals.read_text().count("\n") > 1) and time.monotonic() < deadline \
                 and proc.poll() is None:
             time.sleep(0.05)
-        time.sleep(0.5)
         assert proc.poll() is None, proc.communicate(timeout=5)
         proc.send_signal(signal.SIGTERM)
         stdout, err = proc.communicate(timeout=60)
