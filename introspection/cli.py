@@ -6,12 +6,15 @@ packages are loaded only by the commands that drive a robot. A module may name e
 types that count as user errors in `USER_ERRORS`; those, `ValueError` and `OSError` become one line
 on stderr and exit status 2. Ctrl-C ends a command with one line and status 130; SIGTERM (a service
 manager stopping it, `timeout`, `kill`) is handled as Ctrl-C is, so that a running trial stops the
-arm and keeps its recording and summary, and ends it with status 143.
+arm and keeps its recording and summary, and ends it with status 143. A command whose output's
+reader went away (`| head`) ends quietly with status 141, its files written.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import select
 import signal
 import sys
 import threading
@@ -118,8 +121,30 @@ def _run(name: str, argv: list[str]) -> int:
     try:
         return int(module.run(args) or 0)
     except user_errors as exc:
+        if isinstance(exc, BrokenPipeError) and _reader_gone(sys.stdout):
+            return _quiet_stdout()
         print(f"introspect {name}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _reader_gone(stream) -> bool:
+    """Whether `stream` is a pipe whose reader has closed it (`introspect run ... | head`)."""
+    try:
+        poll = select.poll()
+        poll.register(stream.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poll.poll(0))
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
+def _quiet_stdout() -> int:
+    """What a command does when its reader went away: nothing more to say, and no error at exit
+    from flushing what is left (the command's files are written); 128 + SIGPIPE, as a shell
+    tool killed by it."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":

@@ -154,3 +154,16 @@ def test_ctrl_c_of_jobs_in_worker_processes_leaks_no_semaphore(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     assert "KeyboardInterrupt" in err
     assert "leaked" not in err, err
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly_with_its_files_written(tmp_path):
+    """`introspect run ... | head`: the trial's lines meet a closed pipe after the trial is
+    recorded; no "Broken pipe" error, status 141 (128 + SIGPIPE), the recording intact."""
+    proc = subprocess.Popen([sys.executable, "-m", "introspection.cli", "run", "--driver", "sim",
+                             "--record", str(tmp_path / "t")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()   # the reader is gone before the command says anything
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141, err
+    assert err == ""
+    assert read_trial(tmp_path / "t").outcome == "success"
