@@ -2,6 +2,7 @@
 message per tick, the skill changes, the verdicts), and a WebSocket client on 127.0.0.1 that
 subscribes and receives messages while a run goes on."""
 import json
+import socket
 import struct
 import threading
 import time
@@ -229,6 +230,14 @@ def test_a_taken_port_is_a_clear_error():
     with Telemetry(live_port=0) as tel:
         with pytest.raises(TelemetryError, match=f"127.0.0.1:{tel.port}: port {tel.port} is in use.*--live 0"):
             Telemetry(live_port=tel.port)
+
+
+def test_the_live_address_printed_is_one_a_viewer_can_connect_to():
+    from introspection.commands.telemetry_options import live_address
+    assert live_address("127.0.0.1", 8765) == "ws://127.0.0.1:8765"
+    assert live_address("::1", 8765) == "ws://[::1]:8765"
+    assert live_address("0.0.0.0", 8765) == f"ws://{socket.gethostname()}:8765 (listening on every interface)"
+    assert live_address("::", 1) == f"ws://{socket.gethostname()}:1 (listening on every interface)"
 
 
 def test_the_demo_records_mcap_with_the_real_introspector(tmp_path, monkeypatch, capsys):

@@ -3,6 +3,7 @@ wrapping a trial's plugin list with the telemetry probe."""
 from __future__ import annotations
 
 import argparse
+import socket
 from pathlib import Path
 
 from introspection.commands.telemetry_plugin import TelemetryPlugin
@@ -34,9 +35,17 @@ def open_telemetry(args):
     from introspection.telemetry import Telemetry
     tel = Telemetry(live_port=args.live, live_host=args.live_host)
     if args.live is not None:
-        print(f"live: Foxglove WebSocket on ws://{args.live_host}:{tel.port} "
+        print(f"live: Foxglove WebSocket on {live_address(args.live_host, tel.port)} "
               "(open the layout docs/foxglove-layout.json)", flush=True)
     return tel
+
+
+def live_address(host: str, port: int) -> str:
+    """The address a viewer connects to: a wildcard host is no address to connect to, so this
+    machine's name stands for it."""
+    if host in ("0.0.0.0", "::", ""):
+        return f"ws://{socket.gethostname()}:{port} (listening on every interface)"
+    return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
 
 
 def with_telemetry(tel, plugins: list, introspection=None, record: Path | None = None,
