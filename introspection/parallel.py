@@ -32,6 +32,7 @@ Job = tuple[Callable, tuple]
 
 CONNECT_TIMEOUT_S = 10.0   # to reach the scheduler
 WORKER_TIMEOUT_S = 30.0    # for a first worker to join it
+RESUBMITS = 3              # times a job whose shared data was lost with a worker is sent again
 
 
 class SchedulerError(ValueError):
@@ -136,17 +137,32 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
         except (OSError, TimeoutError):
             raise SchedulerError(f"Dask scheduler {address}: no worker joined within "
                                  f"{WORKER_TIMEOUT_S:g} s") from None
-        args = _shared_scattered(client, [args for _, args in jobs])
-        futures = [client.submit(single_threaded, fn, *a, pure=False) for (fn, _), a in zip(jobs, args)]
-        index = {f.key: j for j, f in enumerate(futures)}
+        shared = SharedData(client, [args for _, args in jobs])
+        index, placed, sent = {}, {}, [0] * len(jobs)
+
+        def submit(j: int):
+            fn, args = jobs[j]
+            placed[j] = shared.placed(args)
+            future = client.submit(single_threaded, fn, *placed[j], pure=False)
+            index[future.key] = j
+            sent[j] += 1
+            return future
+
         try:
             with client.as_current():
-                for future, result in as_completed(futures, with_results=True):
+                running = as_completed([submit(j) for j in range(len(jobs))], with_results=True)
+                for future, result in running:
+                    j = index.pop(future.key)
                     if future.status != "finished":
+                        if shared.lost(placed[j]) and sent[j] <= RESUBMITS:
+                            # a worker holding its shared data died: the scheduler cannot recompute
+                            # scattered data and cancels the job, so it goes again with the data
+                            running.add(submit(j))
+                            continue
                         # a future the scheduler cancelled (it dropped this client, say, after
                         # missed heartbeats) comes back with its exception as its result
                         raise result if isinstance(result, BaseException) else CancelledError(future.status)
-                    yield index[future.key], result
+                    yield j, result
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
                                  f"({_reason(exc)})") from None
@@ -183,27 +199,43 @@ def _client(Client, address: str):
     raise SchedulerError(f"Dask scheduler {address}: {reason}")
 
 
-def _shared_scattered(client, arg_lists: list[tuple]) -> list[tuple]:
-    """The jobs' arguments with each list or array that several jobs share (a skill's training
-    segments, passed to its every chain) sent to the workers once, as a future, instead of with
-    every job: the scheduler then holds one copy of the data and not one per chain."""
-    uses: dict[int, int] = {}
-    for args in arg_lists:
-        for a in args:
-            if isinstance(a, (list, np.ndarray)):
-                uses[id(a)] = uses.get(id(a), 0) + 1
-    placed: dict[int, object] = {}
-    out = []
-    for args in arg_lists:
+class SharedData:
+    """Each list or array that several jobs share (a skill's training segments, passed to its
+    every chain) sent to the workers once, as a future, instead of with every job: the scheduler
+    then holds no copy of the data and not one per chain. Scattered data lives on the worker that
+    holds it alone, and the scheduler cannot recompute it: once lost with that worker, the jobs
+    given it are cancelled (`lost`), and `placed` scatters it again for their next submission."""
+
+    def __init__(self, client, arg_lists: list[tuple]):
+        self.client = client
+        self.uses: dict[int, int] = {}
+        for args in arg_lists:
+            for a in args:
+                if isinstance(a, (list, np.ndarray)):
+                    self.uses[id(a)] = self.uses.get(id(a), 0) + 1
+        self.futures: dict[int, object] = {}   # id of the data -> its latest future
+        self.scattered: dict[int, object] = {}  # id of every future made -> the future
+
+    def placed(self, args: tuple) -> tuple:
+        """`args` with each shared one replaced by a future that holds it."""
         row = []
         for a in args:
-            if uses.get(id(a), 0) > 1:
-                if id(a) not in placed:
-                    placed[id(a)] = client.scatter([a], hash=False)[0]
-                a = placed[id(a)]
+            if self.uses.get(id(a), 0) > 1:
+                future = self.futures.get(id(a))
+                if future is None or self._gone(future):
+                    future = self.futures[id(a)] = self.client.scatter([a], hash=False)[0]
+                    self.scattered[id(future)] = future
+                a = future
             row.append(a)
-        out.append(tuple(row))
-    return out
+        return tuple(row)
+
+    def lost(self, placed: tuple) -> bool:
+        """Whether a future among `placed` (as `placed` returned them) no longer holds its data."""
+        return any(id(a) in self.scattered and self._gone(a) for a in placed)
+
+    @staticmethod
+    def _gone(future) -> bool:
+        return getattr(future, "status", "finished") != "finished"
 
 
 def _reason(exc: BaseException) -> str:

@@ -1,6 +1,8 @@
 """Training and crossval on a Dask cluster of two local worker processes equal the serial runs;
 an unreachable scheduler, or one without workers, is one line and exit 2."""
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -205,9 +207,38 @@ class CountingClient:
 def test_data_shared_by_several_jobs_goes_to_the_cluster_once():
     segments, other, config = [np.zeros(3)], [np.ones(2)], object()
     client = CountingClient()
-    args = parallel._shared_scattered(client, [(config, segments, 1), (config, segments, 2), (config, other, 3)])
+    jobs = [(config, segments, 1), (config, segments, 2), (config, other, 3)]
+    shared = parallel.SharedData(client, jobs)
+    args = [shared.placed(a) for a in jobs]
     assert client.scattered == [segments]        # the list two jobs share; not a list one job has
     assert args == [(config, "future-1", 1), (config, "future-1", 2), (config, other, 3)]
+
+
+def _kill_the_worker_holding_scattered_data(address: str) -> None:
+    """SIGKILL the worker process that holds the first data scattered to the scheduler at
+    `address`, as a machine that fails or a job that runs out of memory would."""
+    with distributed.Client(address) as own:
+        def holders(dask_scheduler):
+            return [ws.address for key, ts in dask_scheduler.tasks.items()
+                    if str(key).startswith("list-") for ws in ts.who_has]
+        deadline = time.monotonic() + 20
+        while not (held := own.run_on_scheduler(holders)):
+            assert time.monotonic() < deadline, "nothing was scattered"
+            time.sleep(0.02)
+        pid = own.run(os.getpid, workers=held[:1])[held[0]]
+    os.kill(pid, signal.SIGKILL)
+
+
+def test_jobs_whose_shared_data_died_with_a_worker_run_again(scheduler):
+    def slow_len(data, seconds):   # defined here: sent by value, the workers need not import this file
+        time.sleep(seconds)
+        return len(data)
+    segments = list(range(100))
+    jobs = [(slow_len, (segments, 1.0)) for _ in range(4)]
+    killer = threading.Thread(target=_kill_the_worker_holding_scattered_data, args=(scheduler,), daemon=True)
+    killer.start()
+    assert parallel.run_jobs(jobs, scheduler=scheduler) == [100] * 4
+    killer.join(30)
 
 
 FINALISED_AT_ONCE = """
