@@ -131,6 +131,7 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
     except ImportError:
         raise ValueError("--scheduler needs Dask's distributed scheduler: "
                          "pip install 'introspection[cluster]'") from None
+    _check_answers(address)
     with _quiet_client_log(), _client(Client, address) as client:
         try:
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
@@ -179,6 +180,31 @@ def _quiet_client_log():
         yield
     finally:
         log.setLevel(level)
+
+
+def _check_answers(address: str) -> None:
+    """SchedulerError unless a Dask scheduler answers at `address` within the connect timeout.
+    Distributed's client waits without end for the handshake of a server that takes the connection
+    and does not answer (the dashboard's port, another service) and fails with a traceback on one
+    that answers something else, so one handshake is made here under a deadline first."""
+    import asyncio
+    from distributed.comm import connect
+
+    async def handshake():
+        comm = await connect(address, timeout=CONNECT_TIMEOUT_S)
+        await comm.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(handshake(), 2 * CONNECT_TIMEOUT_S))
+        return
+    except TimeoutError:   # the connection was taken and never answered
+        reason = (f"no Dask handshake within {2 * CONNECT_TIMEOUT_S:g} s: give the scheduler's own "
+                  "address (its log's 'Scheduler at:'), not its dashboard's or another service's")
+    except (OSError, ValueError) as exc:
+        reason = f"cannot connect ({_reason(exc)})"
+    except Exception as exc:   # noqa: BLE001 - whatever answered garbles the handshake
+        reason = f"what answers is not a Dask scheduler ({type(exc).__name__})"
+    raise SchedulerError(f"Dask scheduler {address}: {reason}")
 
 
 def _client(Client, address: str):

@@ -69,6 +69,45 @@ def test_nothing_behind_the_address_is_exit_2(folders, tmp_path, capsys, monkeyp
                                                         *FAST, "--scheduler", "not an address"])
 
 
+NOT_A_SCHEDULER = """
+import sys
+from introspection import parallel
+parallel.CONNECT_TIMEOUT_S = 1.0
+try:
+    parallel.run_jobs([(abs, (-1,))], scheduler=sys.argv[1])
+except parallel.SchedulerError as exc:
+    print(exc)
+"""
+
+
+def _answers(reply: bytes | None):
+    """A listening socket that takes connections and sends `reply` (None: says nothing)."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+
+    def serve():
+        while True:
+            conn, _ = server.accept()
+            if reply is not None:
+                conn.sendall(reply)
+    if reply is not None:
+        threading.Thread(target=serve, daemon=True).start()
+    return server
+
+
+@pytest.mark.parametrize("reply, error", [(None, "no Dask handshake within 2 s"),
+                                          (b"HTTP/1.1 400 Bad Request\r\n\r\n", "not a Dask scheduler")])
+def test_a_service_that_is_not_a_scheduler_is_one_line(reply, error):
+    # the dashboard's port takes the connection and never answers: the client waited without end
+    with _answers(reply) as server:
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        run = subprocess.run([sys.executable, "-c", NOT_A_SCHEDULER, address], capture_output=True, text=True,
+                             timeout=60)
+    assert run.stdout.strip().startswith(f"Dask scheduler {address}: ") and error in run.stdout, run
+    assert "Traceback" not in run.stderr, run.stderr
+
+
 def _scheduler_process(port: int) -> subprocess.Popen:
     """A scheduler in a process of its own, as a lab's would be, once it listens."""
     proc = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
