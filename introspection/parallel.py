@@ -18,6 +18,7 @@ import sys
 import threading
 from concurrent.futures import CancelledError
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -25,7 +26,7 @@ from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from introspection.checkpoint import MISSING, Checkpoint
+from introspection.checkpoint import MISSING, Checkpoint, code_digest
 from introspection.progress import JobProgress
 
 Job = tuple[Callable, tuple]
@@ -45,6 +46,18 @@ def single_threaded(fn: Callable, *args):
     import hmmlearn.hmm  # noqa: F401
     with threadpool_limits(limits=1):
         return fn(*args)
+
+
+def checked_on_worker(digest: str, fn: Callable, *args):
+    """`single_threaded(fn, *args)` on a cluster worker whose copy of this package has the
+    client's `code_digest`; else SchedulerError: a worker of another checkout or version would
+    give other results, and a checkpoint would file them under the client's code."""
+    if code_digest() != digest:
+        from distributed import get_worker
+        raise SchedulerError(f"Dask worker {get_worker().address} runs other code of this package "
+                             f"({Path(__file__).resolve().parent}) than this command: install the same "
+                             "checkout on every worker")
+    return single_threaded(fn, *args)
 
 
 def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
@@ -139,12 +152,12 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
             raise SchedulerError(f"Dask scheduler {address}: no worker joined within "
                                  f"{WORKER_TIMEOUT_S:g} s") from None
         shared = SharedData(client, [args for _, args in jobs])
-        index, placed, sent = {}, {}, [0] * len(jobs)
+        index, placed, sent, digest = {}, {}, [0] * len(jobs), code_digest()
 
         def submit(j: int):
             fn, args = jobs[j]
             placed[j] = shared.placed(args)
-            future = client.submit(single_threaded, fn, *placed[j], pure=False)
+            future = client.submit(checked_on_worker, digest, fn, *placed[j], pure=False)
             index[future.key] = j
             sent[j] += 1
             return future
@@ -167,6 +180,24 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
                                  f"({_reason(exc)})") from None
+        except Exception as exc:
+            reason = _import_failure(exc)
+            if reason is None:
+                raise
+            raise SchedulerError(f"Dask scheduler {address}: it or a worker cannot import what the jobs need "
+                                 f"({reason}): install this project where the scheduler and every worker "
+                                 "run") from None
+
+
+def _import_failure(exc: Exception) -> str | None:
+    """Why the scheduler or a worker could not import what a job needs, or None if `exc` is not
+    such a failure: an ImportError in a job; unpickling data scattered to a worker, which
+    distributed relays as a plain Exception naming the error; or the scheduler unpickling a job."""
+    if isinstance(exc, ImportError) or any(f"{name}(" in str(exc) for name in ("ModuleNotFoundError", "ImportError")):
+        return _reason(exc)
+    if isinstance(exc, RuntimeError) and "deserialization of the task graph" in str(exc):
+        return _reason(exc.__cause__) if exc.__cause__ is not None else "the scheduler cannot read the jobs"
+    return None
 
 
 @contextmanager

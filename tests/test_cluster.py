@@ -1,5 +1,6 @@
 """Training and crossval on a Dask cluster of two local worker processes equal the serial runs;
 an unreachable scheduler, or one without workers, is one line and exit 2."""
+import importlib
 import json
 import os
 import signal
@@ -216,6 +217,40 @@ def test_jobs_the_scheduler_cancels_raise_and_are_not_checkpointed(scheduler, tm
     keys = [checkpoint.key(fn, args) for fn, args in jobs]
     assert [checkpoint.load(k) for k in keys] == [None, MISSING, MISSING]   # the finished job only
     assert parallel.run_jobs(jobs, scheduler=scheduler, checkpoint=checkpoint) == [None, None, None]
+
+
+def test_a_worker_running_other_code_is_refused(scheduler, monkeypatch, tmp_path):
+    # a worker from another checkout (the client's code digest is made to differ here) would
+    # give other results, and the checkpoint would file them under the client's code
+    monkeypatch.setattr(parallel, "code_digest", lambda: "another checkout")
+    checkpoint = Checkpoint(tmp_path / "ck")
+    with pytest.raises(parallel.SchedulerError, match="runs other code of this package.*0 of 1 jobs"):
+        parallel.run_jobs([(abs, (-1,))], scheduler=scheduler, checkpoint=checkpoint)
+    assert not list(checkpoint.folder.iterdir())
+
+
+def test_a_worker_that_cannot_import_what_a_job_needs_is_one_line(scheduler):
+    with pytest.raises(parallel.SchedulerError, match="a worker cannot import .*no_such_module.*install this"):
+        parallel.run_jobs([(importlib.import_module, ("no_such_module",))], scheduler=scheduler)
+
+
+def test_a_scheduler_that_cannot_import_the_jobs_is_one_line(tmp_path, monkeypatch):
+    # the scheduler unpickles each job: one without this project (a lab's own) failed with a traceback
+    (tmp_path / "client_only.py").write_text("def job():\n    return 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    client_only = importlib.import_module("client_only")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    elsewhere = _scheduler_process(port)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with pytest.raises(parallel.SchedulerError, match="cannot import .*client_only.*where the scheduler"):
+            parallel.run_jobs([(client_only.job, ())], scheduler=address)
+    finally:
+        for proc in (elsewhere, worker):
+            proc.kill()
+            proc.wait(30)
 
 
 @pytest.fixture(scope="module")
