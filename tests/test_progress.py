@@ -21,6 +21,17 @@ def test_a_log_line_weighs_the_jobs_by_their_cost(monkeypatch):
     assert lines[1].startswith("chains: 2 of 4 jobs done (67% of the work), 0:20 elapsed, about 0:10 left")
 
 
+def test_the_bar_fills_by_cost_and_counts_the_jobs():
+    # the bar counted jobs: its time left, at the costliest job's end, assumed the rest as long
+    out = io.StringIO()
+    shown = JobProgress([9.0, 1.0], "chains", True, stream=out)
+    shown.finished(0)
+    shown.bar.refresh()
+    last = out.getvalue().split("\r")[-1]
+    assert re.match(r"chains \(1/2 jobs\):  90%\|", last), last
+    shown.close()
+
+
 def test_no_line_before_the_interval_nor_after_the_last_job(monkeypatch):
     out = io.StringIO()
     shown = JobProgress([1.0, 1.0], "chains", "log", every_s=3600, stream=out)
