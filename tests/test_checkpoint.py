@@ -5,6 +5,7 @@ import pytest
 from introspection import TrainingSettings, checkpoint as checkpoint_module, parallel
 from introspection.checkpoint import Checkpoint
 from introspection.cli import main
+from introspection.evaluation import protocol
 from introspection.evaluation.protocol import crossval
 
 from skill_trials import make_trial
@@ -107,6 +108,19 @@ def test_crossval_resumed_from_its_checkpoint_equals_the_uninterrupted_run(tmp_p
     assert {k: v for k, v in again.items() if k not in timings} == {k: v for k, v in first.items() if k not in timings}
     assert {k: v for k, v in first.items() if k not in timings + ("seconds",)} == \
         {k: v for k, v in plain.items() if k not in timings + ("seconds",)}
+
+
+def test_ctrl_c_in_the_scoring_round_says_the_chains_are_kept(tmp_path, monkeypatch, capsys):
+    trials = [make_trial(seed, length=160) for seed in range(2)]
+
+    def ctrl_c(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(protocol, "_score_job", ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        crossval(trials, [], folds=2, configs=["shdp-var1-wrench"], settings=SETTINGS, progress=False,
+                 checkpoint=Checkpoint(tmp_path))
+    assert (f"crossval scoring: every chain's result is kept in {tmp_path}, a rerun with it runs the scoring "
+            "alone") in capsys.readouterr().err
 
 
 def test_crossval_command_with_a_file_as_checkpoint_is_exit_2(tmp_path, capsys):

@@ -28,6 +28,7 @@ run equals a serial one.
 from __future__ import annotations
 
 import os
+import sys
 import time
 import warnings
 import zlib
@@ -40,7 +41,7 @@ from introspection.checkpoint import Checkpoint
 from introspection.datasets.trial import refuse_implausible
 from introspection.evaluation.metrics import (ExpectedCurve, Identification, anomaly_score_curve, auc_interval,
                                               identify, pairs_standard_error, summary, tied_at_end)
-from introspection.parallel import run_jobs
+from introspection.parallel import SchedulerError, run_jobs
 from introspection.skills.calibration import segment_statistic, streak_minimum
 from introspection.skills.config import TrainingSettings, get_config
 from introspection.skills.library import SkillLibrary
@@ -243,6 +244,21 @@ def fold_settings(settings: TrainingSettings, fold: int) -> TrainingSettings:
     return replace(settings, seed=int(seed))
 
 
+def _scoring_round(jobs, n_jobs, scheduler, show, checkpoint: Checkpoint | None) -> list:
+    """The scoring jobs' results; stopped (Ctrl-C, a lost scheduler), it says that a checkpoint
+    keeps every chain, as the chains' round says how many it keeps."""
+    try:
+        return run_jobs(jobs, n_jobs, scheduler, show, "crossval scoring")
+    except (KeyboardInterrupt, SchedulerError) as exc:
+        if not checkpoint:
+            raise
+        kept = f"every chain's result is kept in {checkpoint.folder}, a rerun with it runs the scoring alone"
+        if isinstance(exc, SchedulerError):
+            raise SchedulerError(f"{exc}; {kept}") from None
+        print(f"crossval scoring: {kept}", file=sys.stderr)
+        raise
+
+
 def _score_job(lib: SkillLibrary, held, anomalous):
     """The held-out trials' results under one fold's library, with its operating point and, per
     skill, its expected curve and threshold."""
@@ -326,7 +342,7 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
 
     score_jobs = [(_score_job, (lib, scored_part(trials[i] for i in held), scored_part(anomalous[f::k])))
                   for (lib, _, _), (_, f, held) in zip(libraries, folds_)]
-    results = run_jobs(score_jobs, n_jobs, scheduler, show, "crossval scoring")
+    results = _scoring_round(score_jobs, n_jobs, scheduler, show, checkpoint)
     elapsed = time.perf_counter() - start
     fit_seconds = {c: 0.0 for c in configs}
     for (_, chains, first), (c, _, _) in zip(libraries, folds_):
