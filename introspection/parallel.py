@@ -50,13 +50,15 @@ def single_threaded(fn: Callable, *args):
 
 def checked_on_worker(digest: str, fn: Callable, *args):
     """`single_threaded(fn, *args)` on a cluster worker whose copy of this package has the
-    client's `code_digest`; else SchedulerError: a worker of another checkout or version would
-    give other results, and a checkpoint would file them under the client's code."""
+    client's `code_digest`; else SchedulerError: a worker of another checkout or version, or one
+    started before the code changed (it keeps what it loaded), would give other results, and a
+    checkpoint would file them under the client's code."""
     if code_digest() != digest:
         from distributed import get_worker
         raise SchedulerError(f"Dask worker {get_worker().address} runs other code of this package "
-                             f"({Path(__file__).resolve().parent}) than this command: install the same "
-                             "checkout on every worker")
+                             f"({Path(__file__).resolve().parent}, as it was when the worker loaded it) "
+                             "than this command: install the same checkout on every worker, and restart "
+                             "the workers after changing it")
     return single_threaded(fn, *args)
 
 
