@@ -16,7 +16,7 @@ import gc
 import logging
 import sys
 import threading
-from concurrent.futures import CancelledError
+from concurrent.futures import CancelledError, ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
@@ -219,7 +219,8 @@ def _check_answers(address: str) -> None:
     """SchedulerError unless a Dask scheduler answers at `address` within the connect timeout.
     Distributed's client waits without end for the handshake of a server that takes the connection
     and does not answer (the dashboard's port, another service) and fails with a traceback on one
-    that answers something else, so one handshake is made here under a deadline first."""
+    that answers something else, so one handshake is made here under a deadline first (in a
+    thread of its own: the caller's may run an event loop already, as a notebook's does)."""
     import asyncio
     from distributed.comm import connect
 
@@ -228,7 +229,8 @@ def _check_answers(address: str) -> None:
         await comm.close()
 
     try:
-        asyncio.run(asyncio.wait_for(handshake(), 2 * CONNECT_TIMEOUT_S))
+        with ThreadPoolExecutor(1) as thread:
+            thread.submit(lambda: asyncio.run(asyncio.wait_for(handshake(), 2 * CONNECT_TIMEOUT_S))).result()
         return
     except TimeoutError:   # the connection was taken and never answered
         reason = (f"no Dask handshake within {2 * CONNECT_TIMEOUT_S:g} s: give the scheduler's own "

@@ -1,5 +1,6 @@
 """Training and crossval on a Dask cluster of two local worker processes equal the serial runs;
 an unreachable scheduler, or one without workers, is one line and exit 2."""
+import asyncio
 import importlib
 import json
 import os
@@ -107,6 +108,13 @@ def test_a_service_that_is_not_a_scheduler_is_one_line(reply, error):
                              timeout=60)
     assert run.stdout.strip().startswith(f"Dask scheduler {address}: ") and error in run.stdout, run
     assert "Traceback" not in run.stderr, run.stderr
+
+
+def test_a_scheduler_is_reached_from_a_running_event_loop(scheduler):
+    # as in a notebook: the address check ran its handshake with asyncio.run, refused there
+    async def in_a_loop():
+        return parallel.run_jobs([(abs, (-1,))], scheduler=scheduler)
+    assert asyncio.run(in_a_loop()) == [1]
 
 
 def _scheduler_process(port: int) -> subprocess.Popen:
