@@ -16,8 +16,9 @@ import gc
 import logging
 import sys
 import threading
-from concurrent.futures import CancelledError
+from concurrent.futures import CancelledError, ThreadPoolExecutor
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -25,13 +26,14 @@ from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from introspection.checkpoint import MISSING, Checkpoint
+from introspection.checkpoint import MISSING, Checkpoint, code_digest
 from introspection.progress import JobProgress
 
 Job = tuple[Callable, tuple]
 
 CONNECT_TIMEOUT_S = 10.0   # to reach the scheduler
 WORKER_TIMEOUT_S = 30.0    # for a first worker to join it
+RESUBMITS = 3              # times a job whose shared data was lost with a worker is sent again
 
 
 class SchedulerError(ValueError):
@@ -44,6 +46,20 @@ def single_threaded(fn: Callable, *args):
     import hmmlearn.hmm  # noqa: F401
     with threadpool_limits(limits=1):
         return fn(*args)
+
+
+def checked_on_worker(digest: str, fn: Callable, *args):
+    """`single_threaded(fn, *args)` on a cluster worker whose copy of this package has the
+    client's `code_digest`; else SchedulerError: a worker of another checkout or version, or one
+    started before the code changed (it keeps what it loaded), would give other results, and a
+    checkpoint would file them under the client's code."""
+    if code_digest() != digest:
+        from distributed import get_worker
+        raise SchedulerError(f"Dask worker {get_worker().address} runs other code of this package "
+                             f"({Path(__file__).resolve().parent}, as it was when the worker loaded it) "
+                             "than this command: install the same checkout on every worker, and restart "
+                             "the workers after changing it")
+    return single_threaded(fn, *args)
 
 
 def run_jobs(jobs: Sequence[Job], n_jobs: int = 1, scheduler: str | None = None,
@@ -130,26 +146,60 @@ def _on_cluster(jobs: list[Job], address: str) -> Iterator[tuple[int, object]]:
     except ImportError:
         raise ValueError("--scheduler needs Dask's distributed scheduler: "
                          "pip install 'introspection[cluster]'") from None
+    _check_answers(address)
     with _quiet_client_log(), _client(Client, address) as client:
         try:
             client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
         except (OSError, TimeoutError):
             raise SchedulerError(f"Dask scheduler {address}: no worker joined within "
                                  f"{WORKER_TIMEOUT_S:g} s") from None
-        args = _shared_scattered(client, [args for _, args in jobs])
-        futures = [client.submit(single_threaded, fn, *a, pure=False) for (fn, _), a in zip(jobs, args)]
-        index = {f.key: j for j, f in enumerate(futures)}
+        shared = SharedData(client, [args for _, args in jobs])
+        index, placed, sent, digest = {}, {}, [0] * len(jobs), code_digest()
+
+        def submit(j: int):
+            fn, args = jobs[j]
+            placed[j] = shared.placed(args)
+            future = client.submit(checked_on_worker, digest, fn, *placed[j], pure=False)
+            index[future.key] = j
+            sent[j] += 1
+            return future
+
         try:
             with client.as_current():
-                for future, result in as_completed(futures, with_results=True):
+                running = as_completed([submit(j) for j in range(len(jobs))], with_results=True)
+                for future, result in running:
+                    j = index.pop(future.key)
                     if future.status != "finished":
+                        if shared.lost(placed[j]) and sent[j] <= RESUBMITS:
+                            # a worker holding its shared data died: the scheduler cannot recompute
+                            # scattered data and cancels the job, so it goes again with the data
+                            running.add(submit(j))
+                            continue
                         # a future the scheduler cancelled (it dropped this client, say, after
                         # missed heartbeats) comes back with its exception as its result
                         raise result if isinstance(result, BaseException) else CancelledError(future.status)
-                    yield index[future.key], result
+                    yield j, result
         except (OSError, CancelledError, KilledWorker) as exc:
             raise SchedulerError(f"Dask scheduler {address}: lost it or its workers during the run "
                                  f"({_reason(exc)})") from None
+        except Exception as exc:
+            reason = _import_failure(exc)
+            if reason is None:
+                raise
+            raise SchedulerError(f"Dask scheduler {address}: it or a worker cannot import what the jobs need "
+                                 f"({reason}): install this project where the scheduler and every worker "
+                                 "run") from None
+
+
+def _import_failure(exc: Exception) -> str | None:
+    """Why the scheduler or a worker could not import what a job needs, or None if `exc` is not
+    such a failure: an ImportError in a job; unpickling data scattered to a worker, which
+    distributed relays as a plain Exception naming the error; or the scheduler unpickling a job."""
+    if isinstance(exc, ImportError) or any(f"{name}(" in str(exc) for name in ("ModuleNotFoundError", "ImportError")):
+        return _reason(exc)
+    if isinstance(exc, RuntimeError) and "deserialization of the task graph" in str(exc):
+        return _reason(exc.__cause__) if exc.__cause__ is not None else "the scheduler cannot read the jobs"
+    return None
 
 
 @contextmanager
@@ -163,6 +213,33 @@ def _quiet_client_log():
         yield
     finally:
         log.setLevel(level)
+
+
+def _check_answers(address: str) -> None:
+    """SchedulerError unless a Dask scheduler answers at `address` within the connect timeout.
+    Distributed's client waits without end for the handshake of a server that takes the connection
+    and does not answer (the dashboard's port, another service) and fails with a traceback on one
+    that answers something else, so one handshake is made here under a deadline first (in a
+    thread of its own: the caller's may run an event loop already, as a notebook's does)."""
+    import asyncio
+    from distributed.comm import connect
+
+    async def handshake():
+        comm = await connect(address, timeout=CONNECT_TIMEOUT_S)
+        await comm.close()
+
+    try:
+        with ThreadPoolExecutor(1) as thread:
+            thread.submit(lambda: asyncio.run(asyncio.wait_for(handshake(), 2 * CONNECT_TIMEOUT_S))).result()
+        return
+    except TimeoutError:   # the connection was taken and never answered
+        reason = (f"no Dask handshake within {2 * CONNECT_TIMEOUT_S:g} s: give the scheduler's own "
+                  "address (its log's 'Scheduler at:'), not its dashboard's or another service's")
+    except (OSError, ValueError) as exc:
+        reason = f"cannot connect ({_reason(exc)})"
+    except Exception as exc:   # noqa: BLE001 - whatever answered garbles the handshake
+        reason = f"what answers is not a Dask scheduler ({type(exc).__name__})"
+    raise SchedulerError(f"Dask scheduler {address}: {reason}")
 
 
 def _client(Client, address: str):
@@ -183,27 +260,43 @@ def _client(Client, address: str):
     raise SchedulerError(f"Dask scheduler {address}: {reason}")
 
 
-def _shared_scattered(client, arg_lists: list[tuple]) -> list[tuple]:
-    """The jobs' arguments with each list or array that several jobs share (a skill's training
-    segments, passed to its every chain) sent to the workers once, as a future, instead of with
-    every job: the scheduler then holds one copy of the data and not one per chain."""
-    uses: dict[int, int] = {}
-    for args in arg_lists:
-        for a in args:
-            if isinstance(a, (list, np.ndarray)):
-                uses[id(a)] = uses.get(id(a), 0) + 1
-    placed: dict[int, object] = {}
-    out = []
-    for args in arg_lists:
+class SharedData:
+    """Each list or array that several jobs share (a skill's training segments, passed to its
+    every chain) sent to the workers once, as a future, instead of with every job: the scheduler
+    then holds no copy of the data and not one per chain. Scattered data lives on the worker that
+    holds it alone, and the scheduler cannot recompute it: once lost with that worker, the jobs
+    given it are cancelled (`lost`), and `placed` scatters it again for their next submission."""
+
+    def __init__(self, client, arg_lists: list[tuple]):
+        self.client = client
+        self.uses: dict[int, int] = {}
+        for args in arg_lists:
+            for a in args:
+                if isinstance(a, (list, np.ndarray)):
+                    self.uses[id(a)] = self.uses.get(id(a), 0) + 1
+        self.futures: dict[int, object] = {}   # id of the data -> its latest future
+        self.scattered: dict[int, object] = {}  # id of every future made -> the future
+
+    def placed(self, args: tuple) -> tuple:
+        """`args` with each shared one replaced by a future that holds it."""
         row = []
         for a in args:
-            if uses.get(id(a), 0) > 1:
-                if id(a) not in placed:
-                    placed[id(a)] = client.scatter([a], hash=False)[0]
-                a = placed[id(a)]
+            if self.uses.get(id(a), 0) > 1:
+                future = self.futures.get(id(a))
+                if future is None or self._gone(future):
+                    future = self.futures[id(a)] = self.client.scatter([a], hash=False)[0]
+                    self.scattered[id(future)] = future
+                a = future
             row.append(a)
-        out.append(tuple(row))
-    return out
+        return tuple(row)
+
+    def lost(self, placed: tuple) -> bool:
+        """Whether a future among `placed` (as `placed` returned them) no longer holds its data."""
+        return any(id(a) in self.scattered and self._gone(a) for a in placed)
+
+    @staticmethod
+    def _gone(future) -> bool:
+        return getattr(future, "status", "finished") != "finished"
 
 
 def _reason(exc: BaseException) -> str:

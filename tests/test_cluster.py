@@ -1,6 +1,10 @@
 """Training and crossval on a Dask cluster of two local worker processes equal the serial runs;
 an unreachable scheduler, or one without workers, is one line and exit 2."""
+import asyncio
+import importlib
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -65,6 +69,52 @@ def test_nothing_behind_the_address_is_exit_2(folders, tmp_path, capsys, monkeyp
     assert not (tmp_path / "x.json").exists() and not (tmp_path / "lib").exists()
     assert "cannot connect" in _one_line_error(capsys, ["train", str(folders), "--out", str(tmp_path / "l"),
                                                         *FAST, "--scheduler", "not an address"])
+
+
+NOT_A_SCHEDULER = """
+import sys
+from introspection import parallel
+parallel.CONNECT_TIMEOUT_S = 1.0
+try:
+    parallel.run_jobs([(abs, (-1,))], scheduler=sys.argv[1])
+except parallel.SchedulerError as exc:
+    print(exc)
+"""
+
+
+def _answers(reply: bytes | None):
+    """A listening socket that takes connections and sends `reply` (None: says nothing)."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+
+    def serve():
+        while True:
+            conn, _ = server.accept()
+            if reply is not None:
+                conn.sendall(reply)
+    if reply is not None:
+        threading.Thread(target=serve, daemon=True).start()
+    return server
+
+
+@pytest.mark.parametrize("reply, error", [(None, "no Dask handshake within 2 s"),
+                                          (b"HTTP/1.1 400 Bad Request\r\n\r\n", "not a Dask scheduler")])
+def test_a_service_that_is_not_a_scheduler_is_one_line(reply, error):
+    # the dashboard's port takes the connection and never answers: the client waited without end
+    with _answers(reply) as server:
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        run = subprocess.run([sys.executable, "-c", NOT_A_SCHEDULER, address], capture_output=True, text=True,
+                             timeout=60)
+    assert run.stdout.strip().startswith(f"Dask scheduler {address}: ") and error in run.stdout, run
+    assert "Traceback" not in run.stderr, run.stderr
+
+
+def test_a_scheduler_is_reached_from_a_running_event_loop(scheduler):
+    # as in a notebook: the address check ran its handshake with asyncio.run, refused there
+    async def in_a_loop():
+        return parallel.run_jobs([(abs, (-1,))], scheduler=scheduler)
+    assert asyncio.run(in_a_loop()) == [1]
 
 
 def _scheduler_process(port: int) -> subprocess.Popen:
@@ -177,6 +227,40 @@ def test_jobs_the_scheduler_cancels_raise_and_are_not_checkpointed(scheduler, tm
     assert parallel.run_jobs(jobs, scheduler=scheduler, checkpoint=checkpoint) == [None, None, None]
 
 
+def test_a_worker_running_other_code_is_refused(scheduler, monkeypatch, tmp_path):
+    # a worker from another checkout (the client's code digest is made to differ here) would
+    # give other results, and the checkpoint would file them under the client's code
+    monkeypatch.setattr(parallel, "code_digest", lambda: "another checkout")
+    checkpoint = Checkpoint(tmp_path / "ck")
+    with pytest.raises(parallel.SchedulerError, match="runs other code of this package.*0 of 1 jobs"):
+        parallel.run_jobs([(abs, (-1,))], scheduler=scheduler, checkpoint=checkpoint)
+    assert not list(checkpoint.folder.iterdir())
+
+
+def test_a_worker_that_cannot_import_what_a_job_needs_is_one_line(scheduler):
+    with pytest.raises(parallel.SchedulerError, match="a worker cannot import .*no_such_module.*install this"):
+        parallel.run_jobs([(importlib.import_module, ("no_such_module",))], scheduler=scheduler)
+
+
+def test_a_scheduler_that_cannot_import_the_jobs_is_one_line(tmp_path, monkeypatch):
+    # the scheduler unpickles each job: one without this project (a lab's own) failed with a traceback
+    (tmp_path / "client_only.py").write_text("def job():\n    return 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    client_only = importlib.import_module("client_only")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    elsewhere = _scheduler_process(port)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with pytest.raises(parallel.SchedulerError, match="cannot import .*client_only.*where the scheduler"):
+            parallel.run_jobs([(client_only.job, ())], scheduler=address)
+    finally:
+        for proc in (elsewhere, worker):
+            proc.kill()
+            proc.wait(30)
+
+
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory):
     root = tmp_path_factory.mktemp("cluster-trials")
@@ -205,9 +289,38 @@ class CountingClient:
 def test_data_shared_by_several_jobs_goes_to_the_cluster_once():
     segments, other, config = [np.zeros(3)], [np.ones(2)], object()
     client = CountingClient()
-    args = parallel._shared_scattered(client, [(config, segments, 1), (config, segments, 2), (config, other, 3)])
+    jobs = [(config, segments, 1), (config, segments, 2), (config, other, 3)]
+    shared = parallel.SharedData(client, jobs)
+    args = [shared.placed(a) for a in jobs]
     assert client.scattered == [segments]        # the list two jobs share; not a list one job has
     assert args == [(config, "future-1", 1), (config, "future-1", 2), (config, other, 3)]
+
+
+def _kill_the_worker_holding_scattered_data(address: str) -> None:
+    """SIGKILL the worker process that holds the first data scattered to the scheduler at
+    `address`, as a machine that fails or a job that runs out of memory would."""
+    with distributed.Client(address) as own:
+        def holders(dask_scheduler):
+            return [ws.address for key, ts in dask_scheduler.tasks.items()
+                    if str(key).startswith("list-") for ws in ts.who_has]
+        deadline = time.monotonic() + 20
+        while not (held := own.run_on_scheduler(holders)):
+            assert time.monotonic() < deadline, "nothing was scattered"
+            time.sleep(0.02)
+        pid = own.run(os.getpid, workers=held[:1])[held[0]]
+    os.kill(pid, signal.SIGKILL)
+
+
+def test_jobs_whose_shared_data_died_with_a_worker_run_again(scheduler):
+    def slow_len(data, seconds):   # defined here: sent by value, the workers need not import this file
+        time.sleep(seconds)
+        return len(data)
+    segments = list(range(100))
+    jobs = [(slow_len, (segments, 1.0)) for _ in range(4)]
+    killer = threading.Thread(target=_kill_the_worker_holding_scattered_data, args=(scheduler,), daemon=True)
+    killer.start()
+    assert parallel.run_jobs(jobs, scheduler=scheduler) == [100] * 4
+    killer.join(30)
 
 
 FINALISED_AT_ONCE = """
