@@ -12,6 +12,7 @@ sampler holds the interpreter lock): ``dask worker ADDRESS --nthreads 1 --nworke
 """
 from __future__ import annotations
 
+import functools
 import gc
 import logging
 import sys
@@ -48,12 +49,19 @@ def single_threaded(fn: Callable, *args):
         return fn(*args)
 
 
+@functools.cache
+def loaded_code_digest() -> str:
+    """`code_digest` as this process first read it (a worker: at its first job, when it has just
+    loaded the package): a file changed since is not what the process runs."""
+    return code_digest()
+
+
 def checked_on_worker(digest: str, fn: Callable, *args):
     """`single_threaded(fn, *args)` on a cluster worker whose copy of this package has the
     client's `code_digest`; else SchedulerError: a worker of another checkout or version, or one
     started before the code changed (it keeps what it loaded), would give other results, and a
     checkpoint would file them under the client's code."""
-    if code_digest() != digest:
+    if loaded_code_digest() != digest:
         from distributed import get_worker
         raise SchedulerError(f"Dask worker {get_worker().address} runs other code of this package "
                              f"({Path(__file__).resolve().parent}, as it was when the worker loaded it) "

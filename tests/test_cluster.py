@@ -237,6 +237,19 @@ def test_a_worker_running_other_code_is_refused(scheduler, monkeypatch, tmp_path
     assert not list(checkpoint.folder.iterdir())
 
 
+def test_a_worker_keeps_the_digest_of_the_code_it_loaded(monkeypatch):
+    # a worker started before the checkout changed runs what it loaded, not what is on disk now
+    parallel.loaded_code_digest.cache_clear()
+    try:
+        loaded = parallel.loaded_code_digest()
+        assert parallel.checked_on_worker(loaded, abs, -1) == 1
+        monkeypatch.setattr(parallel, "code_digest", lambda: "the checkout edited since")
+        assert parallel.checked_on_worker(loaded, abs, -1) == 1   # it still runs the code it loaded
+        assert parallel.loaded_code_digest() == loaded
+    finally:
+        parallel.loaded_code_digest.cache_clear()
+
+
 def test_a_worker_that_cannot_import_what_a_job_needs_is_one_line(scheduler):
     with pytest.raises(parallel.SchedulerError, match="a worker cannot import .*no_such_module.*install this"):
         parallel.run_jobs([(importlib.import_module, ("no_such_module",))], scheduler=scheduler)
