@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -131,6 +132,23 @@ def _scheduler_process(port: int) -> subprocess.Popen:
         time.sleep(0.2)
 
 
+@contextmanager
+def _scheduler_and_worker():
+    """(address, scheduler process) of a scheduler and one worker in processes of their own,
+    both killed afterwards."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = _scheduler_process(port)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        yield address, scheduler
+    finally:
+        for proc in (scheduler, worker):
+            proc.kill()
+            proc.wait(30)
+
+
 def test_a_scheduler_without_workers_is_exit_2(folders, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(parallel, "WORKER_TIMEOUT_S", 1.0)
     port = _free_port()
@@ -165,18 +183,9 @@ except parallel.SchedulerError as exc:
 
 
 def test_a_scheduler_lost_during_the_run_is_one_line_without_dask_tracebacks(tmp_path):
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    lost = _scheduler_process(port)
-    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
+    with _scheduler_and_worker() as (address, lost):
         run = subprocess.run([sys.executable, "-c", LOSE_THE_SCHEDULER, address, str(lost.pid), str(tmp_path / "ck")],
                              capture_output=True, text=True, timeout=120)
-    finally:
-        for proc in (lost, worker):
-            proc.kill()
-            proc.wait(30)
     err = run.stderr.strip()
     assert "lost it or its workers during the run" in err and "1 of 3 jobs' results are kept" in err, err
     assert len(err.splitlines()) == 1, err
@@ -260,18 +269,9 @@ def test_a_scheduler_that_cannot_import_the_jobs_is_one_line(tmp_path, monkeypat
     (tmp_path / "client_only.py").write_text("def job():\n    return 1\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     client_only = importlib.import_module("client_only")
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    elsewhere = _scheduler_process(port)
-    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
+    with _scheduler_and_worker() as (address, _):
         with pytest.raises(parallel.SchedulerError, match="cannot import .*client_only.*where the scheduler"):
             parallel.run_jobs([(client_only.job, ())], scheduler=address)
-    finally:
-        for proc in (elsewhere, worker):
-            proc.kill()
-            proc.wait(30)
 
 
 @pytest.fixture(scope="module")
