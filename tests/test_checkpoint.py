@@ -131,3 +131,34 @@ def test_crossval_command_with_a_file_as_checkpoint_is_exit_2(tmp_path, capsys):
                  "--json", str(tmp_path / "x.json"), "--checkpoint", str(tmp_path / "ck"), "--quiet"]) == 2
     assert "not a folder" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
+
+
+def test_train_resumed_from_its_checkpoint_runs_no_chain_again_and_saves_the_same_library(tmp_path, monkeypatch):
+    import json
+    for s in range(3):
+        write(make_trial(s, length=150), tmp_path / "trials" / f"n{s}")
+    fast = ["--config", "shdp-var1-wrench", "--sweeps", "10", "--inner-folds", "2", "--truncation", "5",
+            "--model-rate", "50", "--quiet"]
+    ck = tmp_path / "ck"
+    assert main(["train", str(tmp_path / "trials"), "--out", str(tmp_path / "a"), "--checkpoint", str(ck), *fast]) == 0
+    assert len(list(ck.glob("*.pkl"))) == 4 * 3      # 4 skills x (final + 2 inner chains)
+
+    def no_chain_again(jobs, *args):
+        assert not jobs, f"{len(jobs)} chains run again"
+        return run_here(jobs, *args)
+    run_here = parallel._in_processes
+    monkeypatch.setattr(parallel, "_in_processes", no_chain_again)
+    assert main(["train", str(tmp_path / "trials"), "--out", str(tmp_path / "b"), "--checkpoint", str(ck), *fast]) == 0
+    first, again = (json.loads((tmp_path / n / "library.json").read_text()) for n in "ab")
+    assert again == first
+
+
+def test_train_with_a_file_as_checkpoint_or_with_library_is_exit_2(tmp_path, capsys):
+    write(make_trial(0, length=150), tmp_path / "trials" / "n0")
+    (tmp_path / "ck").write_text("not a folder")
+    assert main(["train", str(tmp_path / "trials"), "--out", str(tmp_path / "lib"), "--checkpoint",
+                 str(tmp_path / "ck"), "--quiet"]) == 2
+    assert "not a folder" in capsys.readouterr().err and not (tmp_path / "lib").exists()
+    assert main(["train", "--library", str(tmp_path / "lib"), "--calibration", str(tmp_path / "trials"),
+                 "--checkpoint", str(tmp_path / "ck2")]) == 2
+    assert "--library trains none" in capsys.readouterr().err and not (tmp_path / "ck2").exists()

@@ -8,6 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from introspection.checkpoint import Checkpoint
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.output_paths import check_folder
 from introspection.commands.trial_options import (SETTING_OPTIONS, add_data_options, add_training_options,
@@ -40,12 +41,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="retrain kinds the library already has")
     parser.add_argument("--config", default=DEFAULT_CONFIG,
                         help=f"model configuration ({', '.join(CONFIGS)}); default {DEFAULT_CONFIG}")
+    parser.add_argument("--checkpoint", type=Path, metavar="DIR",
+                        help="keep each finished chain's result in DIR; a rerun with the same DIR and "
+                             "inputs runs only the chains not finished (for long trainings)")
     add_training_options(parser, calibration_option=True)
     add_data_options(parser)
     add_topic_options(parser)
 
 
 def run(args) -> int:
+    if args.checkpoint and args.library is not None:
+        raise ValueError("--checkpoint keeps the chains of a training: --library trains none")
     if args.library is not None:
         if args.data or not (args.anomalies or args.calibration):
             raise ValueError("--library adds anomaly kinds or recalibrates: give --anomalies DATA... or "
@@ -64,6 +70,8 @@ def run(args) -> int:
             raise ValueError("--out LIBRARY is required")
         lib, out = None, args.out
     check_folder(out, "--out")
+    if args.checkpoint:
+        check_folder(args.checkpoint, "--checkpoint")
     refuse_overwrite(out, args)
     get_config(args.config)
     if args.calibration and args.paper_threshold:
@@ -76,7 +84,8 @@ def run(args) -> int:
             trials = load_all(args.data, args, topics=topics, nominal=True)
             lib = SkillLibrary.train(trials, args.config, settings_from(args), skills=skills_from(args),
                                      n_jobs=args.jobs, progress=show_progress(args), scheduler=args.scheduler,
-                                     calibrate=not held_out)
+                                     calibrate=not held_out,
+                                     checkpoint=Checkpoint(args.checkpoint) if args.checkpoint else None)
             seconds = sum(m.info.get("seconds", 0.0) for m in lib.skills.values())
             print(f"trained {args.config} on {len(trials)} trials: skills {', '.join(lib.skills)} "
                   f"({seconds:.1f} s of final-model fitting)")

@@ -194,14 +194,15 @@ class SkillLibrary:
     @classmethod
     def train(cls, trials, config: str = "shdp-var2-wrench-pose", settings: TrainingSettings | None = None,
               skills=None, n_jobs: int = 1, progress: bool | None = None,
-              scheduler: str | None = None, calibrate: bool = True) -> "SkillLibrary":
+              scheduler: str | None = None, calibrate: bool = True, checkpoint=None) -> "SkillLibrary":
         """Train one model per skill on the skill segments of nominal `trials` (`skills`: a list of
         the names to model, each a skill of the trials; default every one); the chains run in
         `n_jobs` local processes or on the Dask scheduler at `scheduler` (same results).
         `calibrate=False` leaves the threshold to `calibrate_on` held-out trials (no inner-fold
-        calibration, nor its warnings)."""
+        calibration, nor its warnings). With a `checkpoint` (an `introspection.checkpoint.Checkpoint`)
+        each finished chain is kept there, and a rerun runs only the chains not finished."""
         lib, plan = cls.plan_training(trials, config, settings, skills)
-        lib.finish_training(plan, lib._run(plan, n_jobs, scheduler, progress), calibrate)
+        lib.finish_training(plan, lib._run(plan, n_jobs, scheduler, progress, checkpoint), calibrate)
         return lib
 
     @classmethod
@@ -316,9 +317,9 @@ class SkillLibrary:
                   for s in (self.settings.max_segment_s, self.settings.chunk_s)]
         return frames[0], frames[1]
 
-    def _run(self, plan: "ChainPlan", n_jobs: int, scheduler: str | None, progress) -> list:
+    def _run(self, plan: "ChainPlan", n_jobs: int, scheduler: str | None, progress, checkpoint=None) -> list:
         show = os.isatty(2) if progress is None else progress
-        return run_jobs(plan.jobs, n_jobs, scheduler, show, f"training {self.config.name}", plan.costs)
+        return run_jobs(plan.jobs, n_jobs, scheduler, show, f"training {self.config.name}", plan.costs, checkpoint)
 
     def finish_training(self, plan: "ChainPlan", results: list, calibrate: bool = True) -> None:
         """Scorers, expected curves and (`calibrate`) the calibration from the results of `plan.jobs`."""
