@@ -114,6 +114,21 @@ class HybridController:
         self._ramp = np.zeros(6)
         self._fresh = True
         self._reference: np.ndarray | None = None
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Run the per-tick kernels once on throwaway arrays of the types a tick passes, so that
+        compiling them (seconds on a first run) or loading them from numba's cache stalls the
+        constructor, not a trial's first tick: a streaming sensor's queue would overflow meanwhile
+        and the skills' clock jump ahead by the stall."""
+        pose, raw = np.zeros(6), np.zeros(6)
+        raw.flags.writeable = False   # as a WrenchSample's wrench: numba types it apart
+        w_base = contact_wrench_base(raw, pose, self.sensor_rotation, self.compensator.offset,
+                                     self._weight, self._com)
+        self._sensor_in_base(pose)
+        hybrid_step(pose, pose, self.limits.max_lead, pose, w_base, _IDENTITY, np.zeros(6, np.bool_),
+                    _ZERO_WRENCH, np.zeros(6), True, np.zeros(6), self._gains, self._limits,
+                    self.limits.max_speed, 0.0, self.period_s)
 
     # --- measurement -----------------------------------------------------------------------------
     def _sensor_in_base(self, pose: np.ndarray) -> np.ndarray:

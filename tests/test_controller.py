@@ -180,3 +180,32 @@ def test_a_push_speed_bounds_the_push_alone_and_leaves_a_compliant_side_its_spee
     scaled, _ = twist(max_speed=0.004, push_speed=0.0)
     assert np.linalg.norm(scaled) == pytest.approx(0.004)
     assert scaled[0] < 0.5e-3
+
+
+_FIRST_TICK = """
+import numpy as np
+from controllers import HybridController, Setpoint, rpy_to_matrix
+from controllers.kernels import contact_wrench_base, hybrid_step
+from drivers.interfaces import ArmState, WrenchSample
+kernels = (contact_wrench_base, hybrid_step, rpy_to_matrix)
+ctrl = HybridController()
+before = [len(k.signatures) for k in kernels]
+sample = WrenchSample.from_wrench(0.0, [0.1, 0.2, 5.0, 0.0, 0.01, 0.0], 0)
+state = ArmState(0.0, np.array([0.4, -0.15, 0.25, 0.0, 0.39, 0.0]))
+wrench = ctrl.contact_wrench(sample, state)
+ctrl.begin(sample, state, tare=True)
+ctrl.step(sample, state, Setpoint(pose=state.pose.copy(), wrench=np.zeros(6),
+                                  force_axes=(False, False, True, False, False, False)), wrench)
+after = [len(k.signatures) for k in kernels]
+assert all(before) and after == before, (before, after)
+"""
+
+
+def test_a_new_controller_has_its_kernels_ready_for_the_first_tick():
+    """Compiling the kernels at the first tick (seconds without numba's cache) stalled a trial's
+    first tick while a streaming sensor's queue overflowed and the skills' clock ran ahead: in a
+    fresh interpreter, constructing the controller leaves nothing to compile for a tick."""
+    import subprocess
+    import sys
+    done = subprocess.run([sys.executable, "-c", _FIRST_TICK], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
