@@ -171,3 +171,12 @@ def test_run_refuses_a_library_without_a_skill_of_the_task_before_the_arm_moves(
     assert err.count("\n") == 1 and "has no model of mate" in err
     assert "this run's task (approach, align, insert, mate)" in err
     assert not record.exists()
+
+
+def test_simulate_refuses_a_driver_option_the_driver_does_not_take_in_one_line(tmp_path, capsys):
+    out = tmp_path / "trials"
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-udp", "--option", "bogus=1",
+                 "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("introspect simulate: error: sensor driver 'jr3-udp': bad options") and "bogus" in err
+    assert len(err.strip().splitlines()) == 1

@@ -22,6 +22,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from atomic_io import write_text
+from drivers import DriverError
 
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.output_paths import check_folder
@@ -30,6 +31,8 @@ from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_
                                                run_sim_trial, trial_kinds)
 from introspection.commands.whole_number import seed
 from introspection.datasets.trial_format import holds_trial
+
+USER_ERRORS = (DriverError,)   # a driver's bad options, an emulator it cannot reach
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
