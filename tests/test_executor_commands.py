@@ -95,8 +95,22 @@ def test_simulate_defaults_the_rate_by_driver(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(simulate_command, "simulate", lambda *args, **kw: rates.append(args[4]) or [])
     for driver in ("jr3-can", "jr3-udp", "sim"):
         assert main(["simulate", "--trials", "1", "--driver", driver, "--out", str(tmp_path / driver)]) == 0
-    assert main(["simulate", "--trials", "1", "--driver", "jr3-can", "--rate", "500", "--out", str(tmp_path)]) == 0
+    assert main(["simulate", "--trials", "1", "--driver", "sim", "--rate", "500", "--out", str(tmp_path)]) == 0
     assert rates == [1000.0, 1000.0, 200.0, 500.0]
+
+
+def test_simulate_refuses_an_emulated_stream_off_1_khz_before_a_trial(tmp_path, capsys):
+    """period_us=2000 recorded an aborted trial whose reason said to give --rate 500, which
+    was refused in turn: both are refused before anything runs, naming what to change."""
+    out = tmp_path / "trials"
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-can", "--option", "period_us=2000",
+                 "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == ("introspect simulate: error: --driver jr3-can streams the simulated world "
+                                       "through its emulator at 1 kHz: the rate must be 1000 Hz, got 500 Hz from "
+                                       "--option period_us\n")
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-udp", "--rate", "500", "--out", str(out)]) == 2
+    assert "got --rate 500" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_the_tick_line_of_a_run_without_ticks_names_none():

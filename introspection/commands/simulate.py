@@ -27,7 +27,8 @@ from drivers import DriverError
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.output_paths import check_folder
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, default_rate_hz,
+from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ,
+                                               default_rate_hz,
                                                run_sim_trial, trial_kinds)
 from introspection.commands.whole_number import seed
 from introspection.datasets.trial_format import holds_trial
@@ -110,11 +111,15 @@ def run(args) -> int:
     if args.emulate and args.driver == "sim":
         raise ValueError("--emulate: the lockstep simulated sensor (--driver sim) has no emulator; "
                          "choose --driver jr3-can or jr3-udp")
-    rate_hz = default_rate_hz(args.driver) if args.rate is None else args.rate
+    options = dict(parse_option(t) for t in args.option)
+    rate_hz = default_rate_hz(args.driver, options) if args.rate is None else args.rate
+    if args.driver != "sim" and rate_hz != EMULATED_RATE_HZ:
+        given = f"--rate {rate_hz:g}" if args.rate is not None else f"{rate_hz:g} Hz from --option period_us"
+        raise ValueError(f"--driver {args.driver} streams the simulated world through its emulator at 1 kHz: "
+                         f"the rate must be 1000 Hz, got {given}")
     rows = simulate(args.trials, args.anomaly, args.seed, args.out, rate_hz,
                     detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
-                    protocol=args.protocol, driver=args.driver,
-                    driver_options=dict(parse_option(t) for t in args.option),
+                    protocol=args.protocol, driver=args.driver, driver_options=options,
                     arm=args.arm, arm_options=dict(parse_option(t) for t in args.arm_option))
     done = sum(r["outcome"] == "success" for r in rows)
     print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
