@@ -194,3 +194,12 @@ def test_simulate_refuses_a_driver_option_the_driver_does_not_take_in_one_line(t
     err = capsys.readouterr().err
     assert err.startswith("introspect simulate: error: sensor driver 'jr3-udp': bad options") and "bogus" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_run_refuses_introspection_options_without_a_library_before_the_arm_moves(capsys):
+    """--consecutive 0 without --library ran the arm with the option ignored, the bad value too."""
+    assert main(["run", "--driver", "sim", "--consecutive", "0"]) == 2
+    assert capsys.readouterr().err == ("introspect run: error: --consecutive configures the live introspection: "
+                                       "give --library LIB, or drop it\n")
+    assert main(["run", "--driver", "sim", "--consecutive", "3", "--unwatched-retries"]) == 2
+    assert "--consecutive and --unwatched-retries configure the live" in capsys.readouterr().err

@@ -234,6 +234,13 @@ def run(args) -> int:
         write_diagram(kit.task, args.diagram)
     plugins = [kit.guard]
     arm_name = args.arm or "sim"
+    if not args.library:
+        given = [o for o, on in (("--consecutive", args.consecutive is not None),
+                                 ("--unwatched-retries", args.unwatched_retries)) if on]
+        if given:
+            raise ValueError(f"{' and '.join(given)} configure{'s' if len(given) == 1 else ''} the live "
+                             "introspection: give --library LIB, or drop "
+                             f"{'it' if len(given) == 1 else 'them'}")
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
                                          task_skills=kit.task.skill_names,
