@@ -155,7 +155,10 @@ def test_run_refuses_a_library_of_another_signal_path_before_the_arm_moves(tmp_p
     assert not record.exists()        # refused before anything ran
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib)]) == 2
     err = capsys.readouterr().err
-    assert "trained at 200 Hz" in err
+    # both differences named at once: a sim library through jr3-can named the rate alone
+    assert ("trained at 200 Hz, this run ticks at 1000 Hz; it was trained on recordings through sim, "
+            "this run reads --driver jr3-can: record nominal trials through this path "
+            "(`introspect simulate --driver jr3-can --emulate --rate 1000") in err
     lib2 = _library_through(tmp_path / "b", 1000.0, ["sim"])
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib2)]) == 2
     err = capsys.readouterr().err

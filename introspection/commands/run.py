@@ -98,15 +98,17 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
     how = ("record nominal trials through this path (" + (f"`{simulate}` or " if simulate else "")
            + "this `introspect run` without --library, with --record DIR, once per trial on the robot) "
            "and train on them")
+    differences = []   # every one named, so that one new recording covers them all
     if abs(float(trained.get("rate_hz", library.rate_hz)) - rate_hz) > 1e-9 * rate_hz:
-        raise ValueError(f"--library {folder} was trained at {library.rate_hz:g} Hz, this run ticks at "
-                         f"{rate_hz:g} Hz: {how}")
+        differences.append(f"was trained at {library.rate_hz:g} Hz, this run ticks at {rate_hz:g} Hz")
     if drivers and driver not in drivers:
-        raise ValueError(f"--library {folder} was trained on recordings through {', '.join(drivers)}, "
-                         f"this run reads --driver {driver}: {how}")
+        differences.append(f"was trained on recordings through {', '.join(drivers)}, this run reads "
+                           f"--driver {driver}")
     if arms and arm not in arms:
-        raise ValueError(f"--library {folder} was trained on recordings with the arm through "
-                         f"{', '.join(arms)}, this run's arm is {arm}: {how}")
+        differences.append(f"was trained on recordings with the arm through {', '.join(arms)}, this "
+                           f"run's arm is {arm}")
+    if differences:
+        raise ValueError(f"--library {folder} {'; it '.join(differences)}: {how}")
 
 
 def check_skills(library, task_skills, folder: Path) -> None:
