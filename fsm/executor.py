@@ -262,6 +262,7 @@ class Executor:
         self.controller.reset()
         self.scheduler.start()
         period_check = PeriodCheck(self.rate_hz)
+        previous = None
         self._skill = self.task.skills[0]
         self._phase, self._recovery, self._rctx, self._t_phase = "start", None, None, 0.0
         self._recovery_name = None   # "recovery NAME of SKILL", for the messages of a failing one
@@ -276,6 +277,12 @@ class Executor:
             if not np.isfinite(sample.wrench).all():   # a dropped frame some drivers report as NaN
                 raise SensorFault(f"sensor sample {sample.seq} holds {_not_finite(sample.wrench, WRENCH_NAMES)}: "
                                   "no measurement to control from")
+            if previous is not None and sample.t - previous.t > self.read_timeout:
+                # nothing controlled the arm meanwhile, and the skills' clock jumps by the gap
+                raise SensorTimeout(f"samples {previous.seq} and {sample.seq} are {sample.t - previous.t:.3g} s "
+                                    f"apart, more than the read timeout ({self.read_timeout:g} s): the loop "
+                                    "stalled and the stream's queue dropped what it took meanwhile")
+            previous = sample
             period_check.add(sample.t)
             ended = self._tick(sample)
             tick_end = time.perf_counter()

@@ -132,3 +132,25 @@ def test_run_with_a_plug_in_sensor_asks_for_its_rate(monkeypatch, capsys, tmp_pa
 ])
 def test_the_default_rate_is_the_drivers_own(driver, options, rate):
     assert default_rate_hz(driver, options) == rate
+
+
+class StallingSensor(FakeSensor):
+    """A stream whose reader fell behind once for 9 s (the loop stalled, the queue overflowed):
+    the next sample is stamped 9 s after the one before, at the right rate either side."""
+
+    def read(self, timeout=0.1):
+        sample = super().read(timeout)
+        k = self.reads - 1
+        t = k * 0.001 + (9.0 if k > 100 else 0.0)
+        return WrenchSample(t, sample.force, sample.torque, sample.seq)
+
+
+def test_samples_further_apart_than_the_read_timeout_fail_the_trial_naming_the_gap(tmp_path):
+    """Such a trial was recorded as a success with a 9 s hole in its clock, the skills' set-points
+    jumped ahead by it."""
+    world, _, arm = fake_rig(start_pose=START, period_s=0.001)
+    res = run_trial(StallingSensor(world), arm, _long_task(), rate_hz=1000.0,
+                    recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "failure" and world.stopped
+    assert res.reason.startswith("sensor timeout: samples ") and "are 9 s apart, more than the read timeout (0.1 s)" in res.reason
+    assert read_trial(tmp_path / "t").outcome == "failure"
