@@ -206,3 +206,12 @@ def test_run_refuses_introspection_options_without_a_library_before_the_arm_move
                                        "give --library LIB, or drop it\n")
     assert main(["run", "--driver", "sim", "--consecutive", "3", "--unwatched-retries"]) == 2
     assert "--consecutive and --unwatched-retries configure the live" in capsys.readouterr().err
+
+
+def test_run_refuses_an_emulated_stream_off_1_khz_before_the_librarys_advice(tmp_path, capsys):
+    """The library's refusal came first and advised recording with this very run without
+    --library, which --emulate at 500 Hz refuses in turn."""
+    lib = _library_through(tmp_path, 1000.0, ["jr3-can"])
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--rate", "500", "--library", str(lib)]) == 2
+    assert capsys.readouterr().err == ("introspect run: error: --emulate streams at 1 kHz: the run's rate "
+                                       "must be 1000 Hz, got --rate 500\n")

@@ -172,9 +172,6 @@ def _open(args, rate_hz: float, world_seed: int | None):
         if args.arm and not args.emulate_arm:
             raise ValueError("--emulate drives the simulated world's arm: drop --arm, or serve that "
                              "arm through a driver with --arm ur-rtde --emulate")
-        if rate_hz != EMULATED_RATE_HZ:
-            given = f"--rate {rate_hz:g}" if args.rate is not None else f"{rate_hz:g} Hz from --option period_us"
-            raise ValueError(f"--emulate streams at 1 kHz: the run's rate must be 1000 Hz, got {given}")
         return open_emulated(args.driver, options, scenario, world_seed, args.arm, arm_options)
     if args.emulate_arm:
         raise ValueError(f"--arm {args.arm} --emulate serves the simulated world's arm: the sensor must "
@@ -229,6 +226,10 @@ def run(args) -> int:
         # a timer on top of a stream lets samples queue up behind it: stale wrenches, unstable control
         raise ValueError(f"--realtime paces the simulated world; --driver {args.driver} streams at "
                          "its own rate, which paces the loop already")
+    if args.emulate and args.driver != "sim" and rate_hz != EMULATED_RATE_HZ:
+        # before the library's check, whose advice to record through this path would be refused
+        given = f"--rate {rate_hz:g}" if args.rate is not None else f"{rate_hz:g} Hz from --option period_us"
+        raise ValueError(f"--emulate streams at 1 kHz: the run's rate must be 1000 Hz, got {given}")
     world_seed = simulated_seed(args)
     check_outputs(args)
     kit = SnapAssembly(detect=not args.no_guard)
