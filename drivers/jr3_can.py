@@ -24,6 +24,9 @@ _MAX_PENDING = 8
 # acknowledgements kept for a command to find; the oldest go first, so that the node's answers to
 # another host on the bus do not pile up for as long as the stream runs
 _MAX_ACKS = 16
+# the UDP driver's options, which python-can would take as bus options and ignore without a word:
+# a CAN node reports its own full scales, and scales its counts by them
+_UDP_OPTIONS = ("counts_per_force", "counts_per_torque", "host", "port")
 
 
 class Jr3CanSensor(StreamingSensor):
@@ -37,6 +40,12 @@ class Jr3CanSensor(StreamingSensor):
                  period_us: int = 1000, cutoff_hz: float = 0.0, bitrate: int | None = None,
                  bus: can.BusABC | None = None, ack_timeout: float = 0.5, queue_size: int = 256,
                  **bus_options):
+        misplaced = sorted(set(bus_options) & set(_UDP_OPTIONS))
+        if misplaced:
+            one = len(misplaced) == 1
+            raise ValueError(f"jr3-can: {', '.join(misplaced)} {'is a jr3-udp option' if one else 'are jr3-udp options'}; "
+                             "a JR3 CAN node reports its own full scales (read at start) and needs none: "
+                             f"drop {'it' if one else 'them'}, or choose --driver jr3-udp")
         self.node_id = proto.check_node_id(node_id)
         self._start_payload = proto.encode_start_async(cutoff_hz, period_us)
         self.period_us = int(period_us)

@@ -194,6 +194,9 @@ def test_no_node_on_the_bus_times_out_on_the_first_acknowledgement(channel):
     (dict(node_id=128), "node_id"),
     (dict(period_us=0), "period_us"),
     (dict(cutoff_hz=1000.0), "cut-off"),
+    # the UDP driver's scaling, which python-can took as a bus option and ignored
+    (dict(counts_per_force=1e6), "jr3-can: counts_per_force is a jr3-udp option; a JR3 CAN node reports"),
+    (dict(host="10.0.0.2", port=49152), "host, port are jr3-udp options"),
 ])
 def test_bad_options_are_rejected_by_name(channel, options, message):
     args = dict(interface="virtual", channel=channel, node_id=1, period_us=1000) | options

@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sensor path: the simulated sensor in lockstep (sim) or a driver reading "
                              "its protocol emulator (at 1 kHz)")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
-                        help="sensor driver option, repeatable (e.g. counts_per_force=1000000)")
+                        help="sensor driver option, repeatable (e.g. jr3-udp's counts_per_force=1000000)")
     add_emulate_option(parser, "the sensor driver reads its protocol emulator (always so here)")
     parser.add_argument("--arm", choices=EMULATED_ARMS,
                         help="drive the world's arm through this driver and its robot emulator "
