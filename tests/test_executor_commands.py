@@ -95,8 +95,22 @@ def test_simulate_defaults_the_rate_by_driver(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(simulate_command, "simulate", lambda *args, **kw: rates.append(args[4]) or [])
     for driver in ("jr3-can", "jr3-udp", "sim"):
         assert main(["simulate", "--trials", "1", "--driver", driver, "--out", str(tmp_path / driver)]) == 0
-    assert main(["simulate", "--trials", "1", "--driver", "jr3-can", "--rate", "500", "--out", str(tmp_path)]) == 0
+    assert main(["simulate", "--trials", "1", "--driver", "sim", "--rate", "500", "--out", str(tmp_path)]) == 0
     assert rates == [1000.0, 1000.0, 200.0, 500.0]
+
+
+def test_simulate_refuses_an_emulated_stream_off_1_khz_before_a_trial(tmp_path, capsys):
+    """period_us=2000 recorded an aborted trial whose reason said to give --rate 500, which
+    was refused in turn: both are refused before anything runs, naming what to change."""
+    out = tmp_path / "trials"
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-can", "--option", "period_us=2000",
+                 "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == ("introspect simulate: error: --driver jr3-can streams the simulated world "
+                                       "through its emulator at 1 kHz: the rate must be 1000 Hz, got 500 Hz from "
+                                       "--option period_us\n")
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-udp", "--rate", "500", "--out", str(out)]) == 2
+    assert "got --rate 500" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_the_tick_line_of_a_run_without_ticks_names_none():
@@ -141,7 +155,10 @@ def test_run_refuses_a_library_of_another_signal_path_before_the_arm_moves(tmp_p
     assert not record.exists()        # refused before anything ran
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib)]) == 2
     err = capsys.readouterr().err
-    assert "trained at 200 Hz" in err
+    # both differences named at once: a sim library through jr3-can named the rate alone
+    assert ("trained at 200 Hz, this run ticks at 1000 Hz; it was trained on recordings through sim, "
+            "this run reads --driver jr3-can: record nominal trials through this path "
+            "(`introspect simulate --driver jr3-can --emulate --rate 1000") in err
     lib2 = _library_through(tmp_path / "b", 1000.0, ["sim"])
     assert main(["run", "--driver", "jr3-can", "--emulate", "--library", str(lib2)]) == 2
     err = capsys.readouterr().err
@@ -171,3 +188,30 @@ def test_run_refuses_a_library_without_a_skill_of_the_task_before_the_arm_moves(
     assert err.count("\n") == 1 and "has no model of mate" in err
     assert "this run's task (approach, align, insert, mate)" in err
     assert not record.exists()
+
+
+def test_simulate_refuses_a_driver_option_the_driver_does_not_take_in_one_line(tmp_path, capsys):
+    out = tmp_path / "trials"
+    assert main(["simulate", "--trials", "1", "--driver", "jr3-udp", "--option", "bogus=1",
+                 "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("introspect simulate: error: sensor driver 'jr3-udp': bad options") and "bogus" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_run_refuses_introspection_options_without_a_library_before_the_arm_moves(capsys):
+    """--consecutive 0 without --library ran the arm with the option ignored, the bad value too."""
+    assert main(["run", "--driver", "sim", "--consecutive", "0"]) == 2
+    assert capsys.readouterr().err == ("introspect run: error: --consecutive configures the live introspection: "
+                                       "give --library LIB, or drop it\n")
+    assert main(["run", "--driver", "sim", "--consecutive", "3", "--unwatched-retries"]) == 2
+    assert "--consecutive and --unwatched-retries configure the live" in capsys.readouterr().err
+
+
+def test_run_refuses_an_emulated_stream_off_1_khz_before_the_librarys_advice(tmp_path, capsys):
+    """The library's refusal came first and advised recording with this very run without
+    --library, which --emulate at 500 Hz refuses in turn."""
+    lib = _library_through(tmp_path, 1000.0, ["jr3-can"])
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--rate", "500", "--library", str(lib)]) == 2
+    assert capsys.readouterr().err == ("introspect run: error: --emulate streams at 1 kHz: the run's rate "
+                                       "must be 1000 Hz, got --rate 500\n")

@@ -98,15 +98,17 @@ def check_path(library, driver: str, rate_hz: float, folder: Path, arm: str = "s
     how = ("record nominal trials through this path (" + (f"`{simulate}` or " if simulate else "")
            + "this `introspect run` without --library, with --record DIR, once per trial on the robot) "
            "and train on them")
+    differences = []   # every one named, so that one new recording covers them all
     if abs(float(trained.get("rate_hz", library.rate_hz)) - rate_hz) > 1e-9 * rate_hz:
-        raise ValueError(f"--library {folder} was trained at {library.rate_hz:g} Hz, this run ticks at "
-                         f"{rate_hz:g} Hz: {how}")
+        differences.append(f"was trained at {library.rate_hz:g} Hz, this run ticks at {rate_hz:g} Hz")
     if drivers and driver not in drivers:
-        raise ValueError(f"--library {folder} was trained on recordings through {', '.join(drivers)}, "
-                         f"this run reads --driver {driver}: {how}")
+        differences.append(f"was trained on recordings through {', '.join(drivers)}, this run reads "
+                           f"--driver {driver}")
     if arms and arm not in arms:
-        raise ValueError(f"--library {folder} was trained on recordings with the arm through "
-                         f"{', '.join(arms)}, this run's arm is {arm}: {how}")
+        differences.append(f"was trained on recordings with the arm through {', '.join(arms)}, this "
+                           f"run's arm is {arm}")
+    if differences:
+        raise ValueError(f"--library {folder} {'; it '.join(differences)}: {how}")
 
 
 def check_skills(library, task_skills, folder: Path) -> None:
@@ -170,9 +172,6 @@ def _open(args, rate_hz: float, world_seed: int | None):
         if args.arm and not args.emulate_arm:
             raise ValueError("--emulate drives the simulated world's arm: drop --arm, or serve that "
                              "arm through a driver with --arm ur-rtde --emulate")
-        if rate_hz != EMULATED_RATE_HZ:
-            given = f"--rate {rate_hz:g}" if args.rate is not None else f"{rate_hz:g} Hz from --option period_us"
-            raise ValueError(f"--emulate streams at 1 kHz: the run's rate must be 1000 Hz, got {given}")
         return open_emulated(args.driver, options, scenario, world_seed, args.arm, arm_options)
     if args.emulate_arm:
         raise ValueError(f"--arm {args.arm} --emulate serves the simulated world's arm: the sensor must "
@@ -227,6 +226,10 @@ def run(args) -> int:
         # a timer on top of a stream lets samples queue up behind it: stale wrenches, unstable control
         raise ValueError(f"--realtime paces the simulated world; --driver {args.driver} streams at "
                          "its own rate, which paces the loop already")
+    if args.emulate and args.driver != "sim" and rate_hz != EMULATED_RATE_HZ:
+        # before the library's check, whose advice to record through this path would be refused
+        given = f"--rate {rate_hz:g}" if args.rate is not None else f"{rate_hz:g} Hz from --option period_us"
+        raise ValueError(f"--emulate streams at 1 kHz: the run's rate must be 1000 Hz, got {given}")
     world_seed = simulated_seed(args)
     check_outputs(args)
     kit = SnapAssembly(detect=not args.no_guard)
@@ -234,6 +237,13 @@ def run(args) -> int:
         write_diagram(kit.task, args.diagram)
     plugins = [kit.guard]
     arm_name = args.arm or "sim"
+    if not args.library:
+        given = [o for o, on in (("--consecutive", args.consecutive is not None),
+                                 ("--unwatched-retries", args.unwatched_retries)) if on]
+        if given:
+            raise ValueError(f"{' and '.join(given)} configure{'s' if len(given) == 1 else ''} the live "
+                             "introspection: give --library LIB, or drop "
+                             f"{'it' if len(given) == 1 else 'them'}")
     if args.library:
         plugins.append(load_introspector(args.library, args.consecutive, rate_hz, args.driver,
                                          task_skills=kit.task.skill_names,
