@@ -28,8 +28,7 @@ from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.output_paths import check_folder
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ,
-                                               default_rate_hz,
-                                               run_sim_trial, trial_kinds)
+                                               default_rate_hz, run_sim_trial, trial_kinds)
 from introspection.commands.whole_number import seed
 from introspection.datasets.trial_format import holds_trial
 

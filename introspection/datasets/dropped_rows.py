@@ -8,9 +8,10 @@ import numpy as np
 def fill_dropped_rows(t, rate_hz: float, *columns, labels=None, jitter: float = 0.25):
     """Put each row of a logger's table (time stamps `t` in seconds, and `columns`: arrays of
     one row per stamp, e.g. wrench (T, 6) and pose (T, 6)) in its slot of the grid t0 + k /
-    `rate_hz` (t0 the first row's time, less the rows' median offset from the grid), and a NaN row in every slot no row fills (a dropped sample). `labels` (one skill
-    name per row, for `segments_from_labels`) gives a filled slot the label of the row before it:
-    a skill goes on through a drop. Returns (grid times, *columns[, labels]).
+    `rate_hz` (t0 the first row's time, less the rows' median offset from the grid), and a NaN
+    row in every slot no row fills (a dropped sample). `labels` (one skill name per row, for
+    `segments_from_labels`) gives a filled slot the label of the row before it: a skill goes on
+    through a drop. Returns (grid times, *columns[, labels]).
 
     A row more than `jitter` periods off its slot, or two rows in one slot, is an error naming
     them: the rate is not the logger's, or its clock jitters more than the grid can place."""
