@@ -271,7 +271,7 @@ def _client(Client, address: str):
 class SharedData:
     """Each list or array that several jobs share (a skill's training segments, passed to its
     every chain) sent to the workers once, as a future, instead of with every job: the scheduler
-    then holds no copy of the data and not one per chain. Scattered data lives on the worker that
+    then holds no copy of it, let alone one per chain. Scattered data lives on the worker that
     holds it alone, and the scheduler cannot recompute it: once lost with that worker, the jobs
     given it are cancelled (`lost`), and `placed` scatters it again for their next submission."""
 
