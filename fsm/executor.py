@@ -187,6 +187,7 @@ class Executor:
         self.controller = controller or HybridController(period_s=1.0 / self.rate_hz)
         self.recoveries = recoveries or RecoveryRegistry()
         self.recoveries.check_task(task)
+        self.recoveries.check_kinds(self.plugins)
         self.scheduler = scheduler or Lockstep(self.rate_hz)
         self.max_duration_s = max_duration_s
         self.read_timeout = read_timeout

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fsm.recovery import UNKNOWN_KIND
+
 EVENTS = ("anomaly", "failed")
 
 
@@ -30,9 +32,13 @@ class Event:
 
 
 class Plugin:
-    """Base class; override what you need. `columns` names extra recorded columns."""
+    """Base class; override what you need. `columns` names extra recorded columns;
+    `anomaly_kinds` the kinds its anomaly events can name (None: any, unknown beforehand; ():
+    none, it raises no anomaly or only kind-less ones), which lets the executor refuse a recovery
+    registered for a kind nothing reports."""
 
     columns: tuple = ()
+    anomaly_kinds: tuple | None = None
 
     @property
     def name(self) -> str:
@@ -96,6 +102,15 @@ class IntrospectionPlugin(Plugin):
         self.alarms: list = []
         self._held = None       # (alarm time, skill, reason) of an alarm awaiting its kind
         self._decided = None    # a kind decided as its skill ended: raised on the next skill tick
+
+    @property
+    def anomaly_kinds(self) -> tuple | None:
+        """The learned kinds and "unknown" with `learned_kinds` (None for an introspector whose
+        kinds do not list their `models`); none otherwise (its events then carry no kind)."""
+        if not self.learned_kinds:
+            return ()
+        models = getattr(self.introspector.kinds, "models", None)
+        return None if models is None else (*models, UNKNOWN_KIND)
 
     def on_skill_start(self, skill, obs):
         # a frame of the previous skill may still be spreading its work over ticks: finish it

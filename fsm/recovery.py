@@ -12,7 +12,8 @@ False -> give up, the trial fails safe (arm stopped).
         yield from ctx.move_to(ctx.start_pose, speed=0.005)
         return "approach"
 
-A recovery registered for a skill the task does not have is refused when the trial starts.
+A recovery registered for a skill the task does not have is refused when the trial starts, and so
+is one for a kind none of the trial's plugins reports (`check_kinds`, when they all say which).
 
 Lookup order: (skill, kind), then skill, then kind, then the default (`back_off_and_retry`).
 An anomaly of kind "unknown" (`UNKNOWN_KIND`: the detector knows something is wrong, but no
@@ -139,6 +140,20 @@ class RecoveryRegistry:
                 raise ValueError(f"recovery {getattr(fn, '__name__', fn)} is registered for skill {skill!r}, "
                                  f"which task {task.name!r} does not have (its skills: "
                                  f"{', '.join(task.skill_names)})")
+
+    def check_kinds(self, plugins) -> None:
+        """Refuse a recovery registered for a kind that none of `plugins` can report (their
+        `anomaly_kinds`): a misspelt kind would never be looked up, and its anomalies would get
+        another recovery. Skipped when a plugin does not say which kinds it reports."""
+        reported = [getattr(p, "anomaly_kinds", None) for p in plugins]
+        if any(kinds is None for kinds in reported):
+            return
+        known = {UNKNOWN_KIND, *(k for kinds in reported for k in kinds)}
+        for (_, kind), fn in self._table.items():
+            if kind is not None and kind not in known:
+                raise ValueError(f"recovery {getattr(fn, '__name__', fn)} is registered for anomaly kind "
+                                 f"{kind!r}, which no plugin reports (they report: "
+                                 f"{', '.join(sorted(known))})")
 
     def lookup(self, skill: str, kind: str | None):
         if kind == UNKNOWN_KIND:

@@ -56,6 +56,7 @@ APPROACH_PITCH = np.deg2rad(22.5)
 # at about 20 N, S-01..21 at about 28 N)
 PROTOCOLS = {1: (0.05, 0.01, 25.0), 2: (0.055, 0.0105, 20.0)}
 UNRECOVERABLE = ("missing_part", "slip")
+GUARD_KINDS = ("collision", "misaligned", "wedged", *UNRECOVERABLE)   # what the guard and `diagnose` name
 _PUSH_ONLY = (False, False, True, False, False, False)
 
 
@@ -74,6 +75,8 @@ class SnapGuard(Plugin):
     trial's first start pose, `rim_z` and the lateral force at the last contact,
     which the recoveries use; with `detect=False` it only keeps those and raises nothing (when
     another plugin, e.g. the introspector, is to be the only detector)."""
+
+    anomaly_kinds = GUARD_KINDS   # also what `diagnose` names when it does not detect
 
     def __init__(self, contact_distance=0.05, high_contact=0.001, wedge_force=45.0, jump_force=12.0,
                  level_tau=0.05, overtravel=0.004, slip_travel=0.004, lead_in_band=0.008,

@@ -123,3 +123,18 @@ def test_a_nominal_run_raises_nothing(library, tmp_path):
     plugin = IntrospectionPlugin(Introspector(library))
     res = run_trial(sensor, arm, press_task(), plugins=[plugin])
     assert res.outcome == "success" and res.anomalies == 0 and plugin.alarms == []
+
+
+def test_a_recovery_for_a_kind_no_plugin_reports_is_refused_before_the_arm_moves(library):
+    world, sensor, arm = fake_rig(start_pose=START, noise=0.05, seed=10)
+    plugin = IntrospectionPlugin(Introspector(library))
+    assert plugin.anomaly_kinds == ("push", "unknown")
+    registry = RecoveryRegistry()
+    registry.register(kind="psuh")(lambda ctx: True)
+    with pytest.raises(ValueError, match=r"^recovery <lambda> is registered for anomaly kind 'psuh', which no "
+                                         r"plugin reports \(they report: push, unknown\)$"):
+        run_trial(sensor, arm, press_task(), plugins=[plugin], recoveries=registry)
+    assert world.t == 0.0
+    # a plugin that does not say what it reports (Push) may name any kind: nothing is refused
+    res = run_trial(sensor, arm, press_task(), plugins=[Push(world, 0, force=0.0), plugin], recoveries=registry)
+    assert res.outcome == "success"

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from controllers import HybridController
-from fsm import (Event, FixedRate, GuardedMove, IntrospectionPlugin, Observation, RecoveryRegistry,
-                 Task, UNKNOWN_KIND, back_off_and_retry, build_chart, stop_safely, to_dot, to_mermaid,
+from fsm import (Event, FixedRate, GuardedMove, IntrospectionPlugin, Observation, Plugin, RecoveryRegistry,
+                 SnapAssembly, Task, UNKNOWN_KIND, back_off_and_retry, build_chart, stop_safely, to_dot, to_mermaid,
                  write_diagram)
 from fsm_helpers import FakeIntrospector, floor_task
 from fake_world import fake_rig
@@ -156,6 +156,19 @@ def test_an_unknown_kind_gets_only_the_unknown_policy():
     assert custom.lookup("approach", UNKNOWN_KIND) is in_mate
     with pytest.raises(TypeError, match="unknown policy"):
         RecoveryRegistry(unknown="stop")
+
+
+def test_a_recovery_for_a_kind_nothing_reports_is_refused():
+    kit = SnapAssembly()
+    plain = IntrospectionPlugin(FakeIntrospector())   # no kind models: kind-less events
+    assert plain.anomaly_kinds == ()
+    kit.recoveries.check_kinds([kit.guard, plain])   # the kit's own kinds are the guard's
+    kit.recoveries.register(kind="wedge")(lambda ctx: True)
+    with pytest.raises(ValueError, match=r"^recovery <lambda> is registered for anomaly kind 'wedge', which no plugin "
+                                         r"reports \(they report: collision, misaligned, missing_part, slip, "
+                                         r"unknown, wedged\)$"):
+        kit.recoveries.check_kinds([kit.guard, plain])
+    kit.recoveries.check_kinds([kit.guard, plain, Plugin()])   # a plugin that may report any kind
 
 
 def test_introspection_plugin_resets_feeds_raw_rows_and_debounces():

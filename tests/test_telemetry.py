@@ -52,6 +52,8 @@ def test_the_verdicts_and_plugin_events_are_recorded(tmp_path):
     with Telemetry() as tel:
         plugin = IntrospectionPlugin(StubIntrospector(), consecutive=1000)
         plugins, probe = with_telemetry(tel, [plugin], plugin, tmp_path / "t", mcap=True)
+        # the watched plugin reports what the plugin does, the probe no anomaly: the recoveries' kinds are checked
+        assert [p.anomaly_kinds for p in plugins] == [(), ()]
         result, _ = run_sim_trial(None, 1, 200.0, out=tmp_path / "t", plugins=plugins)
     assert result.outcome == "success" and probe.info["lost"] == 0
     msgs, _ = read_mcap(tmp_path / "t" / "trial.mcap")

@@ -63,6 +63,8 @@ class WorldClock(Plugin):
     """Notes the emulated world's time at the trial's first tick, to put its ground truth on the
     trial's clock."""
 
+    anomaly_kinds = ()
+
     def __init__(self, world):
         self.world, self.start = world, None
 

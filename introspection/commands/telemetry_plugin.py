@@ -31,6 +31,10 @@ class WatchedPlugin(Plugin):
     def name(self) -> str:
         return self.plugin.name
 
+    @property
+    def anomaly_kinds(self):
+        return self.plugin.anomaly_kinds
+
     def __getattr__(self, attr):   # the wrapped plugin's own attributes (verdict, history, ...)
         if attr == "plugin":       # not set yet (a copy being built): no recursion
             raise AttributeError(attr)
@@ -53,6 +57,8 @@ class WatchedPlugin(Plugin):
 
 
 class TelemetryPlugin(Plugin):
+    anomaly_kinds = ()
+
     def __init__(self, telemetry, introspection=None, mcap_path=None):
         self.telemetry = telemetry
         self.introspection = introspection   # an IntrospectionPlugin (its `verdict`), or None
