@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import gc
 import inspect
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -173,6 +174,23 @@ def _call(where, fn, *args):
             template, owner = where
             where = template.format(getattr(owner, "name", owner))
         raise UserCodeError(f"exception in {where}: {type(exc).__name__}: {exc}") from exc
+
+
+def _plugin_values(plugin):
+    """`plugin.values()`, one value per column of its own (a dict in its column order); an
+    exception in it, or another count of values, is a UserCodeError naming the plugin."""
+    values = _call(("plugin {}.values", plugin), plugin.values)
+    if isinstance(values, dict):
+        values = [values.get(c, math.nan) for c in plugin.columns]
+    try:
+        count = len(values)
+    except TypeError:
+        count = None
+    if count != len(plugin.columns):
+        got = f"{count} values" if count is not None else repr(values)
+        raise UserCodeError(f"plugin {plugin.name}.values() returned {got} for its {len(plugin.columns)} "
+                            f"columns {tuple(plugin.columns)}: one value per column")
+    return values
 
 
 class Executor:
@@ -347,7 +365,9 @@ class Executor:
         rec = self._recorded
         if not rec:
             return None
-        return rec[0].values() if len(rec) == 1 else [v for p in rec for v in p.values()]
+        if len(rec) == 1:
+            return _plugin_values(rec[0])
+        return [v for p in rec for v in _plugin_values(p)]
 
     def _decide(self, obs, events, finished, result):
         """Turn this tick's completion test, plugin events and recovery result into chart events."""

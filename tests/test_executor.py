@@ -9,7 +9,7 @@ import pytest
 
 from controllers import ForceWatchdog, HybridController, Setpoint
 from drivers import WrenchSample
-from fsm import IntrospectionPlugin, RecoveryRegistry, Skill, Task, run_trial
+from fsm import IntrospectionPlugin, Plugin, RecoveryRegistry, Skill, Task, run_trial
 from fsm_helpers import FakeIntrospector, RaisingPlugin, floor_task
 from fake_world import FakeArm, FakeSensor, FakeWorld, fake_rig
 from introspection.datasets import read_trial, trial_recorder
@@ -151,6 +151,48 @@ def test_exception_in_a_plugin_names_it():
     assert res.outcome == "failure" and world.stopped
     assert res.reason == "exception in plugin RaisingPlugin.on_tick: ZeroDivisionError: boom"
     assert res.ticks == 50
+
+
+class _Columns(Plugin):
+    """Records `columns`: `values` until tick `from_tick`, then what `late()` returns."""
+
+    def __init__(self, columns, values, late=None, from_tick=0):
+        self.columns, self._values, self._late, self._from, self._tick = columns, values, late, from_tick, 0
+
+    def on_tick(self, obs):
+        self._tick = obs.index
+
+    def values(self):
+        return self._late() if self._late is not None and self._tick >= self._from else self._values
+
+
+def test_plugin_values_as_a_dict_beside_another_plugins_are_recorded_by_column(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START)
+    plugins = [_Columns(("a", "b"), {"b": 2.0, "a": 1.0}), _Columns(("c",), (3.0,))]
+    res = run_trial(sensor, arm, floor_task(), plugins=plugins, recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "success"
+    trial = read_trial(tmp_path / "t")
+    assert [trial.extra[c][0] for c in "abc"] == [1.0, 2.0, 3.0]
+
+
+def _boom():
+    raise ZeroDivisionError("boom")
+
+
+@pytest.mark.parametrize("late, why", [
+    (lambda: (1.0, 2.0, 3.0),
+     "plugin _Columns.values() returned 3 values for its 2 columns ('a', 'b'): one value per column"),
+    (lambda: None, "plugin _Columns.values() returned None for its 2 columns ('a', 'b'): one value per column"),
+    (_boom, "exception in plugin _Columns.values: ZeroDivisionError: boom"),
+])
+def test_plugin_values_that_do_not_fit_its_columns_fail_safe_naming_it(tmp_path, late, why):
+    world, sensor, arm = fake_rig(start_pose=START)
+    plugins = [_Columns(("a", "b"), (1.0, 2.0), late=late, from_tick=50), _Columns(("c",), (3.0,))]
+    res = run_trial(sensor, arm, floor_task(), plugins=plugins, recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "failure" and world.stopped
+    assert res.reason == why
+    trial = read_trial(tmp_path / "t")   # the ticks before it are kept
+    assert trial.outcome == "failure" and len(trial.t) == 50
 
 
 def test_sensor_falling_silent_mid_trial_fails_safe(tmp_path):
