@@ -261,6 +261,29 @@ def test_evaluation_refuses_an_implausible_value_naming_it(library):
         evaluate(library, noms, anomalous())
 
 
+def test_evaluation_and_training_refuse_what_is_no_list_of_trials_saying_what_to_pass(library, trials, tmp_path):
+    one = nominal(1)[0]
+    for call in (lambda arg: evaluate(library, arg), lambda arg: SkillLibrary.train(arg, "hmm-wrench", SETTINGS)):
+        with pytest.raises(TypeError, match=r"a list of Trial is needed, got the path '.*': read it with "
+                                            r"introspection.datasets.load_trials\(folder\)$"):
+            call(str(tmp_path))
+        with pytest.raises(TypeError, match=r"a list of Trial is needed, got one Trial \('synthetic-10'\): pass \[trial\]$"):
+            call(one)
+        with pytest.raises(TypeError, match=r"\[1\] is dict \{'name': 'x'\}, not a Trial \(introspection.datasets.Trial\)$"):
+            call([one, {"name": "x"}])
+    with pytest.raises(TypeError, match=r"^evaluate: anomalous trials: a list of Trial is needed, got one Trial"):
+        evaluate(library, [one], one)
+
+
+def test_evaluation_and_training_refuse_signals_of_another_shape_or_of_text_naming_them(library, trials):
+    narrow = dataclasses.replace(nominal(1)[0], wrench=nominal(1)[0].wrench[:, :3])
+    with pytest.raises(TrialError, match=r"^trial 'synthetic-10': wrench has shape \(480, 3\), expected \(480, 6\)"):
+        evaluate(library, [narrow])
+    text = dataclasses.replace(trials[0], wrench=trials[0].wrench.astype(str))
+    with pytest.raises(TrialError, match=r"^trial 'synthetic-0': wrench must hold numbers, got dtype <U32"):
+        SkillLibrary.train([text, *trials[1:]], "shdp-var1-wrench", SETTINGS)
+
+
 def test_crossval_on_trials_with_missing_samples_gives_finite_aucs():
     noms = nominal(4)
     noms[0] = edited(noms[0], "wrench", (slice(130, 150), 0), np.nan)

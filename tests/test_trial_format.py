@@ -373,6 +373,10 @@ def _trial(**change):
     ({"pose": np.zeros((10, 7))}, r"pose has shape \(10, 7\), expected \(10, 6\) \(x y z roll pitch yaw: "
                                   r"convert a quaternion to roll, pitch, yaw\)$"),
     ({"wrench": np.zeros((10, 3))}, r"wrench has shape \(10, 3\), expected \(10, 6\) \(fx fy fz mx my mz\)$"),
+    ({"t": np.arange(10)[:, None] / 200.0}, r"t must be a 1-D numpy array of seconds, got an array of shape \(10, 1\)$"),
+    ({"wrench": np.zeros((10, 6)).astype(str)}, r"wrench must hold numbers, got dtype <U32: convert it with \.astype\(float\)$"),
+    ({"pose": np.zeros((10, 6), dtype=object)}, r"pose must hold numbers, got dtype object: convert it with \.astype\(float\)$"),
+    ({"t": (np.arange(10) / 200.0).astype(str)}, r"t must hold numbers, got dtype <U32"),
 ])
 def test_validate_names_a_field_of_the_wrong_type(change, message):
     with pytest.raises(TrialError, match=r"trial 'x': " + message):

@@ -181,27 +181,12 @@ class Trial:
         return self. NaN rows in the wrench or pose are allowed (a dropped or unrecorded sample); a
         finite value beyond IMPLAUSIBLE is not."""
         where = where or f"trial {self.name!r}"
-        if not isinstance(self.t, np.ndarray) or self.t.ndim != 1:
-            raise TrialError(f"{where}: t must be a 1-D numpy array of seconds, got {_described(self.t)}")
-        n = len(self.t)
-        arrays = [("wrench", self.wrench, (n, 6)), ("pose", self.pose, (n, 6))]
-        if not isinstance(self.extra, dict):
-            raise TrialError(f"{where}: extra must be a dict of column name to array, got {_described(self.extra)}")
-        arrays += [(f"extra column {col!r}", arr, (n,)) for col, arr in self.extra.items()]
-        for label, arr, shape in arrays:
-            if not isinstance(arr, np.ndarray):
-                what = " (all NaN where not recorded)" if label == "pose" else ""
-                raise TrialError(f"{where}: {label} must be a numpy array of shape {shape}{what}, "
-                                 f"got {_described(arr)}")
-            if arr.shape != shape:
-                named = {"wrench": f" ({' '.join(WRENCH_NAMES)})",
-                         "pose": f" ({' '.join(POSE_NAMES)}: convert a quaternion to roll, pitch, yaw)"}
-                raise TrialError(f"{where}: {label} has shape {arr.shape}, expected {shape}"
-                                 f"{named.get(label, '')}")
+        self.check_arrays(where)
         for label, arr, columns in (("wrench", self.wrench, WRENCH_NAMES), ("pose", self.pose, POSE_NAMES)):
             why = implausible_values(arr, columns)
             if why:
                 raise TrialError(f"{where}: {label} {why}")
+        n = len(self.t)
         rate = self.rate_hz
         if isinstance(rate, bool) or not isinstance(rate, numbers.Real) or not (np.isfinite(rate) and rate > 0):
             raise TrialError(f"{where}: rate_hz must be a positive number, got {rate!r}")
@@ -245,6 +230,34 @@ class Trial:
                 raise TrialError(f"{where}: anomaly.onset_s must be a number or null, got {onset!r}")
         return self
 
+    def check_arrays(self, where: str | None = None) -> "Trial":
+        """Check that t, wrench, pose and the extra columns are numpy arrays of numbers of the
+        trial's shapes (the part of `validate` that training and evaluation need); return self."""
+        where = where or f"trial {self.name!r}"
+        if not isinstance(self.t, np.ndarray) or self.t.ndim != 1:
+            raise TrialError(f"{where}: t must be a 1-D numpy array of seconds, got {_described(self.t)}")
+        n = len(self.t)
+        arrays = [("wrench", self.wrench, (n, 6)), ("pose", self.pose, (n, 6))]
+        if not isinstance(self.extra, dict):
+            raise TrialError(f"{where}: extra must be a dict of column name to array, got {_described(self.extra)}")
+        arrays += [(f"extra column {col!r}", arr, (n,)) for col, arr in self.extra.items()]
+        for label, arr, shape in arrays:
+            if not isinstance(arr, np.ndarray):
+                what = " (all NaN where not recorded)" if label == "pose" else ""
+                raise TrialError(f"{where}: {label} must be a numpy array of shape {shape}{what}, "
+                                 f"got {_described(arr)}")
+            if arr.shape != shape:
+                named = {"wrench": f" ({' '.join(WRENCH_NAMES)})",
+                         "pose": f" ({' '.join(POSE_NAMES)}: convert a quaternion to roll, pitch, yaw)"}
+                raise TrialError(f"{where}: {label} has shape {arr.shape}, expected {shape}"
+                                 f"{named.get(label, '')}")
+            if arr.dtype.kind not in "fiu":   # text or objects: the writer and the models read floats
+                raise TrialError(f"{where}: {label} must hold numbers, got dtype {arr.dtype}: convert it "
+                                 "with .astype(float)")
+        if self.t.dtype.kind not in "fiu":
+            raise TrialError(f"{where}: t must hold numbers, got dtype {self.t.dtype}: convert it with .astype(float)")
+        return self
+
     def _check_period(self, where: str) -> None:
         """Refuse time stamps whose spacing does not match rate_hz (`sample_period`): the rate
         turns sample counts into seconds everywhere (features, labels, onsets)."""
@@ -263,8 +276,29 @@ class Trial:
 
 def _described(value) -> str:
     """A value for an error message: its type, and the value itself when short."""
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape}"
     text = repr(value)
     return f"{type(value).__name__} {text}" if len(text) <= 40 else type(value).__name__
+
+
+def checked_trials(trials, what: str = "trials") -> list[Trial]:
+    """`trials` as a list of Trial, their arrays checked (`Trial.check_arrays`); a folder, one Trial or
+    anything else that is no collection of them is a TypeError saying what to pass."""
+    if isinstance(trials, (str, Path)):
+        raise TypeError(f"{what}: a list of Trial is needed, got the path {str(trials)!r}: read it with "
+                        "introspection.datasets.load_trials(folder)")
+    if isinstance(trials, Trial):
+        raise TypeError(f"{what}: a list of Trial is needed, got one Trial ({trials.name!r}): pass [trial]")
+    try:
+        trials = list(trials)
+    except TypeError:
+        raise TypeError(f"{what}: a list of Trial is needed, got {_described(trials)}") from None
+    for i, trial in enumerate(trials):
+        if not isinstance(trial, Trial):
+            raise TypeError(f"{what}[{i}] is {_described(trial)}, not a Trial (introspection.datasets.Trial)")
+        trial.check_arrays()
+    return trials
 
 
 def not_nominal(trials) -> list[str]:

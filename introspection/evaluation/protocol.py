@@ -38,7 +38,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from introspection.checkpoint import Checkpoint
-from introspection.datasets.trial import refuse_implausible
+from introspection.datasets.trial import checked_trials, refuse_implausible
 from introspection.evaluation.metrics import (ExpectedCurve, Identification, anomaly_score_curve, auc_interval,
                                               identify, pairs_standard_error, summary, tied_at_end)
 from introspection.parallel import SchedulerError, run_jobs
@@ -218,7 +218,8 @@ def _finite(scores: dict) -> dict:
 def evaluate(library: SkillLibrary, nominal_trials, anomalous_trials=()) -> dict:
     """The evaluate JSON for one trained library (the anomaly entry is None without anomalous
     trials or without a scorable trial on either side)."""
-    nominal_trials = list(nominal_trials)
+    nominal_trials = checked_trials(nominal_trials, "evaluate: nominal trials")
+    anomalous_trials = checked_trials(anomalous_trials, "evaluate: anomalous trials")
     if not nominal_trials:
         raise ValueError("evaluate: no nominal trials")
     scored = score_trials(library, nominal_trials, anomalous_trials)
@@ -305,7 +306,8 @@ def run_crossval(trials, anomalous=(), folds: int = 5, configs: Sequence[str] = 
     chains not in it (the scoring, a small share of the work, runs again). With `first_seconds`
     the held-out and anomalous trials are scored over that many seconds from their start alone
     (`Trial.first`); the libraries train on whole recordings."""
-    trials, anomalous = list(trials), sorted(anomalous, key=lambda t: t.name)
+    trials = checked_trials(trials, "crossval: trials")
+    anomalous = sorted(checked_trials(anomalous, "crossval: anomalous trials"), key=lambda t: t.name)
     if first_seconds is not None and not first_seconds > 0:
         raise ValueError(f"crossval: first_seconds must be positive, not {first_seconds!r}")
     settings = settings or TrainingSettings()

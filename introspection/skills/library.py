@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from atomic_io import atomic_write, write_text
-from introspection.datasets.trial import not_nominal, refuse_implausible
+from introspection.datasets.trial import checked_trials, not_nominal, refuse_implausible
 from introspection.evaluation.metrics import ExpectedCurve, anomaly_score_curve
 from introspection.features import Standardizer
 from introspection.skills.anomaly_kinds import AnomalyKinds
@@ -210,7 +210,7 @@ class SkillLibrary:
                       settings: TrainingSettings | None = None, skills=None) -> tuple["SkillLibrary", "ChainPlan"]:
         """The library before its chains (features, standardisation, noise floor) and the chains
         to run: `finish_training(plan, run_jobs(plan.jobs))` completes it."""
-        trials = list(trials)
+        trials = checked_trials(trials)
         if not trials:
             raise ValueError("no trials to train on")
         odd = not_nominal(trials)
@@ -251,7 +251,7 @@ class SkillLibrary:
             raise ValueError(f"the library is calibrated on {self.calibration.source}, which have no statistic "
                              f"of skill {name!r}: add skills before calibrating on held-out trials, then "
                              "calibrate again")
-        trials = list(trials)
+        trials = checked_trials(trials)
         owners: list[int] = []
         segs = self.raw_segments(trials, name, owners)
         if not segs:
@@ -274,7 +274,7 @@ class SkillLibrary:
         elif (lead_s is not None and lead_s != kinds.lead_s) or (hold_s is not None and hold_s != kinds.hold_s):
             raise ValueError("the library's kinds already read a window of lead "
                              f"{kinds.lead_s:g} s and hold {kinds.hold_s:g} s; retrain all kinds for another")
-        kinds.train_kind(self, name, list(trials), n_jobs)
+        kinds.train_kind(self, name, checked_trials(trials), n_jobs)
         self.kinds = kinds   # only once learned: a kind that cannot be learned leaves no empty set of kinds
 
     def _plan(self, raw: dict[str, list[np.ndarray]], owners: dict[str, list[int]],
@@ -413,7 +413,7 @@ class SkillLibrary:
         skill groups are formed for their number; the rate defaults to the library's own. A trial
         the library was trained on, one that is not nominal (`Trial.not_nominal`), or one recorded through another signal
         path (`path_differences`) is refused."""
-        trials = list(trials)
+        trials = checked_trials(trials)
         if not trials:
             raise ValueError("no nominal trials to calibrate on")
         seen = set(self.trained_on)
