@@ -326,16 +326,14 @@ def test_a_loggers_dropped_rows_become_nan_rows_on_its_rate_grid():
 
 
 @pytest.mark.parametrize("rate, message", [
-    (1000.0, r"row 1 \(t = 0\.002000 s from the first\) lies 0\.00 periods off"),
+    # a grid finer than the rows puts NaN rows between most of them: as Trial refuses t spaced so
+    (1000.0, r"the rows lie a median 2 slots apart on the 1000 Hz grid, which would be mostly NaN rows: "
+             r"is 1000 Hz the logger's rate\? Its median spacing says 500 Hz$"),
     (700.0, r"row 1 \(t = 0\.002000 s from the first\) lies 0\.40 periods off the 700 Hz grid \(at most 0\.25\): "
             r"is 700 Hz the logger's rate\? Its median spacing says 500 Hz"),
 ])
 def test_rows_that_do_not_fit_the_rate_grid_are_refused_naming_them(rate, message):
     t = np.arange(10) / 500.0
-    if rate == 1000.0:   # a grid finer than the rows is no error: every other slot is dropped
-        grid, w = fill_dropped_rows(t, rate, np.zeros((10, 6)))
-        assert len(grid) == 19 and np.isnan(w).all(axis=1).sum() == 9
-        return
     with pytest.raises(ValueError, match=r"^fill_dropped_rows: " + message):
         fill_dropped_rows(t, rate, np.zeros((10, 6)))
 
@@ -350,6 +348,21 @@ def test_rows_out_of_order_or_unlike_their_stamps_are_refused():
         fill_dropped_rows(np.arange(3) / 500.0, 500.0, np.zeros((2, 6)))
     with pytest.raises(ValueError, match=r"rate_hz must be a positive number of Hz, got nan"):
         fill_dropped_rows(np.arange(3) / 500.0, float("nan"))
+
+
+def test_a_rate_the_stamps_are_a_multiple_of_is_refused_not_filled_with_nan_rows():
+    """A 200 Hz log put on a 1 kHz grid, or stamped in milliseconds, lands on the grid exactly:
+    it would become a trial of four NaN rows in five, or 999 in 1000."""
+    t = 3.0 + np.arange(400) / 200.0
+    with pytest.raises(ValueError, match=r"^fill_dropped_rows: the rows lie a median 5 slots apart on the 1000 Hz "
+                                         r"grid, which would be mostly NaN rows: is 1000 Hz the logger's rate\? "
+                                         r"Its median spacing says 200 Hz$"):
+        fill_dropped_rows(t, 1000.0, np.zeros((400, 6)))
+    with pytest.raises(ValueError, match=r"median 1000 slots apart on the 200 Hz grid.* says 0.2 Hz "
+                                         r"\(t in milliseconds\? give seconds\)$"):
+        fill_dropped_rows(t * 1000.0, 200.0, np.zeros((400, 6)))
+    with pytest.raises(ValueError, match=r"rate_hz must be a positive number of Hz, got '200'"):
+        fill_dropped_rows(t, "200")
 
 
 def _trial(**change):
