@@ -404,6 +404,14 @@ def test_segments_from_a_per_row_skill_column():
     assert segments_from_labels([]) == []
 
 
+@pytest.mark.parametrize("labels, shown", [(np.array([b"mate", b"mate"]), "bytes_ np.bytes_\\(b'mate'\\)"),
+                                           (np.array([0, 1]), "int64 np.int64\\(0\\)"), ([None, 2], "int 2")])
+def test_labels_that_are_no_text_are_refused_not_read_as_no_skill(labels, shown):
+    with pytest.raises(TypeError, match=r"^segments_from_labels: row \d's label is " + shown + r", not a skill name: "
+                                        r"give names as text \(decode bytes, map numeric codes to names\), empty where none$"):
+        segments_from_labels(labels)
+
+
 def test_a_clock_that_restarted_is_refused_saying_what_to_do():
     t = np.r_[1e9 + np.arange(5) / 200.0, np.arange(5) / 200.0]
     with pytest.raises(TrialError, match=r"^trial 'x': t is not increasing at sample 5 \(1000000000\.02 s then "

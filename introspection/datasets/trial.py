@@ -89,9 +89,14 @@ class Segment:
 
 def segments_from_labels(labels) -> list[Segment]:
     """The skill segments of a per-row skill column (a logger's table): one Segment per run of
-    equal names; rows whose label is no name ("", None, NaN: an empty cell) belong to no skill."""
+    equal names; rows whose label is no name ("", None, NaN: an empty cell) belong to no skill. A
+    label of another type (a number, bytes) is a TypeError."""
     segments, start = [], 0
     labels = list(labels)
+    for i, label in enumerate(labels):
+        if not (isinstance(label, str) or label is None or (isinstance(label, float) and label != label)):
+            raise TypeError(f"segments_from_labels: row {i}'s label is {_described(label)}, not a skill name: "
+                            "give names as text (decode bytes, map numeric codes to names), empty where none")
     for i in range(1, len(labels) + 1):
         if i == len(labels) or labels[i] != labels[start]:
             if isinstance(labels[start], str) and labels[start]:
