@@ -190,6 +190,19 @@ def test_unknown_skill_raises(library):
         Introspector(library).update(np.zeros(12))
 
 
+def test_an_introspector_refuses_what_is_no_library_and_a_threshold_that_is_no_number(library, tmp_path):
+    with pytest.raises(TypeError, match=r"^Introspector takes a SkillLibrary, got PosixPath: load a folder with "
+                                        r"SkillLibrary.load\(folder\)$"):
+        Introspector(tmp_path)
+    with pytest.raises(ValueError, match=r"^Introspector: k must be a finite frame score, got nan \(None: the "
+                                         r"library's thresholds\)$"):
+        Introspector(library, k=float("nan"))
+    intro = Introspector(library)
+    intro.reset("align")
+    with pytest.raises(ValueError, match=r"^a tick row holds numbers: could not convert string to float"):
+        intro.update(np.array(["1.0"] * 11 + ["x"]))
+
+
 def test_flush_before_the_first_reset_has_nothing_to_finish(library):
     intro = Introspector(library)
     assert intro.flush() is None and intro.mark_alarm() is None

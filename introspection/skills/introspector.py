@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -174,6 +175,11 @@ class Introspector:
 
     def __init__(self, library: SkillLibrary, k: float | None = None, rate_hz: float | None = None,
                  spread: bool | None = None):
+        if not isinstance(library, SkillLibrary):
+            raise TypeError(f"Introspector takes a SkillLibrary, got {type(library).__name__}"
+                            + (": load a folder with SkillLibrary.load(folder)" if isinstance(library, (str, Path)) else ""))
+        if k is not None and not math.isfinite(k):
+            raise ValueError(f"Introspector: k must be a finite frame score, got {k!r} (None: the library's thresholds)")
         if not library.skills:
             raise ValueError("the skill library holds no skill")
         self.library = library

@@ -160,7 +160,10 @@ class TickFeatures:
         without the pose). Returns the standardised feature row (a buffer reused by the next
         block) when a block completes, None otherwise, or an all-NaN row for a block with no
         finite tick. A row of another shape raises ValueError."""
-        row = np.asarray(row, dtype=np.float64)
+        try:
+            row = np.asarray(row, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"a tick row holds numbers: {exc}") from None
         if row.shape not in self._shapes:
             raise ValueError(self._bad_row(row.shape))
         code = _push_tick(row, self.width, self.q, self.relative, self.rate, self.mean, self.std,
