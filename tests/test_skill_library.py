@@ -186,6 +186,8 @@ def test_unknown_skill_raises(library):
     intro = Introspector(library)
     with pytest.raises(ValueError, match="unknown skill 'screw'"):
         intro.reset("screw")
+    with pytest.raises(ValueError, match="^unknown skill 'screw'; the library has "):
+        library.threshold_for("screw")   # not the largest threshold, as for a skill of no statistic
     with pytest.raises(RuntimeError, match="reset"):
         Introspector(library).update(np.zeros(12))
 

@@ -133,6 +133,8 @@ class SkillLibrary:
 
     def threshold_for(self, skill: str) -> float:
         """The frame score above which a frame of `skill` is anomalous."""
+        if skill not in self.skills:
+            raise ValueError(f"unknown skill {skill!r}; the library has {', '.join(self.skills)}")
         return self.calibration.threshold_for(skill)
 
     @property
