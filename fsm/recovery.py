@@ -111,14 +111,16 @@ def stop_safely(ctx: RecoveryContext) -> bool:
 
 class RecoveryRegistry:
     def __init__(self, default=back_off_and_retry, unknown=stop_safely):
-        if not callable(unknown):
-            raise TypeError(f"RecoveryRegistry: unknown policy {unknown!r} is not callable")
+        for policy, fn in (("default", default), ("unknown", unknown)):
+            if not callable(fn):
+                raise TypeError(f"RecoveryRegistry: {policy} policy {fn!r} is not callable")
         self.default = default
         self.unknown = unknown
         self._table: dict = {}
 
     def register(self, skill: str | None = None, kind: str | None = None):
-        """Decorator: use the function for anomalies in `skill` and/or of `kind`."""
+        """Decorator: use the function for anomalies in `skill` and/or of `kind` (with neither, it
+        replaces the default)."""
         def deco(fn):
             self.add(fn, skill=skill, kind=kind)
             return fn

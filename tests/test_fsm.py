@@ -156,6 +156,8 @@ def test_an_unknown_kind_gets_only_the_unknown_policy():
     assert custom.lookup("approach", UNKNOWN_KIND) is in_mate
     with pytest.raises(TypeError, match="unknown policy"):
         RecoveryRegistry(unknown="stop")
+    with pytest.raises(TypeError, match=r"^RecoveryRegistry: default policy None is not callable$"):
+        RecoveryRegistry(default=None)   # else the first anomaly failed the trial on 'NoneType' not callable
 
 
 def test_a_recovery_for_a_kind_nothing_reports_is_refused():
