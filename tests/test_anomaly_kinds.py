@@ -202,6 +202,14 @@ def test_bad_labels_are_refused_naming_the_trial(library):
     no_onset = dataclasses.replace(anomalous(1, "jolt"), anomaly={"kind": "jolt", "onset_s": None})
     with pytest.raises(ValueError, match="jolt-1.*no onset_s"):
         library.add_anomaly_kind("jolt", [no_onset], replace=True)
+    for onset in (float("nan"), -2.0):   # NaN raised "cannot convert float NaN to integer"; -2 read as 0
+        odd = dataclasses.replace(anomalous(1, "jolt"), anomaly={"kind": "jolt", "onset_s": onset})
+        with pytest.raises(ValueError, match=rf"^trial 'jolt-1': anomaly 'jolt' has onset_s {onset}, not seconds "
+                                             r"from the trial's first sample"):
+            library.add_anomaly_kind("jolt", [odd], replace=True)
+        with pytest.raises(ValueError, match=rf"anomaly.onset_s must be seconds from the trial's first sample "
+                                             rf"\(0 or more\), got {onset}$"):
+            odd.validate()
     with pytest.raises(ValueError, match="already in the library"):
         library.add_anomaly_kind("jolt", [anomalous(2, "jolt")])
     with pytest.raises(ValueError, match="other than 'unknown'"):

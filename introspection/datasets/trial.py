@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import numbers
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -233,6 +234,9 @@ class Trial:
             onset = self.anomaly.get("onset_s")
             if onset is not None and (isinstance(onset, bool) or not isinstance(onset, (int, float))):
                 raise TrialError(f"{where}: anomaly.onset_s must be a number or null, got {onset!r}")
+            if onset is not None and not (math.isfinite(onset) and onset >= 0):
+                raise TrialError(f"{where}: anomaly.onset_s must be seconds from the trial's first sample "
+                                 f"(0 or more), got {onset!r}")
         return self
 
     def check_arrays(self, where: str | None = None) -> "Trial":

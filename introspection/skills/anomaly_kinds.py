@@ -154,6 +154,9 @@ class AnomalyKinds:
             if label.get("onset_s") is None:
                 raise ValueError(f"trial {trial.name!r}: anomaly {name!r} has no onset_s "
                                  "(label its onset with `introspect label`)")
+            if not (math.isfinite(label["onset_s"]) and label["onset_s"] >= 0):
+                raise ValueError(f"trial {trial.name!r}: anomaly {name!r} has onset_s {label['onset_s']!r}, not "
+                                 "seconds from the trial's first sample (label it with `introspect label`)")
             window, alarmed, where = alarm_window(library, self, trial)
             if window is None or len(window) <= library.config.lag + 1:
                 warnings.warn(f"trial {trial.name!r}: no skill segment with frames to read runs at "
