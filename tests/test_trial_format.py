@@ -285,6 +285,20 @@ def test_time_stamps_with_bursts_stalls_and_drops_at_the_right_rate_are_accepted
     assert len(read_trial(tmp_path / "j")) == kept.sum()
 
 
+def test_write_trial_takes_numpy_indices_and_names_meta_it_cannot_write(tmp_path):
+    """Segment indices from np.flatnonzero are numpy integers, which json cannot write."""
+    from introspection.datasets import write_trial
+    starts = np.flatnonzero(np.diff(np.r_[0, np.repeat([1, 2], 10)]))   # np.int64 0 and 10
+    trial = _trial(skills=[Segment("approach", starts[0], starts[1]), Segment("insert", starts[1], np.int64(10))],
+                   anomaly={"kind": "jam", "onset_s": np.float64(0.01)}, meta={"gain": np.float32(2.0)})
+    back = read_trial(write_trial(trial, tmp_path / "x"))
+    assert back.skills == [Segment("approach", 0, 10), Segment("insert", 10, 10)] and back.meta["gain"] == 2.0
+    with pytest.raises(TrialError, match=r"^trial 'x': meta holds a value JSON cannot hold \(Object of type "
+                                         r"object is not JSON serializable\): give numbers, text, lists and dicts$"):
+        write_trial(_trial(meta={"handle": object()}), tmp_path / "y")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]   # nothing half-written
+
+
 def test_loading_a_trial_whose_stamps_span_more_periods_than_rows_warns(tmp_path):
     """Dropped samples without NaN rows in their place: rows and time drift apart."""
     from introspection.datasets import write_trial

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .trial import Trial
+from .trial import Trial, TrialError
 from .trial_format import BASE_COLUMNS, FORMAT, SIGNALS_CSV, TRIAL_JSON, _json_safe
 
 
@@ -30,11 +30,15 @@ def write_trial(trial: Trial, folder) -> Path:
             f.write(",".join(columns) + "\n")
             np.savetxt(f, data, fmt="%.17g", delimiter=",")
         doc = {"format": FORMAT, "rate_hz": float(trial.rate_hz),
-               "skills": [{"name": s.name, "start": s.start, "end": s.end} for s in trial.skills],
-               "outcome": trial.outcome, "anomaly": trial.anomaly,
+               "skills": [{"name": s.name, "start": int(s.start), "end": int(s.end)} for s in trial.skills],
+               "outcome": trial.outcome, "anomaly": _json_safe(trial.anomaly),
                "meta": _json_safe({**trial.meta, "finished": True})}
-        (tmp / TRIAL_JSON).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
-                                      encoding="utf-8")
+        try:
+            text = json.dumps(doc, indent=1, allow_nan=False)
+        except TypeError as exc:   # only meta holds free values
+            raise TrialError(f"trial {trial.name!r}: meta holds a value JSON cannot hold ({exc}): give "
+                             "numbers, text, lists and dicts") from None
+        (tmp / TRIAL_JSON).write_text(text + "\n", encoding="utf-8")
         os.replace(tmp, folder)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
