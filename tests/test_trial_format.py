@@ -76,6 +76,26 @@ def test_anomaly_and_meta(tmp_path):
     assert tr.outcome == "failure"
 
 
+def test_a_label_or_meta_that_trial_json_cannot_hold_is_refused_and_the_trial_still_finishes(tmp_path):
+    """A NaN onset or an object in meta made every later trial.json write fail, finish included:
+    the recording read back as aborted."""
+    w = TrialWriter(tmp_path / "a", rate_hz=200)
+    w.start_skill("approach")
+    w.append(0.0, [0] * 6, [0] * 6)
+    with pytest.raises(ValueError, match=r"^TrialWriter: anomaly onset must be seconds from the trial's first "
+                                         r"sample \(0 or more\) or None, got nan$"):
+        w.set_anomaly("wedged", float("nan"))
+    with pytest.raises(ValueError, match=r"^TrialWriter: anomaly kind must be a non-empty name, got None$"):
+        w.set_anomaly(None, 1.0)
+    with pytest.raises(ValueError, match=r"^TrialWriter: meta 'handle' holds a value JSON cannot hold "
+                                         r"\(Object of type object is not JSON serializable\)$"):
+        w.update_meta(handle=object(), gain=2.0)
+    w.append(0.005, [0] * 6, [0] * 6)
+    w.finish("failure")
+    tr = read_trial(tmp_path / "a")
+    assert tr.outcome == "failure" and tr.anomaly is None and len(tr) == 2 and "gain" not in tr.meta
+
+
 def test_extra_values_reused_only_for_the_same_tuple(tmp_path):
     w = TrialWriter(tmp_path / "e", rate_hz=100, extra_columns=("a", "b"))
     same, values = (1.5, -0.0), [1.0, 2.0]

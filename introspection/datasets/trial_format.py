@@ -174,7 +174,14 @@ class TrialWriter:
         self._write_json()
 
     def set_anomaly(self, kind: str, onset_s: float | None) -> None:
-        self.anomaly = {"kind": str(kind), "onset_s": None if onset_s is None else float(onset_s)}
+        """Label the trial anomalous: `kind`, and `onset_s` seconds from its first sample (or None).
+        A label that trial.json cannot hold is refused here, not at every later write."""
+        if not isinstance(kind, str) or not kind:
+            raise ValueError(f"TrialWriter: anomaly kind must be a non-empty name, got {kind!r}")
+        if onset_s is not None and not (math.isfinite(float(onset_s)) and float(onset_s) >= 0):
+            raise ValueError(f"TrialWriter: anomaly onset must be seconds from the trial's first sample "
+                             f"(0 or more) or None, got {onset_s!r}")
+        self.anomaly = {"kind": kind, "onset_s": None if onset_s is None else float(onset_s)}
         if not self._closed:
             self._flush()
             self._write_json()
@@ -183,6 +190,11 @@ class TrialWriter:
         """Merge ``kv`` into meta; written with the next ``trial.json`` write."""
         if "finished" in kv:
             raise ValueError("TrialWriter: meta key 'finished' is kept by the writer")
+        for key, value in kv.items():   # refused now, or every later trial.json write would fail
+            try:
+                json.dumps(_json_safe(value), allow_nan=False)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"TrialWriter: meta {key!r} holds a value JSON cannot hold ({exc})") from None
         self.meta.update(kv)
 
     def finish(self, outcome: str) -> None:
