@@ -193,6 +193,18 @@ def _plugin_values(plugin):
     return values
 
 
+def _check_plugin_rates(plugins, rate_hz: float) -> None:
+    """Refuse, before the arm moves, a plugin made for another tick rate (its `rate_hz`): an
+    introspector of a 200 Hz library fed 1 kHz ticks counts five times the frames, and its
+    skills run over their overtime."""
+    for p in plugins:
+        rate = getattr(p, "rate_hz", None)
+        if rate is not None and abs(float(rate) - rate_hz) > 1e-9 * rate_hz:
+            raise ValueError(f"plugin {p.name} is made for ticks at {float(rate):g} Hz, the trial runs at "
+                             f"{rate_hz:g} Hz: run the trial at {float(rate):g} Hz, or give it a plugin made for "
+                             f"{rate_hz:g} Hz (an introspector: of a library trained on trials recorded at that rate)")
+
+
 class Executor:
     """Runs one trial; see `run_trial` for the arguments."""
 
@@ -206,6 +218,7 @@ class Executor:
         self.recoveries = recoveries or RecoveryRegistry()
         self.recoveries.check_task(task)
         self.recoveries.check_kinds(self.plugins)
+        _check_plugin_rates(self.plugins, self.rate_hz)
         self.scheduler = scheduler or Lockstep(self.rate_hz)
         self.max_duration_s = max_duration_s
         self.read_timeout = read_timeout

@@ -35,10 +35,12 @@ class Plugin:
     """Base class; override what you need. `columns` names extra recorded columns;
     `anomaly_kinds` the kinds its anomaly events can name (None: any, unknown beforehand; ():
     none, it raises no anomaly or only kind-less ones), which lets the executor refuse a recovery
-    registered for a kind nothing reports."""
+    registered for a kind nothing reports; `rate_hz` the tick rate it is made for (None: any), which
+    lets the executor refuse a trial at another rate."""
 
     columns: tuple = ()
     anomaly_kinds: tuple | None = None
+    rate_hz: float | None = None   # the tick rate the plugin is made for (None: any); run_trial checks it
 
     @property
     def name(self) -> str:
@@ -102,6 +104,11 @@ class IntrospectionPlugin(Plugin):
         self.alarms: list = []
         self._held = None       # (alarm time, skill, reason) of an alarm awaiting its kind
         self._decided = None    # a kind decided as its skill ended: raised on the next skill tick
+
+    @property
+    def rate_hz(self) -> float | None:
+        """The introspector's tick rate, if it says."""
+        return getattr(self.introspector, "rate_hz", None)
 
     @property
     def anomaly_kinds(self) -> tuple | None:

@@ -145,6 +145,20 @@ def test_a_recovery_for_a_skill_the_task_does_not_have_is_refused_before_the_tri
     assert world.t == 0.0
 
 
+def test_a_plugin_made_for_another_tick_rate_is_refused_before_the_arm_moves():
+    """An introspector of a 200 Hz library in a 1 kHz loop counted five frames for one: every
+    approach ran over its overtime, and the trial failed after three recoveries."""
+    world, sensor, arm = fake_rig(start_pose=START)
+    intro = FakeIntrospector()
+    intro.rate_hz = 200.0
+    with pytest.raises(ValueError, match=r"^plugin IntrospectionPlugin is made for ticks at 200 Hz, the trial runs "
+                                         r"at 1000 Hz: run the trial at 200 Hz, or give it a plugin made for 1000 Hz"):
+        run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], rate_hz=1000.0)
+    assert world.t == 0.0
+    intro.rate_hz = 1000.0
+    assert run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], rate_hz=1000.0).outcome == "success"
+
+
 def test_exception_in_a_plugin_names_it():
     world, sensor, arm = fake_rig(start_pose=START)
     res = run_trial(sensor, arm, floor_task(), plugins=[RaisingPlugin(at_tick=50)])
