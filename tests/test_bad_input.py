@@ -334,9 +334,9 @@ def test_skill_switches_on_the_first_tick_and_one_tick_skills_give_quiet_verdict
 def test_a_skill_the_library_lacks_fails_the_trial_before_the_arm_moves(trials, tmp_path):
     lib = SkillLibrary.train(trials, "shdp-var1-wrench", dataclasses.replace(SETTINGS, sweeps=3),
                              skills=["align", "insert"], progress=False)
-    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.004, 0, 0, 0))
+    world, sensor, arm = fake_rig(start_pose=(0, 0, 0.004, 0, 0, 0), period_s=1.0 / lib.rate_hz)
     res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(Introspector(lib))],
-                    recorder=trial_recorder(tmp_path / "t"))
+                    recorder=trial_recorder(tmp_path / "t"), rate_hz=lib.rate_hz)
     why = ("exception in plugin IntrospectionPlugin.on_skill_start: ValueError: unknown skill 'approach'; "
            "the library has align, insert")
     assert res.outcome == "failure" and res.reason == why
