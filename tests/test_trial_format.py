@@ -11,6 +11,7 @@ import pytest
 
 from introspection.datasets import (Segment, Trial, TrialError, TrialWriter, fill_dropped_rows, load_trials,
                                     read_trial, segments_from_labels)
+from introspection.datasets.trial import checked_trials
 
 
 def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100), ("insert", 180)),
@@ -428,6 +429,17 @@ def _trial(**change):
 def test_validate_names_a_field_of_the_wrong_type(change, message):
     with pytest.raises(TrialError, match=r"trial 'x': " + message):
         _trial(**change).validate()
+
+
+@pytest.mark.parametrize("name", [5, "", None])
+def test_a_trial_name_that_is_no_text_is_refused(name):
+    """Scores, alarms and the library's calibration are keyed by it (an int was saved as a string key)."""
+    with pytest.raises(TrialError, match=r"the name must be non-empty text, got "):
+        _trial(name=name).validate()
+    with pytest.raises(TrialError, match=r"the name must be non-empty text"):
+        checked_trials([_trial(name=name)])
+
+
 
 
 def test_segments_from_a_per_row_skill_column():

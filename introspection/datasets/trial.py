@@ -240,9 +240,12 @@ class Trial:
         return self
 
     def check_arrays(self, where: str | None = None) -> "Trial":
-        """Check that t, wrench, pose and the extra columns are numpy arrays of numbers of the
-        trial's shapes (the part of `validate` that training and evaluation need); return self."""
+        """Check that the name is text and t, wrench, pose and the extra columns numpy arrays of
+        numbers of the trial's shapes (the part of `validate` that training and evaluation need);
+        return self."""
         where = where or f"trial {self.name!r}"
+        if not isinstance(self.name, str) or not self.name:   # results and libraries are keyed by it
+            raise TrialError(f"{where}: the name must be non-empty text, got {_described(self.name)}")
         if not isinstance(self.t, np.ndarray) or self.t.ndim != 1:
             raise TrialError(f"{where}: t must be a 1-D numpy array of seconds, got {_described(self.t)}")
         n = len(self.t)
