@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers import ForceLimitExceeded, HybridController
+from controllers import ForceLimitExceeded, HybridController, Setpoint
 from drivers import DriverError, SensorFault, SensorTimeout
 from fsm.chart import build_chart
 from fsm.observation import Observation
@@ -193,6 +193,19 @@ def _plugin_values(plugin):
     return values
 
 
+def _sendable(sp) -> bool:
+    """A Setpoint whose pose (and wrench) are finite: what the controller may act on."""
+    return (isinstance(sp, Setpoint) and bool(np.isfinite(sp.pose).all())
+            and (sp.wrench is None or bool(np.isfinite(sp.wrench).all())))
+
+
+def _setpoint_problem(sp) -> str:
+    if not isinstance(sp, Setpoint):
+        return f"{sp!r} where a controllers.Setpoint goes"
+    field = "pose" if not np.isfinite(sp.pose).all() else "wrench"
+    return f"a Setpoint whose {field} is not finite ({np.asarray(getattr(sp, field)).tolist()})"
+
+
 def _check_plugin_rates(plugins, rate_hz: float) -> None:
     """Refuse, before the arm moves, a plugin made for another tick rate (its `rate_hz`): an
     introspector of a 200 Hz library fed 1 kHz ticks counts five times the frames, and its
@@ -358,6 +371,9 @@ class Executor:
             self._rctx.obs = obs
             sp, result, finished = self._advance_recovery(self._recovery)
         if not finished:
+            if not _sendable(sp):
+                where = f"{skill.name}.setpoint" if in_skill else self._recovery_name
+                raise UserCodeError(f"{where} gave {_setpoint_problem(sp)}; the arm is stopped instead")
             obs.command = ctrl.step(sample, state, sp, wrench)
             ctrl.send(self.arm, obs.command)
         events = []

@@ -159,6 +159,40 @@ def test_a_plugin_made_for_another_tick_rate_is_refused_before_the_arm_moves():
     assert run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], rate_hz=1000.0).outcome == "success"
 
 
+@pytest.mark.parametrize("step, why", [
+    (5, "recovery wobble of press gave 5 where a controllers.Setpoint goes; the arm is stopped instead"),
+    (Setpoint(pose=np.full(6, np.nan)), "recovery wobble of press gave a Setpoint whose pose is not finite "
+                                        "([nan, nan, nan, nan, nan, nan]); the arm is stopped instead"),
+])
+def test_a_recovery_that_yields_no_usable_setpoint_fails_safe_before_it_is_sent(tmp_path, step, why):
+    """It raised an AttributeError from inside the controller, or sent the arm a NaN pose (the
+    next sample then read NaN, reported as a driver error)."""
+    world, sensor, arm = fake_rig(start_pose=START)
+    registry = RecoveryRegistry()
+
+    @registry.register(skill="press")
+    def wobble(ctx):
+        yield step
+        return True
+
+    intro = FakeIntrospector(skill="press", anomalous_calls=(20,))
+    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], recoveries=registry,
+                    recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "failure" and res.reason == why and world.stopped
+    assert np.isfinite(world.pose).all()
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "failure" and len(trial.t) == res.ticks
+
+
+def test_a_skill_whose_setpoint_is_no_setpoint_fails_safe_naming_it():
+    world, sensor, arm = fake_rig(start_pose=START)
+    task = floor_task()
+    task.skills[0].setpoint = lambda obs: None
+    res = run_trial(sensor, arm, task)
+    assert res.outcome == "failure" and world.stopped and world.commands == 0
+    assert res.reason == "approach.setpoint gave None where a controllers.Setpoint goes; the arm is stopped instead"
+
+
 def test_exception_in_a_plugin_names_it():
     world, sensor, arm = fake_rig(start_pose=START)
     res = run_trial(sensor, arm, floor_task(), plugins=[RaisingPlugin(at_tick=50)])
