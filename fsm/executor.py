@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import gc
 import inspect
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from controllers import ForceLimitExceeded, HybridController
+from controllers import ForceLimitExceeded, HybridController, Setpoint
 from drivers import DriverError, SensorFault, SensorTimeout
 from fsm.chart import build_chart
 from fsm.observation import Observation
@@ -175,6 +176,48 @@ def _call(where, fn, *args):
         raise UserCodeError(f"exception in {where}: {type(exc).__name__}: {exc}") from exc
 
 
+def _plugin_values(plugin):
+    """`plugin.values()`, one value per column of its own (a dict in its column order); an
+    exception in it, or another count of values, is a UserCodeError naming the plugin."""
+    values = _call(("plugin {}.values", plugin), plugin.values)
+    if isinstance(values, dict):
+        values = [values.get(c, math.nan) for c in plugin.columns]
+    try:
+        count = len(values)
+    except TypeError:
+        count = None
+    if count != len(plugin.columns):
+        got = f"{count} values" if count is not None else repr(values)
+        raise UserCodeError(f"plugin {plugin.name}.values() returned {got} for its {len(plugin.columns)} "
+                            f"columns {tuple(plugin.columns)}: one value per column")
+    return values
+
+
+def _sendable(sp) -> bool:
+    """A Setpoint whose pose (and wrench) are finite: what the controller may act on."""
+    return (isinstance(sp, Setpoint) and bool(np.isfinite(sp.pose).all())
+            and (sp.wrench is None or bool(np.isfinite(sp.wrench).all())))
+
+
+def _setpoint_problem(sp) -> str:
+    if not isinstance(sp, Setpoint):
+        return f"{sp!r} where a controllers.Setpoint goes"
+    field = "pose" if not np.isfinite(sp.pose).all() else "wrench"
+    return f"a Setpoint whose {field} is not finite ({np.asarray(getattr(sp, field)).tolist()})"
+
+
+def _check_plugin_rates(plugins, rate_hz: float) -> None:
+    """Refuse, before the arm moves, a plugin made for another tick rate (its `rate_hz`): an
+    introspector of a 200 Hz library fed 1 kHz ticks counts five times the frames, and its
+    skills run over their overtime."""
+    for p in plugins:
+        rate = getattr(p, "rate_hz", None)
+        if rate is not None and abs(float(rate) - rate_hz) > 1e-9 * rate_hz:
+            raise ValueError(f"plugin {p.name} is made for ticks at {float(rate):g} Hz, the trial runs at "
+                             f"{rate_hz:g} Hz: run the trial at {float(rate):g} Hz, or give it a plugin made for "
+                             f"{rate_hz:g} Hz (an introspector: of a library trained on trials recorded at that rate)")
+
+
 class Executor:
     """Runs one trial; see `run_trial` for the arguments."""
 
@@ -188,6 +231,7 @@ class Executor:
         self.recoveries = recoveries or RecoveryRegistry()
         self.recoveries.check_task(task)
         self.recoveries.check_kinds(self.plugins)
+        _check_plugin_rates(self.plugins, self.rate_hz)
         self.scheduler = scheduler or Lockstep(self.rate_hz)
         self.max_duration_s = max_duration_s
         self.read_timeout = read_timeout
@@ -327,6 +371,9 @@ class Executor:
             self._rctx.obs = obs
             sp, result, finished = self._advance_recovery(self._recovery)
         if not finished:
+            if not _sendable(sp):
+                where = f"{skill.name}.setpoint" if in_skill else self._recovery_name
+                raise UserCodeError(f"{where} gave {_setpoint_problem(sp)}; the arm is stopped instead")
             obs.command = ctrl.step(sample, state, sp, wrench)
             ctrl.send(self.arm, obs.command)
         events = []
@@ -347,7 +394,9 @@ class Executor:
         rec = self._recorded
         if not rec:
             return None
-        return rec[0].values() if len(rec) == 1 else [v for p in rec for v in p.values()]
+        if len(rec) == 1:
+            return _plugin_values(rec[0])
+        return [v for p in rec for v in _plugin_values(p)]
 
     def _decide(self, obs, events, finished, result):
         """Turn this tick's completion test, plugin events and recovery result into chart events."""

@@ -9,7 +9,7 @@ import pytest
 
 from controllers import ForceWatchdog, HybridController, Setpoint
 from drivers import WrenchSample
-from fsm import IntrospectionPlugin, RecoveryRegistry, Skill, Task, run_trial
+from fsm import IntrospectionPlugin, Plugin, RecoveryRegistry, Skill, Task, run_trial
 from fsm_helpers import FakeIntrospector, RaisingPlugin, floor_task
 from fake_world import FakeArm, FakeSensor, FakeWorld, fake_rig
 from introspection.datasets import read_trial, trial_recorder
@@ -145,12 +145,102 @@ def test_a_recovery_for_a_skill_the_task_does_not_have_is_refused_before_the_tri
     assert world.t == 0.0
 
 
+def test_a_plugin_made_for_another_tick_rate_is_refused_before_the_arm_moves():
+    """An introspector of a 200 Hz library in a 1 kHz loop counted five frames for one: every
+    approach ran over its overtime, and the trial failed after three recoveries."""
+    world, sensor, arm = fake_rig(start_pose=START)
+    intro = FakeIntrospector()
+    intro.rate_hz = 200.0
+    with pytest.raises(ValueError, match=r"^plugin IntrospectionPlugin is made for ticks at 200 Hz, the trial runs "
+                                         r"at 1000 Hz: run the trial at 200 Hz, or give it a plugin made for 1000 Hz"):
+        run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], rate_hz=1000.0)
+    assert world.t == 0.0
+    intro.rate_hz = 1000.0
+    assert run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], rate_hz=1000.0).outcome == "success"
+
+
+@pytest.mark.parametrize("step, why", [
+    (5, "recovery wobble of press gave 5 where a controllers.Setpoint goes; the arm is stopped instead"),
+    (Setpoint(pose=np.full(6, np.nan)), "recovery wobble of press gave a Setpoint whose pose is not finite "
+                                        "([nan, nan, nan, nan, nan, nan]); the arm is stopped instead"),
+])
+def test_a_recovery_that_yields_no_usable_setpoint_fails_safe_before_it_is_sent(tmp_path, step, why):
+    """It raised an AttributeError from inside the controller, or sent the arm a NaN pose (the
+    next sample then read NaN, reported as a driver error)."""
+    world, sensor, arm = fake_rig(start_pose=START)
+    registry = RecoveryRegistry()
+
+    @registry.register(skill="press")
+    def wobble(ctx):
+        yield step
+        return True
+
+    intro = FakeIntrospector(skill="press", anomalous_calls=(20,))
+    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(intro)], recoveries=registry,
+                    recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "failure" and res.reason == why and world.stopped
+    assert np.isfinite(world.pose).all()
+    trial = read_trial(tmp_path / "t")
+    assert trial.outcome == "failure" and len(trial.t) == res.ticks
+
+
+def test_a_skill_whose_setpoint_is_no_setpoint_fails_safe_naming_it():
+    world, sensor, arm = fake_rig(start_pose=START)
+    task = floor_task()
+    task.skills[0].setpoint = lambda obs: None
+    res = run_trial(sensor, arm, task)
+    assert res.outcome == "failure" and world.stopped and world.commands == 0
+    assert res.reason == "approach.setpoint gave None where a controllers.Setpoint goes; the arm is stopped instead"
+
+
 def test_exception_in_a_plugin_names_it():
     world, sensor, arm = fake_rig(start_pose=START)
     res = run_trial(sensor, arm, floor_task(), plugins=[RaisingPlugin(at_tick=50)])
     assert res.outcome == "failure" and world.stopped
     assert res.reason == "exception in plugin RaisingPlugin.on_tick: ZeroDivisionError: boom"
     assert res.ticks == 50
+
+
+class _Columns(Plugin):
+    """Records `columns`: `values` until tick `from_tick`, then what `late()` returns."""
+
+    def __init__(self, columns, values, late=None, from_tick=0):
+        self.columns, self._values, self._late, self._from, self._tick = columns, values, late, from_tick, 0
+
+    def on_tick(self, obs):
+        self._tick = obs.index
+
+    def values(self):
+        return self._late() if self._late is not None and self._tick >= self._from else self._values
+
+
+def test_plugin_values_as_a_dict_beside_another_plugins_are_recorded_by_column(tmp_path):
+    world, sensor, arm = fake_rig(start_pose=START)
+    plugins = [_Columns(("a", "b"), {"b": 2.0, "a": 1.0}), _Columns(("c",), (3.0,))]
+    res = run_trial(sensor, arm, floor_task(), plugins=plugins, recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "success"
+    trial = read_trial(tmp_path / "t")
+    assert [trial.extra[c][0] for c in "abc"] == [1.0, 2.0, 3.0]
+
+
+def _boom():
+    raise ZeroDivisionError("boom")
+
+
+@pytest.mark.parametrize("late, why", [
+    (lambda: (1.0, 2.0, 3.0),
+     "plugin _Columns.values() returned 3 values for its 2 columns ('a', 'b'): one value per column"),
+    (lambda: None, "plugin _Columns.values() returned None for its 2 columns ('a', 'b'): one value per column"),
+    (_boom, "exception in plugin _Columns.values: ZeroDivisionError: boom"),
+])
+def test_plugin_values_that_do_not_fit_its_columns_fail_safe_naming_it(tmp_path, late, why):
+    world, sensor, arm = fake_rig(start_pose=START)
+    plugins = [_Columns(("a", "b"), (1.0, 2.0), late=late, from_tick=50), _Columns(("c",), (3.0,))]
+    res = run_trial(sensor, arm, floor_task(), plugins=plugins, recorder=trial_recorder(tmp_path / "t"))
+    assert res.outcome == "failure" and world.stopped
+    assert res.reason == why
+    trial = read_trial(tmp_path / "t")   # the ticks before it are kept
+    assert trial.outcome == "failure" and len(trial.t) == 50
 
 
 def test_sensor_falling_silent_mid_trial_fails_safe(tmp_path):

@@ -11,6 +11,7 @@ import pytest
 
 from introspection.datasets import (Segment, Trial, TrialError, TrialWriter, fill_dropped_rows, load_trials,
                                     read_trial, segments_from_labels)
+from introspection.datasets.trial import checked_trials
 
 
 def _record(folder, n=250, rate=1000.0, skills=(("approach", 0), ("align", 100), ("insert", 180)),
@@ -74,6 +75,26 @@ def test_anomaly_and_meta(tmp_path):
     assert tr.anomaly == {"kind": "wedged", "onset_s": 12.5}
     assert tr.meta["reason"] == "force limit" and tr.meta["gain"] is None
     assert tr.outcome == "failure"
+
+
+def test_a_label_or_meta_that_trial_json_cannot_hold_is_refused_and_the_trial_still_finishes(tmp_path):
+    """A NaN onset or an object in meta made every later trial.json write fail, finish included:
+    the recording read back as aborted."""
+    w = TrialWriter(tmp_path / "a", rate_hz=200)
+    w.start_skill("approach")
+    w.append(0.0, [0] * 6, [0] * 6)
+    with pytest.raises(ValueError, match=r"^TrialWriter: anomaly onset must be seconds from the trial's first "
+                                         r"sample \(0 or more\) or None, got nan$"):
+        w.set_anomaly("wedged", float("nan"))
+    with pytest.raises(ValueError, match=r"^TrialWriter: anomaly kind must be a non-empty name, got None$"):
+        w.set_anomaly(None, 1.0)
+    with pytest.raises(ValueError, match=r"^TrialWriter: meta 'handle' holds a value JSON cannot hold "
+                                         r"\(Object of type object is not JSON serializable\)$"):
+        w.update_meta(handle=object(), gain=2.0)
+    w.append(0.005, [0] * 6, [0] * 6)
+    w.finish("failure")
+    tr = read_trial(tmp_path / "a")
+    assert tr.outcome == "failure" and tr.anomaly is None and len(tr) == 2 and "gain" not in tr.meta
 
 
 def test_extra_values_reused_only_for_the_same_tuple(tmp_path):
@@ -285,6 +306,20 @@ def test_time_stamps_with_bursts_stalls_and_drops_at_the_right_rate_are_accepted
     assert len(read_trial(tmp_path / "j")) == kept.sum()
 
 
+def test_write_trial_takes_numpy_indices_and_names_meta_it_cannot_write(tmp_path):
+    """Segment indices from np.flatnonzero are numpy integers, which json cannot write."""
+    from introspection.datasets import write_trial
+    starts = np.flatnonzero(np.diff(np.r_[0, np.repeat([1, 2], 10)]))   # np.int64 0 and 10
+    trial = _trial(skills=[Segment("approach", starts[0], starts[1]), Segment("insert", starts[1], np.int64(10))],
+                   anomaly={"kind": "jam", "onset_s": np.float64(0.01)}, meta={"gain": np.float32(2.0)})
+    back = read_trial(write_trial(trial, tmp_path / "x"))
+    assert back.skills == [Segment("approach", 0, 10), Segment("insert", 10, 10)] and back.meta["gain"] == 2.0
+    with pytest.raises(TrialError, match=r"^trial 'x': meta holds a value JSON cannot hold \(Object of type "
+                                         r"object is not JSON serializable\): give numbers, text, lists and dicts$"):
+        write_trial(_trial(meta={"handle": object()}), tmp_path / "y")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x"]   # nothing half-written
+
+
 def test_loading_a_trial_whose_stamps_span_more_periods_than_rows_warns(tmp_path):
     """Dropped samples without NaN rows in their place: rows and time drift apart."""
     from introspection.datasets import write_trial
@@ -326,16 +361,14 @@ def test_a_loggers_dropped_rows_become_nan_rows_on_its_rate_grid():
 
 
 @pytest.mark.parametrize("rate, message", [
-    (1000.0, r"row 1 \(t = 0\.002000 s from the first\) lies 0\.00 periods off"),
+    # a grid finer than the rows puts NaN rows between most of them: as Trial refuses t spaced so
+    (1000.0, r"the rows lie a median 2 slots apart on the 1000 Hz grid, which would be mostly NaN rows: "
+             r"is 1000 Hz the logger's rate\? Its median spacing says 500 Hz$"),
     (700.0, r"row 1 \(t = 0\.002000 s from the first\) lies 0\.40 periods off the 700 Hz grid \(at most 0\.25\): "
             r"is 700 Hz the logger's rate\? Its median spacing says 500 Hz"),
 ])
 def test_rows_that_do_not_fit_the_rate_grid_are_refused_naming_them(rate, message):
     t = np.arange(10) / 500.0
-    if rate == 1000.0:   # a grid finer than the rows is no error: every other slot is dropped
-        grid, w = fill_dropped_rows(t, rate, np.zeros((10, 6)))
-        assert len(grid) == 19 and np.isnan(w).all(axis=1).sum() == 9
-        return
     with pytest.raises(ValueError, match=r"^fill_dropped_rows: " + message):
         fill_dropped_rows(t, rate, np.zeros((10, 6)))
 
@@ -350,6 +383,21 @@ def test_rows_out_of_order_or_unlike_their_stamps_are_refused():
         fill_dropped_rows(np.arange(3) / 500.0, 500.0, np.zeros((2, 6)))
     with pytest.raises(ValueError, match=r"rate_hz must be a positive number of Hz, got nan"):
         fill_dropped_rows(np.arange(3) / 500.0, float("nan"))
+
+
+def test_a_rate_the_stamps_are_a_multiple_of_is_refused_not_filled_with_nan_rows():
+    """A 200 Hz log put on a 1 kHz grid, or stamped in milliseconds, lands on the grid exactly:
+    it would become a trial of four NaN rows in five, or 999 in 1000."""
+    t = 3.0 + np.arange(400) / 200.0
+    with pytest.raises(ValueError, match=r"^fill_dropped_rows: the rows lie a median 5 slots apart on the 1000 Hz "
+                                         r"grid, which would be mostly NaN rows: is 1000 Hz the logger's rate\? "
+                                         r"Its median spacing says 200 Hz$"):
+        fill_dropped_rows(t, 1000.0, np.zeros((400, 6)))
+    with pytest.raises(ValueError, match=r"median 1000 slots apart on the 200 Hz grid.* says 0.2 Hz "
+                                         r"\(t in milliseconds\? give seconds\)$"):
+        fill_dropped_rows(t * 1000.0, 200.0, np.zeros((400, 6)))
+    with pytest.raises(ValueError, match=r"rate_hz must be a positive number of Hz, got '200'"):
+        fill_dropped_rows(t, "200")
 
 
 def _trial(**change):
@@ -373,10 +421,25 @@ def _trial(**change):
     ({"pose": np.zeros((10, 7))}, r"pose has shape \(10, 7\), expected \(10, 6\) \(x y z roll pitch yaw: "
                                   r"convert a quaternion to roll, pitch, yaw\)$"),
     ({"wrench": np.zeros((10, 3))}, r"wrench has shape \(10, 3\), expected \(10, 6\) \(fx fy fz mx my mz\)$"),
+    ({"t": np.arange(10)[:, None] / 200.0}, r"t must be a 1-D numpy array of seconds, got an array of shape \(10, 1\)$"),
+    ({"wrench": np.zeros((10, 6)).astype(str)}, r"wrench must hold numbers, got dtype <U32: convert it with \.astype\(float\)$"),
+    ({"pose": np.zeros((10, 6), dtype=object)}, r"pose must hold numbers, got dtype object: convert it with \.astype\(float\)$"),
+    ({"t": (np.arange(10) / 200.0).astype(str)}, r"t must hold numbers, got dtype <U32"),
 ])
 def test_validate_names_a_field_of_the_wrong_type(change, message):
     with pytest.raises(TrialError, match=r"trial 'x': " + message):
         _trial(**change).validate()
+
+
+@pytest.mark.parametrize("name", [5, "", None])
+def test_a_trial_name_that_is_no_text_is_refused(name):
+    """Scores, alarms and the library's calibration are keyed by it (an int was saved as a string key)."""
+    with pytest.raises(TrialError, match=r"the name must be non-empty text, got "):
+        _trial(name=name).validate()
+    with pytest.raises(TrialError, match=r"the name must be non-empty text"):
+        checked_trials([_trial(name=name)])
+
+
 
 
 def test_segments_from_a_per_row_skill_column():
@@ -385,6 +448,14 @@ def test_segments_from_a_per_row_skill_column():
                                             Segment("approach", 8, 10)]
     assert segments_from_labels(np.array(["mate", "mate"])) == [Segment("mate", 0, 2)]
     assert segments_from_labels([]) == []
+
+
+@pytest.mark.parametrize("labels, shown", [(np.array([b"mate", b"mate"]), "bytes_ np.bytes_\\(b'mate'\\)"),
+                                           (np.array([0, 1]), "int64 np.int64\\(0\\)"), ([None, 2], "int 2")])
+def test_labels_that_are_no_text_are_refused_not_read_as_no_skill(labels, shown):
+    with pytest.raises(TypeError, match=r"^segments_from_labels: row \d's label is " + shown + r", not a skill name: "
+                                        r"give names as text \(decode bytes, map numeric codes to names\), empty where none$"):
+        segments_from_labels(labels)
 
 
 def test_a_clock_that_restarted_is_refused_saying_what_to_do():
