@@ -35,10 +35,38 @@ MODE_HOLD, MODE_POSE, MODE_TWIST = 0, 1, 2
 PROGRAM = "rtde_register_control.script"
 OFFSET_MARK = "REGISTER_OFFSET = 24"
 LATE_PERIODS = 2.0  # a package arriving this many periods after the previous one counts as late
+EMERGENCY_STOPS = (6, 7)
+# what the user does about each fault; the next run (start()) reconnects
+PLAY_PROGRAM = (f"play the program running {PROGRAM} on the teach pendant (`introspect arm --program` "
+                "writes it), then run again")
+CLEAR_EMERGENCY = ("release the emergency stop, reset the robot on the teach pendant and play the "
+                   "program again, then run again")
+CLEAR_STOP = "clear the stop on the teach pendant (and its cause), play the program again, then run again"
+CHECK_LINK = "check the cable and that the controller is on, then run again"
+CHECK_ADDRESS = "check the host and port (RTDE listens on 30004), the cable, and that RTDE is enabled"
 
 
 class RtdeFault(DriverError):
     """The robot or the connection failed: safety stop, program stopped, closed, silent."""
+
+
+def safety_fault(safety) -> str:
+    """The fault of a safety status other than normal or reduced, with what to do about it."""
+    what = CLEAR_EMERGENCY if safety in EMERGENCY_STOPS else CLEAR_STOP
+    return f"safety status {safety} ({rtde.SAFETY_STATUS.get(safety, 'unknown')}): {what}"
+
+
+def unavailable_variable(what: str, name: str, typ: str) -> str:
+    """An input or output variable the controller answered NOT_FOUND or IN_USE, with what to do."""
+    if typ == "IN_USE":
+        return (f"{what} variable {name} is IN_USE (another RTDE client or a fieldbus uses it): choose "
+                "a free register_offset, the same in the driver's options and in the program "
+                "(`introspect arm --program --option register_offset=N`)")
+    if what == "input":
+        return (f"{what} variable {name} is {typ}: this controller does not offer it (an older "
+                "software version?); choose a register_offset among its registers, the same in the "
+                "program, or update the controller")
+    return f"{what} variable {name} is {typ}: this controller does not offer it (update its software)"
 
 
 def input_names(register_offset: int) -> list[str]:
@@ -118,7 +146,7 @@ class UrRtdeArm(Arm):
         try:
             sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
         except OSError as exc:
-            raise DriverError(f"{self.description}: cannot connect: {exc}") from exc
+            raise DriverError(f"{self.description}: cannot connect: {exc}; {CHECK_ADDRESS}") from exc
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock, self._reader = sock, rtde.PackageReader(sock)
         try:
@@ -126,7 +154,7 @@ class UrRtdeArm(Arm):
             self._wait_first_package()
         except OSError as exc:
             self._disconnect()
-            raise DriverError(f"{self.description}: handshake failed: {exc}") from exc
+            raise DriverError(f"{self.description}: handshake failed: {exc}; {CHECK_ADDRESS}") from exc
         except BaseException:
             self._disconnect()
             raise
@@ -167,7 +195,8 @@ class UrRtdeArm(Arm):
         while self._latest is None and self._fault is None:
             if time.monotonic() > deadline:
                 raise RtdeFault(f"{self.description}: no data package within "
-                                f"{max(self.connect_timeout, self.timeout):g} s of starting the stream")
+                                f"{max(self.connect_timeout, self.timeout):g} s of starting the stream; "
+                                f"{CHECK_LINK}")
             time.sleep(0.001)
         if self._fault is not None:
             raise RtdeFault(self._fault)
@@ -177,8 +206,7 @@ class UrRtdeArm(Arm):
         recipe, types = rtde.decode_setup_answer(self._await(kind))
         for name, typ in zip(names, types):
             if typ in rtde.UNAVAILABLE:
-                raise DriverError(f"{self.description}: {what} variable {name} is {typ}"
-                                  + (" (another RTDE client or a fieldbus uses it)" if typ == "IN_USE" else ""))
+                raise DriverError(f"{self.description}: {unavailable_variable(what, name, typ)}")
         if recipe == 0:  # no recipe id: the controller refused the set-up as a whole
             raise DriverError(f"{self.description}: the controller refused the {what} recipe "
                               f"{','.join(names)} (answered {','.join(types)})")
@@ -202,8 +230,11 @@ class UrRtdeArm(Arm):
         while time.monotonic() < deadline:
             try:
                 package = self._reader.next()
-            except (OSError, ConnectionError, rtde.ProtocolError) as exc:
-                raise DriverError(f"{self.description}: handshake failed: {exc}") from exc
+            except (OSError, ConnectionError) as exc:
+                raise DriverError(f"{self.description}: handshake failed: {exc}; {CHECK_ADDRESS}") from exc
+            except rtde.ProtocolError as exc:  # another service's port (dashboard 29999, ...)
+                raise DriverError(f"{self.description}: handshake failed, the peer does not speak RTDE "
+                                  f"({exc}); {CHECK_ADDRESS}") from exc
             if package is None:
                 continue
             got, payload = package
@@ -212,7 +243,7 @@ class UrRtdeArm(Arm):
             if got == rtde.TEXT_MESSAGE:
                 self.last_message = rtde.decode_text_message(payload)[0]
         raise DriverError(f"{self.description}: no answer to package type {chr(kind)!r} within "
-                          f"{self.connect_timeout:g} s")
+                          f"{self.connect_timeout:g} s (connect_timeout); {CHECK_ADDRESS}")
 
     def _disconnect(self) -> None:
         self._stop_event.set()
@@ -239,10 +270,10 @@ class UrRtdeArm(Arm):
                 elif kind == rtde.TEXT_MESSAGE:
                     self.last_message = rtde.decode_text_message(payload)[0]
         except ConnectionError:
-            self._latch("connection closed by the robot")
+            self._latch(f"connection closed by the robot: {CHECK_LINK}")
         except OSError as exc:
             if not self._stop_event.is_set():
-                self._latch(f"connection failed: {exc}")
+                self._latch(f"connection failed: {exc}; {CHECK_LINK}")
         except Exception as exc:  # a malformed stream: nothing after it can be trusted
             self._counts["malformed"] += 1
             self._latch(f"reading stopped: {type(exc).__name__}: {exc}")
@@ -270,10 +301,10 @@ class UrRtdeArm(Arm):
         if safety == rtde.SAFETY_REDUCED:
             self._counts["reduced"] += 1
         if safety not in rtde.SAFETY_RUNNING:
-            self._latch(f"safety status {safety} ({rtde.SAFETY_STATUS.get(safety, 'unknown')})")
+            self._latch(safety_fault(safety))
         elif runtime != rtde.RUNTIME_PLAYING:
             self._latch(f"program not running: runtime state {runtime} "
-                        f"({rtde.RUNTIME_STATE.get(runtime, 'unknown')})")
+                        f"({rtde.RUNTIME_STATE.get(runtime, 'unknown')}): {PLAY_PROGRAM}")
 
     def _value(self, name: str):
         return None if self._latest is None else self._latest[self._outputs.fields[name]]
@@ -304,7 +335,8 @@ class UrRtdeArm(Arm):
         silent = time.monotonic() - self._arrival
         if silent > self.timeout:
             raise RtdeFault(f"{self.description}: no data package for {silent:.3f} s "
-                            f"(timeout {self.timeout:g} s)")
+                            f"(timeout {self.timeout:g} s): the controller or the network stalled; "
+                            f"{CHECK_LINK}")
 
     def state(self) -> ArmState:
         self._check()
@@ -331,10 +363,10 @@ class UrRtdeArm(Arm):
             try:
                 self._sock.sendall(package)
             except (BrokenPipeError, ConnectionResetError) as exc:  # before the reader saw the end
-                self._latch(f"connection closed by the robot (sending: {exc})")
+                self._latch(f"connection closed by the robot (sending: {exc}): {CHECK_LINK}")
                 raise RtdeFault(self._fault) from exc
             except OSError as exc:
-                self._latch(f"sending failed: {exc}")
+                self._latch(f"sending failed: {exc}; {CHECK_LINK}")
                 raise RtdeFault(self._fault) from exc
 
     def stop(self) -> None:

@@ -3,6 +3,7 @@ trips, every fault, the robot-side watchdog and reconnecting."""
 from __future__ import annotations
 
 import socket
+import threading
 import time
 
 import numpy as np
@@ -322,3 +323,61 @@ def test_a_malformed_or_foreign_package_is_a_fault_naming_it_and_stop_still_hold
         wait_for(lambda: robot.holding and robot.mode == 0)
     finally:
         arm.close()
+
+
+# --- what the user is told to do -----------------------------------------------------------------
+
+@pytest.mark.parametrize("kind, advice", [
+    ("protective-stop", "clear the stop on the teach pendant"),
+    ("emergency-stop", "release the emergency stop"),
+    ("program-stopped", "play the program running rtde_register_control.script"),
+    ("connection-closed", "check the cable"),
+    ("silence", "check the cable"),
+])
+def test_every_fault_says_what_to_do(kind, advice):
+    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan(kind, at=20)) as robot:
+        arm = connect(robot, timeout=0.3)
+        try:
+            with pytest.raises(RtdeFault, match=advice):
+                deadline = time.monotonic() + 2.0
+                while time.monotonic() < deadline:
+                    arm.state()
+                    arm.command_twist([0.01, 0, 0, 0, 0, 0])
+                    time.sleep(0.002)
+        finally:
+            arm.close()
+
+
+def test_a_program_not_playing_at_connect_says_to_play_it():
+    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan("program-stopped", at=0)) as robot:
+        with pytest.raises(RtdeFault, match="program not running.*play the program"):
+            connect(robot)
+
+
+def test_a_register_in_use_says_to_choose_another_offset():
+    with RtdeRobot(KinematicArm(), in_use={"input_int_register_24"}) as r:
+        with pytest.raises(DriverError, match="IN_USE .*choose a free register_offset"):
+            connect(r)
+    with RtdeRobot(KinematicArm(), not_found={"input_double_register_26"}) as r:
+        with pytest.raises(DriverError, match="NOT_FOUND: this controller does not offer it"):
+            connect(r)
+
+
+def test_a_port_of_another_service_is_named_as_not_rtde():
+    """The dashboard server (port 29999) greets with a line of text, not an RTDE answer."""
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)
+        port = server.getsockname()[1]
+
+        def greet():
+            conn, _ = server.accept()
+            with conn:
+                conn.sendall(b"Connected: Universal Robots Dashboard Server\n")
+                time.sleep(1.0)
+
+        thread = threading.Thread(target=greet, daemon=True)
+        thread.start()
+        with pytest.raises(DriverError, match="does not speak RTDE.*check the host and port .RTDE listens on 30004"):
+            open_arm("ur-rtde", host="127.0.0.1", port=port)
+        thread.join()
