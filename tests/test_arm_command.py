@@ -27,6 +27,7 @@ def test_arm_prints_the_robot_program_for_an_offset(capsys):
     (["--jog", "0,1", "--emulate"], "expected three numbers"),
     (["--speed", "50", "--emulate"], "--speed must be"),
     (["--arm", "sim", "--emulate"], "works with --arm ur-rtde"),
+    (["--emulate", "--option", "port=30004"], "serves on a free port of its own, not port=30004"),
     (["--arm", "sim", "--seconds", "1"], "bench-check it through the RTDE robot emulator"),
     (["--option", "host=127.0.0.1", "--option", "port=1"], "cannot connect"),
     (["--program", "--option", "host=10.0.0.2"], "takes only --option register_offset=N, not host"),

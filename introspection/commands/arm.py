@@ -69,11 +69,11 @@ def parse_jog(text: str) -> np.ndarray:
 
 def start_emulator(options: dict):
     """The RTDE emulator serving a simulated world's arm (the world advanced by the emulator)."""
+    from introspection.commands.sim_trials import check_emulated_address
     from sim_drivers.backends import SimArm
     from sim_drivers.rtde_emulator import RtdeRobot
     from sim_drivers.world import World
-    if options.get("host", "127.0.0.1") != "127.0.0.1":
-        raise ValueError(f"--emulate serves on 127.0.0.1, not host={options['host']!r}")
+    check_emulated_address(options, "--emulate")
     world = World(rate_hz=500.0)
     # compile (or load) the kernels here: in the emulator's thread they would silence it
     world.step()

@@ -118,6 +118,15 @@ class Emulators(list):
             emulator.stop()
 
 
+def check_emulated_address(options: dict, what: str) -> None:
+    """Refuse a host or port the RTDE emulator would not serve on (it picks a free loopback port
+    and fills both in): a user's port=N would otherwise be dropped without a word."""
+    if options.get("host", "127.0.0.1") != "127.0.0.1":
+        raise ValueError(f"{what} serves on 127.0.0.1, not host={options['host']!r}")
+    if "port" in options:
+        raise ValueError(f"{what} serves on a free port of its own, not port={options['port']!r}: drop it")
+
+
 def start_arm_emulator(arm: str, options: dict, world):
     """Start the robot emulator of arm driver `arm` serving `world`'s arm; fills in `options`
     the arm driver needs to reach it. Its program runs in the world's time: the caller calls
@@ -125,8 +134,7 @@ def start_arm_emulator(arm: str, options: dict, world):
     if arm != "ur-rtde":
         raise ValueError(f"--arm {arm} --emulate: an emulator exists for {', '.join(EMULATED_ARMS)} only")
     from sim_drivers.rtde_emulator import RtdeRobot
-    if options.get("host", "127.0.0.1") != "127.0.0.1":
-        raise ValueError(f"--arm ur-rtde --emulate serves on 127.0.0.1, not host={options['host']!r}")
+    check_emulated_address(options, "--arm ur-rtde --emulate")
     # the program commands the world from the sensor emulator's thread: compile (or load) those
     # kernels here, in time
     world.command_pose(world.pose.copy())
