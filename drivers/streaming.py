@@ -30,6 +30,8 @@ def put_dropping_oldest(q: queue.Queue, item) -> int:
                 pass
 
 
+CHECK_SENSOR = "check the sensor's cable and power, then bench-check it with `introspect sensor`"
+
 class _ReaderFailed:
     """Queue item that carries the exception that ended the reader thread."""
 
@@ -123,7 +125,8 @@ class StreamingSensor(ForceTorqueSensor):
             since = dict(self._since_sample)  # one copy: the reader thread may be adding to it
             came = ", ".join(f"{n} {what}" for what, n in since.items())
             raise SensorTimeout(f"{self.description}: no sample within {timeout:g} s"
-                                + (f" (since the last sample it discarded {came})" if came else "")) from None
+                                + (f" (since the last sample it discarded {came})" if came else "")
+                                + f"; {CHECK_SENSOR}") from None
         if isinstance(item, _ReaderFailed):
             self._put(item)  # every later read fails the same way
             raise DriverError(f"{self.description}: reading stopped: {item.error}") from item.error

@@ -259,7 +259,7 @@ def test_a_timeout_names_the_error_frames_and_bad_frames_that_came_instead_of_sa
             sensor.read(timeout=0.5)
             node.set_silent(True)
             drain(sensor)
-            with pytest.raises(SensorTimeout, match=r"within 0.05 s$"):  # a sample came: counted afresh
+            with pytest.raises(SensorTimeout, match=r"within 0.05 s; check the sensor's cable"):  # a sample came: counted afresh
                 sensor.read(timeout=0.05)
         finally:
             other.shutdown()
