@@ -4,9 +4,11 @@ import argparse
 import json
 import re
 import shlex
+import socket
 
 import pytest
 
+from drivers import open_sensor
 from introspection.cli import main
 from introspection.commands import run as run_command
 from introspection.commands.sim_trials import run_sim_trial
@@ -108,3 +110,25 @@ def test_a_refused_library_suggests_a_simulate_command_that_parses(tmp_path, cap
     args = parser.parse_args(_suggested_simulate(capsys.readouterr().err))
     run_args = parse_run(*argv)
     assert (args.driver, args.rate, args.arm) == (run_args.driver, 1000.0, run_args.arm)
+
+
+def test_an_arm_that_cannot_be_reached_closes_the_sensor_opened_before_it(capsys, monkeypatch):
+    """A wrong host or port is one line and exit 2; the sensor already opened (a CAN bus) is
+    closed, not left to warn at exit that it was not shut down."""
+    closed = []
+
+    def open_and_note(name, **options):
+        sensor = open_sensor(name, **options)
+        close = sensor.close
+        sensor.close = lambda: (closed.append(name), close())
+        return sensor
+
+    monkeypatch.setattr(run_command, "open_sensor", open_and_note)
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["run", "--driver", "jr3-can", "--option", "interface=virtual", "--option", "channel=unreached-arm",
+                 "--arm", "ur-rtde", "--arm-option", "host=127.0.0.1", "--arm-option", f"port={port}"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot connect" in err and err.count("\n") == 1
+    assert closed == ["jr3-can"]

@@ -179,7 +179,12 @@ def _open(args, rate_hz: float, world_seed: int | None):
     if not args.arm:
         raise ValueError(f"--driver {args.driver} needs an arm: --arm NAME ({', '.join(arm_names())}) "
                          "or --emulate")
-    return open_sensor(args.driver, **options), open_arm(args.arm, **arm_options), None, None
+    sensor = open_sensor(args.driver, **options)
+    try:
+        return sensor, open_arm(args.arm, **arm_options), None, None
+    except BaseException:   # an arm that cannot be reached: the sensor's bus or socket is let go
+        sensor.close()
+        raise
 
 
 def check_outputs(args) -> None:
