@@ -4,7 +4,9 @@ The driver writes a mode, a command counter and a six-number target into input r
 robot-side program shipped with it (`robot_program()`, `drivers/urscript/`) reads them and moves
 the arm: mode 0 holds, 1 servoes to a pose target (x, y, z, UR's rotation vector, base frame),
 2 runs a tool twist (base frame). Every command increments the counter, and the program holds
-when it has not changed for more than 3 of its periods, so a stalled host stops the arm.
+when it has not changed for more than 3 of its periods, so a stalled host stops the arm. It
+echoes the counter it read into an output register, and the driver connects only once it has
+seen two of its holds echoed: the right program, at the right offset, is playing.
 
 A reader thread decodes the robot's output packages (`timestamp`, `actual_TCP_pose`,
 `actual_TCP_speed`, `robot_mode`, `safety_status`, `runtime_state`) into the latest ArmState and
@@ -30,7 +32,7 @@ from drivers.interfaces import Arm, ArmState, DriverError
 from drivers.ur_pose import pose_from_ur, pose_to_ur
 
 OUTPUTS = ("timestamp", "actual_TCP_pose", "actual_TCP_speed", "robot_mode", "safety_status",
-           "runtime_state")
+           "runtime_state")  # and the program's echo of the counter, output_int_register_{offset}
 MODE_HOLD, MODE_POSE, MODE_TWIST = 0, 1, 2
 PROGRAM = "rtde_register_control.script"
 OFFSET_MARK = "REGISTER_OFFSET = 24"
@@ -67,6 +69,11 @@ def unavailable_variable(what: str, name: str, typ: str) -> str:
                 "software version?); choose a register_offset among its registers, the same in the "
                 "program, or update the controller")
     return f"{what} variable {name} is {typ}: this controller does not offer it (update its software)"
+
+
+def output_names(register_offset: int) -> list[str]:
+    """The output recipe: the robot's state, then the counter the program last read."""
+    return [*OUTPUTS, f"output_int_register_{register_offset}"]
 
 
 def input_names(register_offset: int) -> list[str]:
@@ -166,9 +173,11 @@ class UrRtdeArm(Arm):
             raise DriverError(f"{self.description}: the controller refused RTDE protocol version "
                               f"{rtde.PROTOCOL_VERSION}")
         self.controller_version = self._ask(rtde.GET_URCONTROL_VERSION, b"", ">IIII")
+        outputs = output_names(self.register_offset)
         self._outputs = self._setup(rtde.CONTROL_PACKAGE_SETUP_OUTPUTS,
-                                    rtde.encode_setup_outputs(self.frequency, OUTPUTS), OUTPUTS, "output")
+                                    rtde.encode_setup_outputs(self.frequency, outputs), outputs, "output")
         fields = self._outputs.fields
+        self._echo_at = fields[outputs[-1]]
         self._t_at, self._safety_at = fields["timestamp"], fields["safety_status"]
         self._runtime_at = fields["runtime_state"]
         self._motion_at = (fields["actual_TCP_pose"], fields["actual_TCP_speed"])
@@ -191,15 +200,29 @@ class UrRtdeArm(Arm):
         self._thread.start()
 
     def _wait_first_package(self) -> None:
-        deadline = time.monotonic() + max(self.connect_timeout, self.timeout)
-        while self._latest is None and self._fault is None:
-            if time.monotonic() > deadline:
-                raise RtdeFault(f"{self.description}: no data package within "
-                                f"{max(self.connect_timeout, self.timeout):g} s of starting the stream; "
-                                f"{CHECK_LINK}")
-            time.sleep(0.001)
-        if self._fault is not None:
-            raise RtdeFault(self._fault)
+        """Until the program has echoed two holds in turn: a program of another offset, or another
+        program, never moves the arm and would otherwise fail the trial only by a skill's timeout
+        (an echo left from an earlier session matches one of the two at most)."""
+        wait = max(self.connect_timeout, self.timeout)
+        deadline = time.monotonic() + wait
+        for hold in range(2):
+            if hold:
+                self._send_command(MODE_HOLD, (0.0,) * 6)
+            while self._latest is None or self._latest[self._echo_at] != self._counter:
+                if self._fault is not None:
+                    raise RtdeFault(self._fault)
+                if time.monotonic() > deadline:
+                    raise RtdeFault(self._no_echo(wait))
+                time.sleep(0.001)
+
+    def _no_echo(self, wait: float) -> str:
+        if self._latest is None:
+            return f"{self.description}: no data package within {wait:g} s of starting the stream; {CHECK_LINK}"
+        o = self.register_offset
+        return (f"{self.description}: the robot program did not echo the command counter within {wait:g} s "
+                f"(output_int_register_{o} holds {self._latest[self._echo_at]}, sent {self._counter}): the "
+                f"program playing is not {PROGRAM} at register_offset={o}; play the one "
+                f"`introspect arm --program --option register_offset={o}` writes, then run again")
 
     def _setup(self, kind: int, package: bytes, names, what: str) -> rtde.Recipe:
         self._sock.sendall(package)

@@ -8,7 +8,8 @@ Once a client has set up its recipes and started the stream, every period (1 / t
 frequency) the emulator applies a due fault, advances `step` if given (a standalone world), runs
 one period of the robot program (`drivers/urscript/rtde_register_control.script`: mode 1 pose
 target, mode 2 twist, hold on mode 0, on a counter unchanged for more than `hold_periods`
-periods of the wall clock, or while stopped by a fault) and sends the output package. With
+periods of the wall clock, or while stopped by a fault) and sends the output package, with the
+counter the program read echoed in output_int_register_{offset} while it plays. With
 `external_program` the owner calls `program_period()` instead, from the thread that advances
 the arm's world, so the program runs in the world's time as a robot controller runs in its own
 (an emulator thread held up by a busy machine would otherwise apply commands late and jerk the
@@ -50,11 +51,19 @@ OUTPUT_TYPES = {"timestamp": "DOUBLE", "actual_TCP_pose": "VECTOR6D", "actual_TC
                 "safety_mode": "INT32", "runtime_state": "UINT32"}
 
 
-def _input_type(name: str) -> str | None:
-    for prefix, kind in (("input_int_register_", "INT32"), ("input_double_register_", "DOUBLE")):
+def _register_type(name: str, prefixes) -> str | None:
+    for prefix, kind in prefixes:
         if name.startswith(prefix) and name[len(prefix):].isdigit() and int(name[len(prefix):]) < REGISTERS:
             return kind
     return None
+
+
+def _input_type(name: str) -> str | None:
+    return _register_type(name, (("input_int_register_", "INT32"), ("input_double_register_", "DOUBLE")))
+
+
+def _output_type(name: str) -> str | None:
+    return OUTPUT_TYPES.get(name) or _register_type(name, (("output_int_register_", "INT32"),))
 
 
 @dataclass(frozen=True)
@@ -82,14 +91,16 @@ class RtdeRobot(ServiceThread):
     program's period (default: the output period, 1 / the client's frequency); it holds once the
     counter has not changed for more than `hold_periods` periods of the wall clock. `in_use`:
     input variables answered IN_USE (as when a fieldbus holds them); `not_found`: variables
-    answered NOT_FOUND (as by an older controller)."""
+    answered NOT_FOUND (as by an older controller). `program_offset`: the REGISTER_OFFSET the
+    robot program was written for (default: the client's register offset); another one emulates
+    a program that reads and echoes other registers than the client writes."""
 
     name = "rtde robot"
 
     def __init__(self, arm, *, host: str = "127.0.0.1", port: int = 0, faults: RtdeFaultPlan | None = None,
                  step=None, external_program: bool = False, period: float | None = None,
                  hold_periods: int = 3,
-                 controller_version=(5, 15, 0, 0), in_use=(), not_found=()):
+                 controller_version=(5, 15, 0, 0), in_use=(), not_found=(), program_offset: int | None = None):
         try:
             loopback = ipaddress.ip_address(host).is_loopback
         except ValueError:
@@ -108,6 +119,10 @@ class RtdeRobot(ServiceThread):
         self.faults = faults if faults is not None else RtdeFaultPlan()
         self.controller_version = tuple(controller_version)
         self.in_use, self.not_found = frozenset(in_use), frozenset(not_found)
+        if program_offset is not None and not (isinstance(program_offset, int) and 0 <= program_offset <= 42):
+            raise ValueError(f"RtdeRobot: program_offset must be an integer in 0..42, got {program_offset!r}")
+        self.program_offset = program_offset
+        self.output_int_registers = [0] * REGISTERS
         self.int_registers = [0] * REGISTERS
         self.double_registers = [0.0] * REGISTERS
         self.safety_status, self.runtime_state = rtde.SAFETY_NORMAL, rtde.RUNTIME_PLAYING
@@ -163,16 +178,25 @@ class RtdeRobot(ServiceThread):
         self._pending = None
 
     @property
+    def _program_at(self) -> int | None:
+        """The offset of the registers the program reads (None before a client's input recipe)."""
+        if self._offset is None:
+            return None
+        return self._offset if self.program_offset is None else self.program_offset
+
+    @property
     def mode(self) -> int:
-        return self.int_registers[self._offset] if self._offset is not None else 0
+        o = self._program_at
+        return self.int_registers[o] if o is not None else 0
 
     @property
     def counter(self) -> int:
-        return self.int_registers[self._offset + 1] if self._offset is not None else 0
+        o = self._program_at
+        return self.int_registers[o + 1] if o is not None else 0
 
     def target(self) -> tuple[float, ...]:
         """The six target registers as last written."""
-        o = self._offset or 0
+        o = self._program_at or 0
         return tuple(self.double_registers[o:o + 6])
 
     # --- the connection ----------------------------------------------------------------------
@@ -247,7 +271,7 @@ class RtdeRobot(ServiceThread):
             conn.sendall(rtde.encode(kind, struct.pack(">IIII", *self.controller_version)))
         elif kind == rtde.CONTROL_PACKAGE_SETUP_OUTPUTS:
             frequency, names = rtde.decode_setup_outputs(payload)
-            types = ["NOT_FOUND" if n in self.not_found else OUTPUT_TYPES.get(n, "NOT_FOUND") for n in names]
+            types = ["NOT_FOUND" if n in self.not_found else _output_type(n) or "NOT_FOUND" for n in names]
             ok = names and "NOT_FOUND" not in types and 0 < frequency <= 500
             if ok:
                 self.frequency, self._outputs = frequency, rtde.Recipe(1, names, types)
@@ -296,6 +320,9 @@ class RtdeRobot(ServiceThread):
             return True
         if k in self.faults.late:
             time.sleep(self.faults.late_delay)
+        o = self._program_at
+        if o is not None and self.safety_status in rtde.SAFETY_RUNNING and self.runtime_state == rtde.RUNTIME_PLAYING:
+            self.output_int_registers[o] = self.counter   # the program echoes the counter it read
         state = self.arm.state()
         values = {"timestamp": k / self.frequency, "actual_TCP_pose": pose_to_ur(state.pose),
                   "actual_TCP_speed": tuple(float(v) for v in state.twist),
@@ -304,11 +331,15 @@ class RtdeRobot(ServiceThread):
                   "runtime_state": self.runtime_state}
         try:
             with self._io_lock:
-                conn.sendall(self._outputs.pack([values[n] for n in self._outputs.names]))
+                conn.sendall(self._outputs.pack([values[n] if n in values else self._output_register(n)
+                                                 for n in self._outputs.names]))
         except OSError:
             return False
         self.sent += 1
         return True
+
+    def _output_register(self, name: str) -> int:
+        return self.output_int_registers[int(name.rsplit("_", 1)[1])]
 
     def _apply(self, kind: str) -> None:
         if kind == "protective-stop":

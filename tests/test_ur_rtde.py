@@ -286,7 +286,8 @@ def test_reconnect_after_a_fault():
 def test_robot_program_sets_the_offset():
     text = robot_program(30)
     assert "REGISTER_OFFSET = 30" in text and "REGISTER_OFFSET = 24" not in text
-    for call in ("read_input_integer_register(REGISTER_OFFSET + 1)", "servoj(", "speedl(", "HOLD_AFTER = 3"):
+    for call in ("read_input_integer_register(REGISTER_OFFSET + 1)", "servoj(", "speedl(", "HOLD_AFTER = 3",
+                 "write_output_integer_register(REGISTER_OFFSET, counter)"):
         assert call in text
 
 
@@ -294,7 +295,7 @@ def _data_package(robot, recipe_id=None, cut=0, pose=(0.4, 0, 0.3, 0, 0, 0)):
     """An output package of the client's recipe with the emulator's current values, its recipe id
     replaced and/or its last `cut` bytes left out (the header's size made to match)."""
     recipe = robot._outputs
-    payload = recipe.pack([0.0, pose, (0,) * 6, 7, 1, 2][:len(recipe.names)])[3:]
+    payload = recipe.pack([0.0, pose, (0,) * 6, 7, 1, 2, 0][:len(recipe.names)])[3:]
     if recipe_id is not None:
         payload = bytes([recipe_id]) + payload[1:]
     return rtde.encode(rtde.DATA_PACKAGE, payload[:len(payload) - cut])
@@ -381,3 +382,25 @@ def test_a_port_of_another_service_is_named_as_not_rtde():
         with pytest.raises(DriverError, match="does not speak RTDE.*check the host and port .RTDE listens on 30004"):
             open_arm("ur-rtde", host="127.0.0.1", port=port)
         thread.join()
+
+
+@pytest.mark.parametrize("left_over", [0, 1])
+def test_a_program_of_another_register_offset_is_refused_before_the_arm_moves(left_over):
+    """The program reads (and echoes) registers the driver does not write: the arm would never
+    move, and the trial end only at a skill's timeout. An echo left by an earlier session that
+    matches the first hold's counter does not pass for the program's."""
+    with RtdeRobot(KinematicArm(), program_offset=30) as robot:
+        robot.output_int_registers[24] = left_over
+        with pytest.raises(RtdeFault, match=r"did not echo the command counter .*output_int_register_24 holds "
+                                            r".*not rtde_register_control.script at register_offset=24"):
+            connect(robot, connect_timeout=0.3)
+        assert robot.applied == 0
+
+
+def test_the_program_echoes_the_counter_it_read(robot):
+    arm = connect(robot)
+    try:
+        arm.command_pose([0.41, -0.1, 0.3, 0.1, -0.2, 0.3])
+        wait_for(lambda: robot.output_int_registers[24] == arm.stats["counter"])
+    finally:
+        arm.close()
