@@ -38,6 +38,8 @@ def test_emulate_after_arm_emulates_the_arm():
      "serves on 127.0.0.1"),
     (["--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate", "--arm-option", "port=30004"],
      "serves on a free port of its own, not port=30004"),
+    (["--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate", "--arm-option", "frequency"],
+     "--arm-option 'frequency': expected KEY=VALUE"),
     (["--driver", "jr3-can", "--emulate", "--option", "period_us=5000", "--arm", "ur-rtde", "--emulate"],
      "got 200 Hz from --option period_us"),    # no --rate was given to name
     (["--driver", "jr3-can", "--emulate", "--rate", "500", "--arm", "ur-rtde", "--emulate"], "got --rate 500"),

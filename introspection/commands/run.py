@@ -161,7 +161,7 @@ def simulated_seed(args) -> int | None:
 def _open(args, rate_hz: float, world_seed: int | None):
     """(sensor, arm, world or None, emulator or None) for the chosen driver."""
     options = dict(parse_option(t) for t in args.option)
-    arm_options = dict(parse_option(t) for t in args.arm_option)
+    arm_options = dict(parse_option(t, "--arm-option") for t in args.arm_option)
     scenario = Scenario(anomaly=None if args.anomaly == "none" else args.anomaly)
     if args.driver == "sim":
         if args.emulate or args.emulate_arm or args.arm:

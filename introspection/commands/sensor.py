@@ -31,11 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start the driver's protocol emulator (virtual CAN bus or loopback UDP) first")
 
 
-def parse_option(text: str) -> tuple[str, object]:
-    """KEY=VALUE with VALUE read as int, float, true/false/none, else kept as text."""
+def parse_option(text: str, flag: str = "--option") -> tuple[str, object]:
+    """KEY=VALUE with VALUE read as int, float, true/false/none, else kept as text; `flag` names
+    the command-line option it came from in an error."""
     key, sep, value = text.partition("=")
     if not sep or not key.isidentifier():
-        raise ValueError(f"--option {text!r}: expected KEY=VALUE with KEY a name")
+        raise ValueError(f"{flag} {text!r}: expected KEY=VALUE with KEY a name")
     lowered = value.lower()
     if lowered in ("true", "false"):
         return key, lowered == "true"

@@ -119,7 +119,7 @@ def run(args) -> int:
     rows = simulate(args.trials, args.anomaly, args.seed, args.out, rate_hz,
                     detect=not args.no_guard, progress=not args.quiet and sys.stderr.isatty(),
                     protocol=args.protocol, driver=args.driver, driver_options=options,
-                    arm=args.arm, arm_options=dict(parse_option(t) for t in args.arm_option))
+                    arm=args.arm, arm_options=dict(parse_option(t, "--arm-option") for t in args.arm_option))
     done = sum(r["outcome"] == "success" for r in rows)
     print(f"recorded {len(rows)} trials in {args.out}: {done} succeeded, {len(rows) - done} failed")
     return 0
