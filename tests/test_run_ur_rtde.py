@@ -40,6 +40,9 @@ def test_emulate_after_arm_emulates_the_arm():
      "serves on a free port of its own, not port=30004"),
     (["--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate", "--arm-option", "frequency"],
      "--arm-option 'frequency': expected KEY=VALUE"),
+    (["--driver", "jr3-can", "--emulate", "--arm-option", "frequency=100"],
+     "--arm-option frequency=100 configures an arm driver: give --arm NAME too"),
+    (["--driver", "sim", "--arm-option", "frequency=100"], "--arm-option frequency=100 configures an arm driver"),
     (["--driver", "jr3-can", "--emulate", "--option", "period_us=5000", "--arm", "ur-rtde", "--emulate"],
      "got 200 Hz from --option period_us"),    # no --rate was given to name
     (["--driver", "jr3-can", "--emulate", "--rate", "500", "--arm", "ur-rtde", "--emulate"], "got --rate 500"),
@@ -134,3 +137,11 @@ def test_an_arm_that_cannot_be_reached_closes_the_sensor_opened_before_it(capsys
     err = capsys.readouterr().err
     assert "cannot connect" in err and err.count("\n") == 1
     assert closed == ["jr3-can"]
+
+
+def test_simulate_refuses_an_arm_option_without_an_arm(tmp_path, capsys):
+    assert main(["simulate", "--driver", "jr3-can", "--emulate", "--arm-option", "frequency=100",
+                 "--trials", "1", "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err
+    assert "--arm-option frequency=100 configures an arm driver" in err and err.count("\n") == 1
+    assert not (tmp_path / "t").exists()

@@ -32,8 +32,8 @@ from fsm.chart import DIAGRAM_SUFFIXES
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.output_paths import check_file, check_trial_folder
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, default_rate_hz,
-                                               open_emulated, world_truth)
+from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, check_arm_options,
+                                               default_rate_hz, open_emulated, world_truth)
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.commands.whole_number import seed
 from introspection.datasets import trial_recorder
@@ -223,6 +223,7 @@ def tick_line(result) -> str:
 def run(args) -> int:
     if args.driver not in sensor_names():
         raise ValueError(f"--driver {args.driver}: unknown sensor driver; known: {', '.join(sensor_names())}")
+    check_arm_options(args.arm, args.arm_option)
     sensor_options = dict(parse_option(t) for t in args.option)
     rate_hz = default_rate_hz(args.driver, sensor_options) if args.rate is None else args.rate
     if not rate_hz > 0 or not args.max_seconds > 0:

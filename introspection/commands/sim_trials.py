@@ -118,6 +118,14 @@ class Emulators(list):
             emulator.stop()
 
 
+def check_arm_options(arm: str | None, arm_options) -> None:
+    """Refuse --arm-option without --arm: the world's arm would be driven directly, the options
+    dropped without a word."""
+    if arm is None and arm_options:
+        raise ValueError(f"--arm-option {arm_options[0]} configures an arm driver: give --arm NAME too, "
+                         "or drop it")
+
+
 def check_emulated_address(options: dict, what: str) -> None:
     """Refuse a host or port the RTDE emulator would not serve on (it picks a free loopback port
     and fills both in): a user's port=N would otherwise be dropped without a word."""

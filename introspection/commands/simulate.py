@@ -28,7 +28,7 @@ from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.output_paths import check_folder
 from introspection.commands.sensor import parse_option
 from introspection.commands.sim_trials import (CHOICES, EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ,
-                                               default_rate_hz, run_sim_trial, trial_kinds)
+                                               check_arm_options, default_rate_hz, run_sim_trial, trial_kinds)
 from introspection.commands.whole_number import seed
 from introspection.datasets.trial_format import holds_trial
 
@@ -110,6 +110,7 @@ def run(args) -> int:
     if args.emulate and args.driver == "sim":
         raise ValueError("--emulate: the lockstep simulated sensor (--driver sim) has no emulator; "
                          "choose --driver jr3-can or jr3-udp")
+    check_arm_options(args.arm, args.arm_option)
     options = dict(parse_option(t) for t in args.option)
     rate_hz = default_rate_hz(args.driver, options) if args.rate is None else args.rate
     if args.driver != "sim" and rate_hz != EMULATED_RATE_HZ:
