@@ -120,6 +120,10 @@ class UrRtdeArm(Arm):
         for name, value in (("timeout", timeout), ("connect_timeout", connect_timeout)):
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise ValueError(f"ur-rtde: {name} must be a positive number of seconds, got {value!r}")
+        if timeout <= LATE_PERIODS / frequency:  # every package would come near the timeout
+            raise ValueError(f"ur-rtde: timeout {timeout:g} s must exceed {LATE_PERIODS:g} periods at "
+                             f"frequency {frequency:g} Hz ({LATE_PERIODS / frequency:g} s): raise timeout "
+                             "or frequency")
         self.host, self.port = host, port
         self.frequency, self.register_offset = float(frequency), register_offset
         self.timeout, self.connect_timeout = float(timeout), float(connect_timeout)

@@ -116,6 +116,9 @@ def test_bad_options_and_no_robot():
         open_arm("ur-rtde", host="127.0.0.1", register_offset=43)
     with pytest.raises(ValueError, match="frequency"):
         open_arm("ur-rtde", host="127.0.0.1", frequency=0)
+    # a timeout within two periods would call every package's normal gap a silence
+    with pytest.raises(ValueError, match=r"timeout 0.1 s must exceed 2 periods at frequency 10 Hz \(0.2 s\)"):
+        open_arm("ur-rtde", host="127.0.0.1", frequency=10)
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
