@@ -55,22 +55,25 @@ def test_run_arm_emulation_user_errors(capsys, argv, message):
 
 def test_run_through_both_emulators_records_the_arm_path(tmp_path, capsys):
     # a short run: the plumbing, not the whole assembly (that is the benchmark's)
-    assert main(["run", "--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate",
-                 "--max-seconds", "0.5", "--record", str(tmp_path / "t"), "--json", str(tmp_path / "r.json")]) == 1
+    assert main(["run", "--driver", "jr3-can", "--emulate", "--arm", "ur-rtde", "--emulate", "--arm-option",
+                 "frequency=250", "--max-seconds", "0.5", "--record", str(tmp_path / "t"),
+                 "--json", str(tmp_path / "r.json")]) == 1
     summary = json.loads((tmp_path / "r.json").read_text())
     assert summary["reason"] == "trial not done within 0.5 s" and summary["ticks"] >= 250  # (a busy machine drops samples)
     trial = read_trial(tmp_path / "t")
     assert trial.meta["arm"] == "ur-rtde" and trial.meta["driver"] == "jr3-can"
+    assert trial.meta["arm_options"] == {"frequency": 250}   # the user's, not the emulator's port
     assert trial.pose[-1, 2] < trial.pose[0, 2]  # the approach moved the arm down over RTDE
     assert "trial not done" in capsys.readouterr().out
 
 
 def test_simulate_records_through_the_rtde_arm(tmp_path):
     result, truth = run_sim_trial(None, 3, 1000.0, out=tmp_path / "t", driver="jr3-can", arm="ur-rtde",
-                                  max_duration_s=0.3)
+                                  arm_options={"frequency": 250}, max_duration_s=0.3)
     assert result.outcome == "failure" and "not done" in result.reason
     trial = read_trial(tmp_path / "t")
     assert trial.meta["arm"] == "ur-rtde" and truth["anomaly"] is None
+    assert trial.meta["arm_options"] == {"frequency": 250}
     with pytest.raises(ValueError, match="drives its own arm"):
         run_sim_trial(None, 3, 200.0, driver="sim", arm="ur-rtde")
 

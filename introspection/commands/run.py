@@ -271,6 +271,7 @@ def run(args) -> int:
                                recorder=trial_recorder(args.record), max_duration_s=args.max_seconds,
                                read_timeout=0.5, ground_truth=truth,
                                meta={"source": "introspect run", "driver": args.driver, "arm": arm_name,
+                                     "arm_options": dict(parse_option(t, "--arm-option") for t in args.arm_option),
                                      "seed": world_seed, "library": str(args.library or "")})
         except TrialInterrupted as exc:   # ended aborted: its summary is written and printed all the same
             result, interrupted = exc.result, exc

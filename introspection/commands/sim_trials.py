@@ -228,7 +228,7 @@ def run_sim_trial(kind, seed: int, rate_hz: float = 200.0, out: Path | None = No
                            recorder=trial_recorder(out), max_duration_s=max_duration_s,
                            read_timeout=0.5 if emulator else 0.1,
                            meta={"seed": seed, "source": "introspect simulate", "driver": driver,
-                                 "arm": arm or "sim", **(meta or {})},
+                                 "arm": arm or "sim", "arm_options": dict(arm_options or {}), **(meta or {})},
                            anomaly=None if kind is None else (kind, None), ground_truth=truth)
     finally:
         sensor.close()
