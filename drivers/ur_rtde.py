@@ -4,7 +4,9 @@ The driver writes a mode, a command counter and a six-number target into input r
 robot-side program shipped with it (`robot_program()`, `drivers/urscript/`) reads them and moves
 the arm: mode 0 holds, 1 servoes to a pose target (x, y, z, UR's rotation vector, base frame),
 2 runs a tool twist (base frame). Every command increments the counter, and the program holds
-when it has not changed for more than 3 of its periods, so a stalled host stops the arm.
+when it has not changed for more than 3 of its periods, so a stalled host stops the arm. It
+echoes the counter it read into an output register, and the driver connects only once it has
+seen two of its holds echoed: the right program, at the right offset, is playing.
 
 A reader thread decodes the robot's output packages (`timestamp`, `actual_TCP_pose`,
 `actual_TCP_speed`, `robot_mode`, `safety_status`, `runtime_state`) into the latest ArmState and
@@ -30,15 +32,48 @@ from drivers.interfaces import Arm, ArmState, DriverError
 from drivers.ur_pose import pose_from_ur, pose_to_ur
 
 OUTPUTS = ("timestamp", "actual_TCP_pose", "actual_TCP_speed", "robot_mode", "safety_status",
-           "runtime_state")
+           "runtime_state")  # and the program's echo of the counter, output_int_register_{offset}
 MODE_HOLD, MODE_POSE, MODE_TWIST = 0, 1, 2
 PROGRAM = "rtde_register_control.script"
 OFFSET_MARK = "REGISTER_OFFSET = 24"
 LATE_PERIODS = 2.0  # a package arriving this many periods after the previous one counts as late
+EMERGENCY_STOPS = (6, 7)
+# what the user does about each fault; the next run (start()) reconnects
+PLAY_PROGRAM = (f"play the program running {PROGRAM} on the teach pendant (`introspect arm --program` "
+                "writes it), then run again")
+CLEAR_EMERGENCY = ("release the emergency stop, reset the robot on the teach pendant and play the "
+                   "program again, then run again")
+CLEAR_STOP = "clear the stop on the teach pendant (and its cause), play the program again, then run again"
+CHECK_LINK = "check the cable and that the controller is on, then run again"
+CHECK_ADDRESS = "check the host and port (RTDE listens on 30004), the cable, and that RTDE is enabled"
 
 
 class RtdeFault(DriverError):
     """The robot or the connection failed: safety stop, program stopped, closed, silent."""
+
+
+def safety_fault(safety) -> str:
+    """The fault of a safety status other than normal or reduced, with what to do about it."""
+    what = CLEAR_EMERGENCY if safety in EMERGENCY_STOPS else CLEAR_STOP
+    return f"safety status {safety} ({rtde.SAFETY_STATUS.get(safety, 'unknown')}): {what}"
+
+
+def unavailable_variable(what: str, name: str, typ: str) -> str:
+    """An input or output variable the controller answered NOT_FOUND or IN_USE, with what to do."""
+    if typ == "IN_USE":
+        return (f"{what} variable {name} is IN_USE (another RTDE client or a fieldbus uses it): choose "
+                "a free register_offset, the same in the driver's options and in the program "
+                "(`introspect arm --program --option register_offset=N`)")
+    if what == "input":
+        return (f"{what} variable {name} is {typ}: this controller does not offer it (an older "
+                "software version?); choose a register_offset among its registers, the same in the "
+                "program, or update the controller")
+    return f"{what} variable {name} is {typ}: this controller does not offer it (update its software)"
+
+
+def output_names(register_offset: int) -> list[str]:
+    """The output recipe: the robot's state, then the counter the program last read."""
+    return [*OUTPUTS, f"output_int_register_{register_offset}"]
 
 
 def input_names(register_offset: int) -> list[str]:
@@ -85,6 +120,10 @@ class UrRtdeArm(Arm):
         for name, value in (("timeout", timeout), ("connect_timeout", connect_timeout)):
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise ValueError(f"ur-rtde: {name} must be a positive number of seconds, got {value!r}")
+        if timeout <= LATE_PERIODS / frequency:  # every package would come near the timeout
+            raise ValueError(f"ur-rtde: timeout {timeout:g} s must exceed {LATE_PERIODS:g} periods at "
+                             f"frequency {frequency:g} Hz ({LATE_PERIODS / frequency:g} s): raise timeout "
+                             "or frequency")
         self.host, self.port = host, port
         self.frequency, self.register_offset = float(frequency), register_offset
         self.timeout, self.connect_timeout = float(timeout), float(connect_timeout)
@@ -118,7 +157,7 @@ class UrRtdeArm(Arm):
         try:
             sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
         except OSError as exc:
-            raise DriverError(f"{self.description}: cannot connect: {exc}") from exc
+            raise DriverError(f"{self.description}: cannot connect: {exc}; {CHECK_ADDRESS}") from exc
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock, self._reader = sock, rtde.PackageReader(sock)
         try:
@@ -126,7 +165,7 @@ class UrRtdeArm(Arm):
             self._wait_first_package()
         except OSError as exc:
             self._disconnect()
-            raise DriverError(f"{self.description}: handshake failed: {exc}") from exc
+            raise DriverError(f"{self.description}: handshake failed: {exc}; {CHECK_ADDRESS}") from exc
         except BaseException:
             self._disconnect()
             raise
@@ -138,9 +177,11 @@ class UrRtdeArm(Arm):
             raise DriverError(f"{self.description}: the controller refused RTDE protocol version "
                               f"{rtde.PROTOCOL_VERSION}")
         self.controller_version = self._ask(rtde.GET_URCONTROL_VERSION, b"", ">IIII")
+        outputs = output_names(self.register_offset)
         self._outputs = self._setup(rtde.CONTROL_PACKAGE_SETUP_OUTPUTS,
-                                    rtde.encode_setup_outputs(self.frequency, OUTPUTS), OUTPUTS, "output")
+                                    rtde.encode_setup_outputs(self.frequency, outputs), outputs, "output")
         fields = self._outputs.fields
+        self._echo_at = fields[outputs[-1]]
         self._t_at, self._safety_at = fields["timestamp"], fields["safety_status"]
         self._runtime_at = fields["runtime_state"]
         self._motion_at = (fields["actual_TCP_pose"], fields["actual_TCP_speed"])
@@ -163,22 +204,36 @@ class UrRtdeArm(Arm):
         self._thread.start()
 
     def _wait_first_package(self) -> None:
-        deadline = time.monotonic() + max(self.connect_timeout, self.timeout)
-        while self._latest is None and self._fault is None:
-            if time.monotonic() > deadline:
-                raise RtdeFault(f"{self.description}: no data package within "
-                                f"{max(self.connect_timeout, self.timeout):g} s of starting the stream")
-            time.sleep(0.001)
-        if self._fault is not None:
-            raise RtdeFault(self._fault)
+        """Until the program has echoed two holds in turn: a program of another offset, or another
+        program, never moves the arm and would otherwise fail the trial only by a skill's timeout
+        (an echo left from an earlier session matches one of the two at most)."""
+        wait = max(self.connect_timeout, self.timeout)
+        deadline = time.monotonic() + wait
+        for hold in range(2):
+            if hold:
+                self._send_command(MODE_HOLD, (0.0,) * 6)
+            while self._latest is None or self._latest[self._echo_at] != self._counter:
+                if self._fault is not None:
+                    raise RtdeFault(self._fault)
+                if time.monotonic() > deadline:
+                    raise RtdeFault(self._no_echo(wait))
+                time.sleep(0.001)
+
+    def _no_echo(self, wait: float) -> str:
+        if self._latest is None:
+            return f"{self.description}: no data package within {wait:g} s of starting the stream; {CHECK_LINK}"
+        o = self.register_offset
+        return (f"{self.description}: the robot program did not echo the command counter within {wait:g} s "
+                f"(output_int_register_{o} holds {self._latest[self._echo_at]}, sent {self._counter}): the "
+                f"program playing is not {PROGRAM} at register_offset={o}; play the one "
+                f"`introspect arm --program --option register_offset={o}` writes, then run again")
 
     def _setup(self, kind: int, package: bytes, names, what: str) -> rtde.Recipe:
         self._sock.sendall(package)
         recipe, types = rtde.decode_setup_answer(self._await(kind))
         for name, typ in zip(names, types):
             if typ in rtde.UNAVAILABLE:
-                raise DriverError(f"{self.description}: {what} variable {name} is {typ}"
-                                  + (" (another RTDE client or a fieldbus uses it)" if typ == "IN_USE" else ""))
+                raise DriverError(f"{self.description}: {unavailable_variable(what, name, typ)}")
         if recipe == 0:  # no recipe id: the controller refused the set-up as a whole
             raise DriverError(f"{self.description}: the controller refused the {what} recipe "
                               f"{','.join(names)} (answered {','.join(types)})")
@@ -202,8 +257,11 @@ class UrRtdeArm(Arm):
         while time.monotonic() < deadline:
             try:
                 package = self._reader.next()
-            except (OSError, ConnectionError, rtde.ProtocolError) as exc:
-                raise DriverError(f"{self.description}: handshake failed: {exc}") from exc
+            except (OSError, ConnectionError) as exc:
+                raise DriverError(f"{self.description}: handshake failed: {exc}; {CHECK_ADDRESS}") from exc
+            except rtde.ProtocolError as exc:  # another service's port (dashboard 29999, ...)
+                raise DriverError(f"{self.description}: handshake failed, the peer does not speak RTDE "
+                                  f"({exc}); {CHECK_ADDRESS}") from exc
             if package is None:
                 continue
             got, payload = package
@@ -212,7 +270,7 @@ class UrRtdeArm(Arm):
             if got == rtde.TEXT_MESSAGE:
                 self.last_message = rtde.decode_text_message(payload)[0]
         raise DriverError(f"{self.description}: no answer to package type {chr(kind)!r} within "
-                          f"{self.connect_timeout:g} s")
+                          f"{self.connect_timeout:g} s (connect_timeout); {CHECK_ADDRESS}")
 
     def _disconnect(self) -> None:
         self._stop_event.set()
@@ -239,10 +297,10 @@ class UrRtdeArm(Arm):
                 elif kind == rtde.TEXT_MESSAGE:
                     self.last_message = rtde.decode_text_message(payload)[0]
         except ConnectionError:
-            self._latch("connection closed by the robot")
+            self._latch(f"connection closed by the robot: {CHECK_LINK}")
         except OSError as exc:
             if not self._stop_event.is_set():
-                self._latch(f"connection failed: {exc}")
+                self._latch(f"connection failed: {exc}; {CHECK_LINK}")
         except Exception as exc:  # a malformed stream: nothing after it can be trusted
             self._counts["malformed"] += 1
             self._latch(f"reading stopped: {type(exc).__name__}: {exc}")
@@ -270,10 +328,10 @@ class UrRtdeArm(Arm):
         if safety == rtde.SAFETY_REDUCED:
             self._counts["reduced"] += 1
         if safety not in rtde.SAFETY_RUNNING:
-            self._latch(f"safety status {safety} ({rtde.SAFETY_STATUS.get(safety, 'unknown')})")
+            self._latch(safety_fault(safety))
         elif runtime != rtde.RUNTIME_PLAYING:
             self._latch(f"program not running: runtime state {runtime} "
-                        f"({rtde.RUNTIME_STATE.get(runtime, 'unknown')})")
+                        f"({rtde.RUNTIME_STATE.get(runtime, 'unknown')}): {PLAY_PROGRAM}")
 
     def _value(self, name: str):
         return None if self._latest is None else self._latest[self._outputs.fields[name]]
@@ -304,7 +362,8 @@ class UrRtdeArm(Arm):
         silent = time.monotonic() - self._arrival
         if silent > self.timeout:
             raise RtdeFault(f"{self.description}: no data package for {silent:.3f} s "
-                            f"(timeout {self.timeout:g} s)")
+                            f"(timeout {self.timeout:g} s): the controller or the network stalled; "
+                            f"{CHECK_LINK}")
 
     def state(self) -> ArmState:
         self._check()
@@ -331,10 +390,10 @@ class UrRtdeArm(Arm):
             try:
                 self._sock.sendall(package)
             except (BrokenPipeError, ConnectionResetError) as exc:  # before the reader saw the end
-                self._latch(f"connection closed by the robot (sending: {exc})")
+                self._latch(f"connection closed by the robot (sending: {exc}): {CHECK_LINK}")
                 raise RtdeFault(self._fault) from exc
             except OSError as exc:
-                self._latch(f"sending failed: {exc}")
+                self._latch(f"sending failed: {exc}; {CHECK_LINK}")
                 raise RtdeFault(self._fault) from exc
 
     def stop(self) -> None:

@@ -3,6 +3,7 @@ trips, every fault, the robot-side watchdog and reconnecting."""
 from __future__ import annotations
 
 import socket
+import threading
 import time
 
 import numpy as np
@@ -115,6 +116,9 @@ def test_bad_options_and_no_robot():
         open_arm("ur-rtde", host="127.0.0.1", register_offset=43)
     with pytest.raises(ValueError, match="frequency"):
         open_arm("ur-rtde", host="127.0.0.1", frequency=0)
+    # a timeout within two periods would call every package's normal gap a silence
+    with pytest.raises(ValueError, match=r"timeout 0.1 s must exceed 2 periods at frequency 10 Hz \(0.2 s\)"):
+        open_arm("ur-rtde", host="127.0.0.1", frequency=10)
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -285,7 +289,8 @@ def test_reconnect_after_a_fault():
 def test_robot_program_sets_the_offset():
     text = robot_program(30)
     assert "REGISTER_OFFSET = 30" in text and "REGISTER_OFFSET = 24" not in text
-    for call in ("read_input_integer_register(REGISTER_OFFSET + 1)", "servoj(", "speedl(", "HOLD_AFTER = 3"):
+    for call in ("read_input_integer_register(REGISTER_OFFSET + 1)", "servoj(", "speedl(", "HOLD_AFTER = 3",
+                 "write_output_integer_register(REGISTER_OFFSET, counter)"):
         assert call in text
 
 
@@ -293,7 +298,7 @@ def _data_package(robot, recipe_id=None, cut=0, pose=(0.4, 0, 0.3, 0, 0, 0)):
     """An output package of the client's recipe with the emulator's current values, its recipe id
     replaced and/or its last `cut` bytes left out (the header's size made to match)."""
     recipe = robot._outputs
-    payload = recipe.pack([0.0, pose, (0,) * 6, 7, 1, 2][:len(recipe.names)])[3:]
+    payload = recipe.pack([0.0, pose, (0,) * 6, 7, 1, 2, 0][:len(recipe.names)])[3:]
     if recipe_id is not None:
         payload = bytes([recipe_id]) + payload[1:]
     return rtde.encode(rtde.DATA_PACKAGE, payload[:len(payload) - cut])
@@ -320,5 +325,85 @@ def test_a_malformed_or_foreign_package_is_a_fault_naming_it_and_stop_still_hold
             arm.command_twist([0.01, 0, 0, 0, 0, 0])
         arm.stop()
         wait_for(lambda: robot.holding and robot.mode == 0)
+    finally:
+        arm.close()
+
+
+# --- what the user is told to do -----------------------------------------------------------------
+
+@pytest.mark.parametrize("kind, advice", [
+    ("protective-stop", "clear the stop on the teach pendant"),
+    ("emergency-stop", "release the emergency stop"),
+    ("program-stopped", "play the program running rtde_register_control.script"),
+    ("connection-closed", "check the cable"),
+    ("silence", "check the cable"),
+])
+def test_every_fault_says_what_to_do(kind, advice):
+    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan(kind, at=20)) as robot:
+        arm = connect(robot, timeout=0.3)
+        try:
+            with pytest.raises(RtdeFault, match=advice):
+                deadline = time.monotonic() + 2.0
+                while time.monotonic() < deadline:
+                    arm.state()
+                    arm.command_twist([0.01, 0, 0, 0, 0, 0])
+                    time.sleep(0.002)
+        finally:
+            arm.close()
+
+
+def test_a_program_not_playing_at_connect_says_to_play_it():
+    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan("program-stopped", at=0)) as robot:
+        with pytest.raises(RtdeFault, match="program not running.*play the program"):
+            connect(robot)
+
+
+def test_a_register_in_use_says_to_choose_another_offset():
+    with RtdeRobot(KinematicArm(), in_use={"input_int_register_24"}) as r:
+        with pytest.raises(DriverError, match="IN_USE .*choose a free register_offset"):
+            connect(r)
+    with RtdeRobot(KinematicArm(), not_found={"input_double_register_26"}) as r:
+        with pytest.raises(DriverError, match="NOT_FOUND: this controller does not offer it"):
+            connect(r)
+
+
+def test_a_port_of_another_service_is_named_as_not_rtde():
+    """The dashboard server (port 29999) greets with a line of text, not an RTDE answer."""
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)
+        port = server.getsockname()[1]
+
+        def greet():
+            conn, _ = server.accept()
+            with conn:
+                conn.sendall(b"Connected: Universal Robots Dashboard Server\n")
+                time.sleep(1.0)
+
+        thread = threading.Thread(target=greet, daemon=True)
+        thread.start()
+        with pytest.raises(DriverError, match="does not speak RTDE.*check the host and port .RTDE listens on 30004"):
+            open_arm("ur-rtde", host="127.0.0.1", port=port)
+        thread.join()
+
+
+@pytest.mark.parametrize("left_over", [0, 1])
+def test_a_program_of_another_register_offset_is_refused_before_the_arm_moves(left_over):
+    """The program reads (and echoes) registers the driver does not write: the arm would never
+    move, and the trial end only at a skill's timeout. An echo left by an earlier session that
+    matches the first hold's counter does not pass for the program's."""
+    with RtdeRobot(KinematicArm(), program_offset=30) as robot:
+        robot.output_int_registers[24] = left_over
+        with pytest.raises(RtdeFault, match=r"did not echo the command counter .*output_int_register_24 holds "
+                                            r".*not rtde_register_control.script at register_offset=24"):
+            connect(robot, connect_timeout=0.3)
+        assert robot.applied == 0
+
+
+def test_the_program_echoes_the_counter_it_read(robot):
+    arm = connect(robot)
+    try:
+        arm.command_pose([0.41, -0.1, 0.3, 0.1, -0.2, 0.3])
+        wait_for(lambda: robot.output_int_registers[24] == arm.stats["counter"])
     finally:
         arm.close()

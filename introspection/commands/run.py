@@ -32,8 +32,8 @@ from fsm.chart import DIAGRAM_SUFFIXES
 from introspection.commands.emulate_option import add_emulate_option
 from introspection.commands.output_paths import check_file, check_trial_folder
 from introspection.commands.sensor import parse_option
-from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, default_rate_hz,
-                                               open_emulated, world_truth)
+from introspection.commands.sim_trials import (EMULATED_ARMS, EMULATED_DRIVERS, EMULATED_RATE_HZ, check_arm_options,
+                                               default_rate_hz, open_emulated, world_truth)
 from introspection.commands.telemetry_options import add_telemetry_options, open_telemetry, with_telemetry
 from introspection.commands.whole_number import seed
 from introspection.datasets import trial_recorder
@@ -161,7 +161,7 @@ def simulated_seed(args) -> int | None:
 def _open(args, rate_hz: float, world_seed: int | None):
     """(sensor, arm, world or None, emulator or None) for the chosen driver."""
     options = dict(parse_option(t) for t in args.option)
-    arm_options = dict(parse_option(t) for t in args.arm_option)
+    arm_options = dict(parse_option(t, "--arm-option") for t in args.arm_option)
     scenario = Scenario(anomaly=None if args.anomaly == "none" else args.anomaly)
     if args.driver == "sim":
         if args.emulate or args.emulate_arm or args.arm:
@@ -179,7 +179,12 @@ def _open(args, rate_hz: float, world_seed: int | None):
     if not args.arm:
         raise ValueError(f"--driver {args.driver} needs an arm: --arm NAME ({', '.join(arm_names())}) "
                          "or --emulate")
-    return open_sensor(args.driver, **options), open_arm(args.arm, **arm_options), None, None
+    sensor = open_sensor(args.driver, **options)
+    try:
+        return sensor, open_arm(args.arm, **arm_options), None, None
+    except BaseException:   # an arm that cannot be reached: the sensor's bus or socket is let go
+        sensor.close()
+        raise
 
 
 def check_outputs(args) -> None:
@@ -218,6 +223,7 @@ def tick_line(result) -> str:
 def run(args) -> int:
     if args.driver not in sensor_names():
         raise ValueError(f"--driver {args.driver}: unknown sensor driver; known: {', '.join(sensor_names())}")
+    check_arm_options(args.arm, args.arm_option)
     sensor_options = dict(parse_option(t) for t in args.option)
     rate_hz = default_rate_hz(args.driver, sensor_options) if args.rate is None else args.rate
     if not rate_hz > 0 or not args.max_seconds > 0:
@@ -265,6 +271,7 @@ def run(args) -> int:
                                recorder=trial_recorder(args.record), max_duration_s=args.max_seconds,
                                read_timeout=0.5, ground_truth=truth,
                                meta={"source": "introspect run", "driver": args.driver, "arm": arm_name,
+                                     "arm_options": dict(parse_option(t, "--arm-option") for t in args.arm_option),
                                      "seed": world_seed, "library": str(args.library or "")})
         except TrialInterrupted as exc:   # ended aborted: its summary is written and printed all the same
             result, interrupted = exc.result, exc
