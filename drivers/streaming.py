@@ -32,6 +32,7 @@ def put_dropping_oldest(q: queue.Queue, item) -> int:
 
 CHECK_SENSOR = "check the sensor's cable and power, then bench-check it with `introspect sensor`"
 
+
 class _ReaderFailed:
     """Queue item that carries the exception that ended the reader thread."""
 
