@@ -69,17 +69,18 @@ class IntrospectionPlugin(Plugin):
     calibrated for, else 1). Recovery ticks are not fed (the model knows only
     skills). Records the columns `anomaly`, `loglik` (of the running skill), `threshold` and, if
     `skills` are given, `loglik_<skill>` for each. `history` keeps (t, skill, verdict) per tick
-    when `keep_history` is set. With `watch_retries=False` a skill run again after a recovery is
-    still scored and recorded but raises no event (a retry starts where no training trial did,
-    which models with pose features may score as anomalous whatever happens).
+    of the trial when `keep_history` is set. With `watch_retries=False` a skill run again after a
+    recovery is still scored and recorded but raises no event (a retry starts where no training
+    trial did, which models with pose features may score as anomalous whatever happens).
 
     Learned anomaly kinds (`learned_kinds`, where the introspector has kind models: its `kinds`
     attribute is not None): at the alarm the plugin calls the introspector's `mark_alarm()` and
     holds the event until a verdict carries the kind (a bounded wait: the introspector decides
     within its kinds' hold time, or when the skill ends; the skill runs meanwhile), then raises it
     with that kind, "unknown" included. `alarms` lists (alarm time, decision time, kind) of the
-    trial. With `learned_kinds=False` the event carries no kind (the task's own diagnosis names
-    it)."""
+    trial. One plugin may serve trial after trial: `history` and `alarms` hold the latest trial's
+    (cleared at the next trial's first skill start, so they can be read after `run_trial`). With
+    `learned_kinds=False` the event carries no kind (the task's own diagnosis names it)."""
 
     def __init__(self, introspector, consecutive: int | None = None, skills=(), keep_history: bool = False,
                  watch_retries: bool = True, learned_kinds: bool = True):
@@ -120,6 +121,8 @@ class IntrospectionPlugin(Plugin):
         return None if models is None else (*models, UNKNOWN_KIND)
 
     def on_skill_start(self, skill, obs):
+        if not self._started:   # a trial's first skill: what the plugin kept of the last trial goes
+            self.history, self.alarms, self.verdict = [], [], None
         # a frame of the previous skill may still be spreading its work over ticks: finish it
         flush = getattr(self.introspector, "flush", None)
         if flush is not None and self.verdict is not None:

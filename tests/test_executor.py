@@ -363,3 +363,15 @@ def test_crash_mid_trial_leaves_a_readable_recording(tmp_path):
     assert [s.name for s in trial.skills] == ["approach", "press"]
     assert 390 <= len(trial.t) <= 400  # at most the last 10 ms of rows is lost
     assert trial.skills[-1].end == len(trial.t)
+
+
+def test_one_introspection_plugin_over_two_trials_keeps_only_the_latest_trials_alarms_and_history():
+    intro = FakeIntrospector(skill="press", anomalous_calls=(20,))   # calls count over both trials
+    plugin = IntrospectionPlugin(intro, keep_history=True)
+    first = run_trial(*fake_rig(start_pose=START)[1:], floor_task(), plugins=[plugin])
+    assert first.anomalies == 1 and len(plugin.alarms) == 1
+    second = run_trial(*fake_rig(start_pose=START)[1:], floor_task(), plugins=[plugin])
+    assert second.outcome == "success" and second.anomalies == 0
+    assert plugin.alarms == []
+    skill_ticks = sum(end - start for name, start, end in second.skills if name != "recovering")
+    assert len(plugin.history) == skill_ticks and plugin.history[0][0] == 0.0
