@@ -102,9 +102,13 @@ def test_handshake_sets_up_the_recipes_and_streams(robot):
         arm.close()
 
 
-def test_unavailable_variables_are_named():
+def test_unavailable_variables_are_named_with_what_to_do():
     with RtdeRobot(KinematicArm(), in_use={"input_double_register_27"}) as r:
-        with pytest.raises(DriverError, match="input_double_register_27 is IN_USE"):
+        with pytest.raises(DriverError, match="input_double_register_27 is IN_USE .*choose a free register_offset"):
+            connect(r)
+    with RtdeRobot(KinematicArm(), not_found={"input_double_register_26"}) as r:
+        with pytest.raises(DriverError, match="input variable input_double_register_26 is NOT_FOUND: this "
+                                              "controller does not offer it"):
             connect(r)
     with RtdeRobot(KinematicArm(), not_found={"safety_status"}) as r:
         with pytest.raises(DriverError, match="output variable safety_status is NOT_FOUND"):
@@ -196,13 +200,14 @@ def test_the_robot_holds_when_the_counter_stalls(robot):
 # --- faults --------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("kind, message", [
-    ("protective-stop", r"safety status 3 \(protective stop\)"),
-    ("emergency-stop", r"safety status 7 \(robot emergency stop\)"),
-    ("program-stopped", r"program not running: runtime state 1 \(stopped\)"),
-    ("connection-closed", "connection closed by the robot"),
-    ("silence", r"no data package for 0\.\d+ s \(timeout 0.3 s\)"),
+    ("protective-stop", r"safety status 3 \(protective stop\): clear the stop on the teach pendant"),
+    ("emergency-stop", r"safety status 7 \(robot emergency stop\): release the emergency stop"),
+    ("program-stopped", r"program not running: runtime state 1 \(stopped\): play the program running "
+                        r"rtde_register_control\.script"),
+    ("connection-closed", "connection closed by the robot: check the cable"),
+    ("silence", r"no data package for 0\.\d+ s \(timeout 0.3 s\).*check the cable"),
 ])
-def test_every_fault_raises_from_the_next_call_naming_it(kind, message):
+def test_every_fault_raises_from_the_next_call_naming_it_and_what_to_do(kind, message):
     with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan(kind, at=20)) as robot:
         arm = connect(robot, timeout=0.3)  # generous: a busy machine may stall a thread
         try:
@@ -329,42 +334,10 @@ def test_a_malformed_or_foreign_package_is_a_fault_naming_it_and_stop_still_hold
         arm.close()
 
 
-# --- what the user is told to do -----------------------------------------------------------------
-
-@pytest.mark.parametrize("kind, advice", [
-    ("protective-stop", "clear the stop on the teach pendant"),
-    ("emergency-stop", "release the emergency stop"),
-    ("program-stopped", "play the program running rtde_register_control.script"),
-    ("connection-closed", "check the cable"),
-    ("silence", "check the cable"),
-])
-def test_every_fault_says_what_to_do(kind, advice):
-    with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan(kind, at=20)) as robot:
-        arm = connect(robot, timeout=0.3)
-        try:
-            with pytest.raises(RtdeFault, match=advice):
-                deadline = time.monotonic() + 2.0
-                while time.monotonic() < deadline:
-                    arm.state()
-                    arm.command_twist([0.01, 0, 0, 0, 0, 0])
-                    time.sleep(0.002)
-        finally:
-            arm.close()
-
-
 def test_a_program_not_playing_at_connect_says_to_play_it():
     with RtdeRobot(KinematicArm(), faults=RtdeFaultPlan("program-stopped", at=0)) as robot:
         with pytest.raises(RtdeFault, match="program not running.*play the program"):
             connect(robot)
-
-
-def test_a_register_in_use_says_to_choose_another_offset():
-    with RtdeRobot(KinematicArm(), in_use={"input_int_register_24"}) as r:
-        with pytest.raises(DriverError, match="IN_USE .*choose a free register_offset"):
-            connect(r)
-    with RtdeRobot(KinematicArm(), not_found={"input_double_register_26"}) as r:
-        with pytest.raises(DriverError, match="NOT_FOUND: this controller does not offer it"):
-            connect(r)
 
 
 def test_a_port_of_another_service_is_named_as_not_rtde():
