@@ -118,6 +118,36 @@ def test_sigterm_during_introspect_run_ends_the_trial_as_ctrl_c_does(tmp_path):
     assert read_trial(record).outcome == "aborted"
 
 
+PYTHON_LOOP_TERMINATED = """
+import os, signal, sys
+from fsm import Plugin, TrialInterrupted
+from introspection.cli import sigterm_as_interrupt
+from introspection.commands.sim_trials import run_sim_trial
+
+class Terminate(Plugin):
+    ticks = 0
+    def on_tick(self, obs):
+        self.ticks += 1
+        if self.ticks == 50:   # a service manager stops the process mid-trial
+            os.kill(os.getpid(), signal.SIGTERM)
+
+with sigterm_as_interrupt():
+    try:
+        run_sim_trial(None, 1, 200.0, out=sys.argv[1], plugins=[Terminate()])
+    except TrialInterrupted as exc:
+        print(exc.result.outcome, exc.result.ticks, exc.result.reason)
+"""
+
+
+def test_sigterm_in_a_python_loop_under_the_commands_handler_ends_the_trial_as_ctrl_c_does(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", PYTHON_LOOP_TERMINATED, str(tmp_path / "t")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    outcome, ticks, reason = proc.stdout.split(maxsplit=2)
+    assert outcome == "aborted" and int(ticks) > 0 and reason.strip() == "Terminated: SIGTERM"
+    assert read_trial(tmp_path / "t").outcome == "aborted"
+
+
 WORKERS_WAIT = """
 import os, sys, time
 from tqdm import tqdm
