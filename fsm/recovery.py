@@ -146,9 +146,10 @@ class RecoveryRegistry:
     def check_kinds(self, plugins) -> None:
         """Refuse a recovery registered for a kind that none of `plugins` can report (their
         `anomaly_kinds`): a misspelt kind would never be looked up, and its anomalies would get
-        another recovery. Skipped when a plugin does not say which kinds it reports."""
+        another recovery. Skipped when a plugin does not say which kinds it reports, and when none
+        reports any (kinds can then come only from a default recovery's own diagnosis)."""
         reported = [getattr(p, "anomaly_kinds", None) for p in plugins]
-        if any(kinds is None for kinds in reported):
+        if any(kinds is None for kinds in reported) or not any(reported):
             return
         known = {UNKNOWN_KIND, *(k for kinds in reported for k in kinds)}
         for (_, kind), fn in self._table.items():

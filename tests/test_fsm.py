@@ -171,6 +171,7 @@ def test_a_recovery_for_a_kind_nothing_reports_is_refused():
                                          r"unknown, wedged\)$"):
         kit.recoveries.check_kinds([kit.guard, plain])
     kit.recoveries.check_kinds([kit.guard, plain, Plugin()])   # a plugin that may report any kind
+    kit.recoveries.check_kinds([plain])   # no plugin names a kind: only the default's diagnosis can
 
 
 def test_introspection_plugin_resets_feeds_raw_rows_and_debounces():
