@@ -19,6 +19,7 @@ says little of the others).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import warnings
 from pathlib import Path
@@ -30,21 +31,12 @@ from scipy.stats import mannwhitneyu
 from introspection import SkillLibrary
 from introspection.datasets import load_trials
 from introspection.skills.calibration import Calibration
-from introspection.skills.library import trial_digest
 
 
-def session_statistics(library: SkillLibrary, folder: Path) -> dict[str, tuple[dict, bool]]:
+def session_statistics(library: SkillLibrary, trials, session: str) -> dict[str, tuple[dict, bool]]:
     """Per trial of the session (named SESSION/TRIAL): its statistic per skill and whether a skill
-    overran; trials that are not nominal, or that trained the library, are refused."""
-    trials = load_trials(folder)
-    seen = set(library.trained_on)
-    for t in trials:
-        problem = t.not_nominal or ("trained the library" if trial_digest(t) in seen else None) \
-            or "; ".join(library.path_differences(t))
-        if problem:
-            raise SystemExit(f"{folder}/{t.name}: {problem}: give nominal trials the library never saw, "
-                             "recorded through its signal path")
-    return {f"{folder.name}/{t.name}": segment_statistics(library, t) for t in trials}
+    overran."""
+    return {f"{session}/{t.name}": segment_statistics(library, t) for t in trials}
 
 
 def flagged(cal: Calibration, stats: dict[str, tuple[dict, bool]]) -> dict[str, bool]:
@@ -52,13 +44,15 @@ def flagged(cal: Calibration, stats: dict[str, tuple[dict, bool]]) -> dict[str, 
             for name, (per_skill, overran) in stats.items()}
 
 
-def recalibrated(library: SkillLibrary, stats: dict[str, tuple[dict, bool]], rate: float) -> Calibration:
-    scores: dict[str, dict[str, float]] = {}
-    for name, (per_skill, _) in stats.items():
-        for skill, v in per_skill.items():
-            scores.setdefault(skill, {})[name] = v
-    return Calibration.fit("conformal", scores, library.consecutive, rate, library.settings.k,
-                           source="held-out trials")
+def recalibrated(library: SkillLibrary, trials, rate: float) -> Calibration:
+    """The library's operating point recalibrated on `trials` (`SkillLibrary.calibrate_on`, which
+    refuses trials that trained it, are not nominal or came through another signal path)."""
+    copied = copy.deepcopy(library)
+    try:
+        copied.calibrate_on(trials, rate)
+    except ValueError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    return copied.calibration
 
 
 def largest(stats: dict[str, tuple[dict, bool]]) -> list[float]:
@@ -79,7 +73,9 @@ def main():
     warnings.simplefilter("ignore")
     library = SkillLibrary.load(args.library)
     rate = args.false_alarm_rate or library.calibration.false_alarm_rate or library.settings.false_alarm_rate
-    stats = {s.name: session_statistics(library, s) for s in args.sessions}
+    trials = {s.name: load_trials(s) for s in args.sessions}
+    calibrations = {name: recalibrated(library, ts, rate) for name, ts in trials.items()}
+    stats = {name: session_statistics(library, ts, name) for name, ts in trials.items()}
     everything = {name: v for per in stats.values() for name, v in per.items()}
     own = flagged(library.calibration, everything)
     lo, hi = interval(sum(own.values()), len(own))
@@ -89,7 +85,7 @@ def main():
           f"0.9 of libraries below {library.calibration.rate_at_confidence(0.9):.3g}")
     rows = []
     for session, mine in stats.items():
-        cal = recalibrated(library, mine, rate)
+        cal = calibrations[session]
         others = {n: v for s, per in stats.items() if s != session for n, v in per.items()}
         alarms = flagged(cal, others)
         k, n = sum(alarms.values()), len(alarms)
