@@ -27,6 +27,7 @@ import numpy as np
 
 from fsm import IntrospectionPlugin, SnapAssembly, run_trial
 from introspection.commands.sim_trials import CHOICES, open_emulated, trial_kinds
+from introspection.commands.whole_number import at_least, seed as seed_number
 from introspection.datasets import trial_recorder
 from sim_drivers.backends import open_sim
 from sim_drivers.scenario import Scenario
@@ -62,10 +63,10 @@ def open_world(driver: str, kind: str | None, seed: int, rate_hz: float):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=200)
+    ap.add_argument("--trials", type=at_least(1), default=200)
     ap.add_argument("--driver", choices=("sim", "jr3-can"), default="sim")
     ap.add_argument("--library", type=Path, help="a skill library at the driver's rate (200 Hz sim, 1 kHz jr3-can)")
-    ap.add_argument("--seed", type=int, help="every trial on this world seed (default: seed = trial number)")
+    ap.add_argument("--seed", type=seed_number, help="every trial on this world seed (default: seed = trial number)")
     ap.add_argument("--anomaly", default="none", choices=CHOICES,
                     help="nominal trials, one anomaly kind, or mixed: nominal and the kinds in turn")
     ap.add_argument("--mcap", action="store_true", help="record trial.mcap too (the telemetry worker)")
@@ -124,7 +125,7 @@ def main() -> None:
     if scratch is not None:
         scratch.cleanup()
     if not rows:
-        sys.exit(1)
+        sys.exit("no trial finished: nothing to compare")
     a = np.array(rows)
     n = max(1, len(a) // 10)
     first, last = a[:n].mean(0), a[-n:].mean(0)
