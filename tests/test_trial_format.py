@@ -169,6 +169,27 @@ def test_writer_rejects_bad_input(tmp_path):
         TrialWriter(tmp_path / "b", rate_hz=100)
 
 
+@pytest.mark.parametrize("t, wrench, pose, message", [
+    ("x", [0] * 6, [0] * 6, r"time must be a number of seconds, got 'x'"),
+    (None, [0] * 6, [0] * 6, r"time must be a number of seconds, got None"),
+    (0.1, "abcdef", [0] * 6, r"wrench needs 6 numbers, got 'abcdef'"),
+    (0.1, 5.0, [0] * 6, r"wrench needs 6 numbers, got 5.0"),
+    (0.1, [0] * 6, [0, 0, 0, 0, 0, "a"], r"pose needs 6 numbers, got \[0, 0, 0, 0, 0, 'a'\]"),
+    (0.1, [0] * 6, [0] * 7, r"pose needs 6 values, got 7"),
+])
+def test_a_row_of_no_numbers_is_refused_naming_its_part_and_keeps_the_rows_before(tmp_path, t, wrench, pose,
+                                                                                   message):
+    w = TrialWriter(tmp_path / "r", rate_hz=100)
+    w.start_skill("approach")
+    w.append(0.0, [1.0] * 6, [2.0] * 6)
+    with pytest.raises(ValueError, match=r"^TrialWriter: " + message + "$"):
+        w.append(t, wrench, pose)
+    w.append(0.01, [1.0] * 6, [2.0] * 6)
+    w.finish("success")
+    trial = read_trial(tmp_path / "r")
+    assert trial.wrench.tolist() == [[1.0] * 6] * 2
+
+
 def _edit_json(folder, **changes):
     p = folder / "trial.json"
     doc = json.loads(p.read_text())

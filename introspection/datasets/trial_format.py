@@ -65,6 +65,18 @@ def _floats(values) -> list:
     return [float(v) for v in values]
 
 
+def _six(name: str, values) -> list:
+    """The 6 values of a wrench or a pose as floats, or an error naming which and what it got."""
+    try:
+        if len(values) == 6:
+            return _floats(values)
+    except (TypeError, ValueError):
+        pass
+    else:
+        raise ValueError(f"TrialWriter: {name} needs 6 values, got {len(values)}")
+    raise ValueError(f"TrialWriter: {name} needs 6 numbers, got {values!r}")
+
+
 class TrialWriter:
     """Record a trial into ``path`` (a new or empty folder), one ``append`` per control tick.
 
@@ -115,15 +127,15 @@ class TrialWriter:
         """One row: time (s), wrench (6), pose (6), extra values (sequence in column order or dict)."""
         if self._closed:
             raise RuntimeError(f"TrialWriter: {self.path} is already finished")
-        t = float(t)
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise ValueError(f"TrialWriter: time must be a number of seconds, got {t!r}") from None
         if not t > self._last_t:
             raise ValueError(f"TrialWriter: time {t!r} is not after the previous row's {self._last_t!r}")
-        if len(wrench) != 6 or len(pose) != 6:
-            raise ValueError(f"TrialWriter: wrench and pose need 6 values each, got "
-                             f"{len(wrench)} and {len(pose)}")
         values = [t]
-        values += _floats(wrench)
-        values += _floats(pose)
+        values += _six("wrench", wrench)
+        values += _six("pose", pose)
         # 17 significant digits read back to the same double, at about half the cost of repr's
         # shortest-digits search (and a measured value rarely has a shorter exact form)
         row = self._row_format % tuple(values)
