@@ -37,6 +37,7 @@ MODE_HOLD, MODE_POSE, MODE_TWIST = 0, 1, 2
 PROGRAM = "rtde_register_control.script"
 OFFSET_MARK = "REGISTER_OFFSET = 24"
 LATE_PERIODS = 2.0  # a package arriving this many periods after the previous one counts as late
+MAX_TIMEOUT_S = 1.0  # longer, the loop would go on commanding an arm whose state it has not seen
 EMERGENCY_STOPS = (6, 7)
 # what the user does about each fault; the next run (start()) reconnects
 PLAY_PROGRAM = (f"play the program running {PROGRAM} on the teach pendant (`introspect arm --program` "
@@ -120,6 +121,9 @@ class UrRtdeArm(Arm):
         for name, value in (("timeout", timeout), ("connect_timeout", connect_timeout)):
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise ValueError(f"ur-rtde: {name} must be a positive number of seconds, got {value!r}")
+        if timeout > MAX_TIMEOUT_S:
+            raise ValueError(f"ur-rtde: timeout {timeout:g} s is more than {MAX_TIMEOUT_S:g} s: for that long "
+                             "the loop would command an arm whose state it has not seen; lower it")
         if timeout <= LATE_PERIODS / frequency:  # every package would come near the timeout
             raise ValueError(f"ur-rtde: timeout {timeout:g} s must exceed {LATE_PERIODS:g} periods at "
                              f"frequency {frequency:g} Hz ({LATE_PERIODS / frequency:g} s): raise timeout "
