@@ -37,7 +37,7 @@ MODE_HOLD, MODE_POSE, MODE_TWIST = 0, 1, 2
 PROGRAM = "rtde_register_control.script"
 OFFSET_MARK = "REGISTER_OFFSET = 24"
 LATE_PERIODS = 2.0  # a package arriving this many periods after the previous one counts as late
-MAX_TIMEOUT_S = 1.0  # longer, the loop would go on commanding an arm whose state it has not seen
+MAX_TIMEOUT_S = 2.0  # longer, the loop would go on commanding an arm whose state it has not seen
 EMERGENCY_STOPS = (6, 7)
 # what the user does about each fault; the next run (start()) reconnects
 PLAY_PROGRAM = (f"play the program running {PROGRAM} on the teach pendant (`introspect arm --program` "

@@ -123,8 +123,8 @@ def test_bad_options_and_no_robot():
     # a timeout within two periods would call every package's normal gap a silence
     with pytest.raises(ValueError, match=r"timeout 0.1 s must exceed 2 periods at frequency 10 Hz \(0.2 s\)"):
         open_arm("ur-rtde", host="127.0.0.1", frequency=10)
-    # a silence longer than a second is a fault, not something to command through
-    with pytest.raises(ValueError, match=r"^ur-rtde: timeout 5 s is more than 1 s: for that long the loop would "
+    # a silence of seconds is a fault, not something to command through
+    with pytest.raises(ValueError, match=r"^ur-rtde: timeout 5 s is more than 2 s: for that long the loop would "
                                          r"command an arm whose state it has not seen; lower it$"):
         open_arm("ur-rtde", host="127.0.0.1", timeout=5)
     with socket.socket() as s:  # a port nobody listens on
