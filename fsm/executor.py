@@ -232,6 +232,10 @@ class Executor:
         self.recoveries.check_task(task)
         self.recoveries.check_kinds(self.plugins)
         _check_plugin_rates(self.plugins, self.rate_hz)
+        for p in self.plugins:
+            check = getattr(p, "check_task", None)   # a plugin need not subclass fsm.Plugin
+            if check is not None:
+                check(task)
         self.scheduler = scheduler or Lockstep(self.rate_hz)
         self.max_duration_s = max_duration_s
         self.read_timeout = read_timeout

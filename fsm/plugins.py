@@ -60,6 +60,10 @@ class Plugin:
     def on_trial_end(self, result) -> None:
         """The trial ended; `result` is the TrialResult."""
 
+    def check_task(self, task) -> None:
+        """Raise a ValueError, naming why, for a task this plugin cannot serve; `run_trial` calls
+        it before the arm moves. The base serves any task."""
+
 
 class IntrospectionPlugin(Plugin):
     """Live introspection: feeds each skill tick's raw wrench and pose to an `Introspector`
@@ -119,6 +123,19 @@ class IntrospectionPlugin(Plugin):
             return ()
         models = getattr(self.introspector.kinds, "models", None)
         return None if models is None else (*models, UNKNOWN_KIND)
+
+    def check_task(self, task) -> None:
+        """Refuse a task with a skill the introspector has no model of (its `names`, the library's
+        skills): the trial would fail when that skill starts, after the arm has moved."""
+        modelled = getattr(self.introspector, "names", None)
+        if modelled is None:
+            return
+        missing = [s for s in task.skill_names if s not in modelled]
+        if missing:
+            raise ValueError(f"plugin {self.name}: the introspector's library has no model of "
+                             f"{', '.join(missing)} (its skills: {', '.join(modelled)}), which task "
+                             f"{task.name!r} runs (its skills: {', '.join(task.skill_names)}): train a "
+                             "library on nominal trials of this task, every skill kept")
 
     def on_skill_start(self, skill, obs):
         if not self._started:   # a trial's first skill: what the plugin kept of the last trial goes

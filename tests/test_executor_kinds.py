@@ -7,6 +7,7 @@ import pytest
 from fsm import GuardedMove, HoldForce, IntrospectionPlugin, Plugin, RecoveryRegistry, Task, run_trial
 from fake_world import fake_rig
 from introspection import Introspector, SkillLibrary, TrainingSettings, Verdict
+from introspection.commands.telemetry_plugin import TelemetryPlugin
 from introspection.datasets import load_trials, read_trial, trial_recorder
 
 START = (0, 0, 0.004, 0, 0, 0)
@@ -138,3 +139,27 @@ def test_a_recovery_for_a_kind_no_plugin_reports_is_refused_before_the_arm_moves
     # a plugin that does not say what it reports (Push) may name any kind: nothing is refused
     res = run_trial(sensor, arm, press_task(), plugins=[Push(world, 0, force=0.0), plugin], recoveries=registry)
     assert res.outcome == "success"
+
+
+def test_a_task_with_a_skill_the_library_has_no_model_of_is_refused_before_the_arm_moves(library):
+    world, sensor, arm = fake_rig(start_pose=START, noise=0.05, seed=11)
+    plugin = IntrospectionPlugin(Introspector(library))
+    task = Task("press_and_hold", [*press_task().skills, HoldForce("hold", force=4.0, timeout_s=5.0)])
+    with pytest.raises(ValueError, match=r"^plugin IntrospectionPlugin: the introspector's library has no model of "
+                                         r"hold \(its skills: approach, press\), which task 'press_and_hold' runs "
+                                         r"\(its skills: approach, press, hold\): train a library"):
+        run_trial(sensor, arm, task, plugins=[plugin])
+    assert world.t == 0.0
+
+
+def test_a_plugin_watched_by_the_telemetry_keeps_its_checks(library):
+    """The telemetry's wrapper passes the plugin's tick rate and task check on: without them a
+    watched introspector of another rate or task would be let run."""
+    world, sensor, arm = fake_rig(start_pose=START, noise=0.05, seed=12)
+    watched = TelemetryPlugin(telemetry=None).watch(IntrospectionPlugin(Introspector(library)))
+    with pytest.raises(ValueError, match=r"^plugin IntrospectionPlugin is made for ticks at 1000 Hz, the trial runs at 200 Hz"):
+        run_trial(sensor, arm, press_task(), plugins=[watched], rate_hz=200.0)
+    task = Task("hold_only", [HoldForce("hold", force=4.0, timeout_s=5.0)])
+    with pytest.raises(ValueError, match=r"^plugin IntrospectionPlugin: the introspector's library has no model of hold"):
+        run_trial(sensor, arm, task, plugins=[watched])
+    assert world.t == 0.0

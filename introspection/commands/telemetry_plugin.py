@@ -35,6 +35,15 @@ class WatchedPlugin(Plugin):
     def anomaly_kinds(self):
         return self.plugin.anomaly_kinds
 
+    @property
+    def rate_hz(self):
+        return getattr(self.plugin, "rate_hz", None)
+
+    def check_task(self, task) -> None:
+        check = getattr(self.plugin, "check_task", None)
+        if check is not None:
+            check(task)
+
     def __getattr__(self, attr):   # the wrapped plugin's own attributes (verdict, history, ...)
         if attr == "plugin":       # not set yet (a copy being built): no recursion
             raise AttributeError(attr)
