@@ -369,3 +369,33 @@ def test_the_table_gives_the_papers_rows_only_beside_the_papers_skills(tmp_path)
         table = (tmp_path / name / "table.md").read_text()
         assert ("paper: shdp-var2-wrench-pose" in table) == (name == "snap"), table
         assert ("mate" in table) == (name == "snap"), table
+
+
+def _renamed(trial, names: dict, name: str):
+    """`trial` with its skills renamed by `names`: a trial of another task."""
+    return dataclasses.replace(trial, name=name, skills=[dataclasses.replace(s, name=names.get(s.name, s.name))
+                                                         for s in trial.skills])
+
+
+def test_trials_of_skills_the_library_has_no_model_of_are_named(data, tmp_path, capsys):
+    lib = tmp_path / "lib"
+    assert main(["train", str(data / "nominal" / "n0"), str(data / "nominal" / "n1"), "--out", str(lib),
+                 "--config", "shdp-var1-wrench", *FAST]) == 0
+    write(_renamed(make_trial(5, length=150), {"align": "search"}, "peg"), tmp_path / "other" / "peg")
+    write(_renamed(make_trial(6, length=150), {s: f"step{i}" for i, s in enumerate(SKILLS)}, "apart"),
+          tmp_path / "other" / "apart")
+    capsys.readouterr()
+    assert main(["evaluate", "--library", str(lib), "--nominal", str(data / "nominal" / "n2"),
+                 "--anomalous", str(tmp_path / "other"), "--json", str(tmp_path / "e.json")]) == 0
+    out, err = capsys.readouterr()
+    assert ("note: 1 trial(s) hold skills that the library has no model of, step0, step1, step2, step3 "
+            "(skills modelled: approach, align, insert, mate): those segments are not scored and an anomaly "
+            "in them goes unseen (apart)") in err, err
+    assert ("note: 1 trial(s) hold skills that the library has no model of, search (skills modelled: approach, "
+            "align, insert, mate)") in err, err
+    assert ("not scored, 1 anomalous trial(s) (none of its skills (step0, step1, step2, step3) is among the "
+            "library's (approach, align, insert, mate): a trial of another task): apart") in out, out
+    assert main(["crossval", str(data / "nominal"), "--anomalous", str(tmp_path / "other" / "peg"), "--folds", "2",
+                 "--configs", "hmm-wrench", "--json", str(tmp_path / "cv.json"), *FAST]) == 0
+    assert ("note: 1 trial(s) hold skills that each fold library has no model of, search (skills modelled: "
+            "approach, align, insert, mate)") in capsys.readouterr().err

@@ -11,7 +11,8 @@ from pathlib import Path
 from introspection.checkpoint import Checkpoint
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import (curve_panels, curves_title, flagged_line, skills_line,
-                                                       unscored_lines, write_json, write_plots)
+                                                       unmodelled_skills_notes, unscored_lines, write_json,
+                                                       write_plots)
 from introspection.commands.output_paths import check_file, check_folder
 from introspection.commands.trial_options import (add_data_options, add_first_seconds_option,
                                                   add_training_options, check_first_seconds, length_mismatch,
@@ -20,6 +21,7 @@ from introspection.commands.whole_number import at_least
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
+from introspection.skills.training_skills import training_skills
 
 USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
 
@@ -63,9 +65,11 @@ def run(args) -> int:
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     if args.folds > len(nominal):
         raise ValueError(f"--folds {args.folds}: more outer folds than the {len(nominal)} nominal trials")
-    note = length_mismatch(nominal, anomalous, args.first_seconds)
-    if note:
-        print(note, file=sys.stderr)
+    modelled = training_skills(nominal, skills_from(args))
+    for note in [length_mismatch(nominal, anomalous, args.first_seconds),
+                 *unmodelled_skills_notes(modelled, anomalous, "each fold library")]:
+        if note:
+            print(note, file=sys.stderr)
     run_ = run_crossval(nominal, anomalous, args.folds, configs, settings, n_jobs=args.jobs,
                         progress=show_progress(args), skills=skills_from(args), scheduler=args.scheduler,
                         checkpoint=Checkpoint(args.checkpoint) if args.checkpoint else None,

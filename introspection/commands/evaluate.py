@@ -7,7 +7,8 @@ from pathlib import Path
 
 from introspection.commands.bag_options import add_topic_options, topics_from
 from introspection.commands.evaluation_output import (curve_panels, curves_title, flagged_line, skills_line,
-                                                       unscored_lines, write_json, write_plots)
+                                                       unmodelled_skills_notes, unscored_lines, write_json,
+                                                       write_plots)
 from introspection.commands.output_paths import check_file, check_folder
 from introspection.commands.trial_options import (add_first_seconds_option, add_min_skill_samples_option, first_seconds,
                                                   length_mismatch, load_all, warnings_on_stderr)
@@ -50,7 +51,7 @@ def run(args) -> int:
     nominal = first_seconds(nominal, args)
     anomalous = first_seconds(load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else [], args)
     for note in [length_mismatch(nominal, anomalous), *side_notes(nominal, anomalous),
-                 *path_notes(lib, nominal + anomalous)]:
+                 *path_notes(lib, nominal + anomalous), *unmodelled_skills_notes(lib.skills, nominal + anomalous)]:
         if note:
             print(note, file=sys.stderr)
     scored = score_trials(lib, nominal, anomalous)

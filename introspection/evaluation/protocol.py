@@ -38,7 +38,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from introspection.checkpoint import Checkpoint
-from introspection.datasets.trial import checked_trials, refuse_implausible
+from introspection.datasets.trial import RECOVERY_SEGMENT, checked_trials, refuse_implausible
 from introspection.evaluation.metrics import (ExpectedCurve, Identification, anomaly_score_curve, auc_interval,
                                               identify, pairs_standard_error, summary, tied_at_end)
 from introspection.parallel import SchedulerError, run_jobs
@@ -155,6 +155,10 @@ def _unscored_reason(library: SkillLibrary, trial, no_pose: bool) -> str:
     library's skills long enough, or samples missing (NaN, inf) where one is."""
     if no_pose:
         return f"no pose recorded, configuration {library.config.name} needs it"
+    own = [seg.name for seg in trial.skills if seg.name != RECOVERY_SEGMENT]
+    if own and not set(own) & set(library.skills):
+        return (f"none of its skills ({', '.join(dict.fromkeys(own))}) is among the library's "
+                f"({', '.join(library.skills)}): a trial of another task")
     need = library.q * (library.config.lag + 2)
     if any(seg.name in library.skills and len(seg) >= need for seg in trial.skills):
         return "samples missing (NaN or infinite) in every segment of the library's skills long enough to score"
