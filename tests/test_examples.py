@@ -22,3 +22,13 @@ def test_the_custom_recovery_replaces_the_kits_for_a_wedged_part(capsys, tmp_pat
     assert example.main(["--anomaly", "none", "--seed", "0"]) == 0
     out = capsys.readouterr().out
     assert "recovery:" not in out and "outcome: success (no reason), 0 recoveries" in out
+
+
+def test_a_task_of_your_own_is_recorded_trained_and_watched_with_its_own_kind_and_recovery(capsys):
+    example = _load("peg_in_hole")
+    assert example.main(["--trials", "8", "--sweeps", "20"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "library: skills approach, search, insert; kinds jammed"
+    assert out[1] == "nominal: success (no reason), skills approach search insert"
+    assert out[2] == "jammed: success (no reason), skills approach search insert recovering approach search insert"
+    assert out[3].endswith("anomaly in insert: kind jammed, recovery lift_and_reapproach") and len(out) == 4
