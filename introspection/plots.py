@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from atomic_io import atomic_write  # noqa: E402
+from introspection.skills.training_skills import task_order  # noqa: E402
 
 SKILL_COLOURS = {"approach": "tab:blue", "align": "tab:orange", "insert": "tab:green",
                  "mate": "tab:purple", "recovering": "tab:gray"}
@@ -227,18 +228,6 @@ def _row(name: str, res: Mapping, skills: Sequence[str]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-def _merged_order(orders: Sequence[Sequence[str]]) -> list[str]:
-    """Every skill of the rows in task order: one a row lacks (HIRO 2016's align) is placed after
-    the skill it follows in the row that has it, not appended after the last."""
-    merged: list[str] = []
-    for order in orders:
-        for i, name in enumerate(order):
-            if name not in merged:
-                before = next((order[j] for j in range(i - 1, -1, -1) if order[j] in merged), None)
-                merged.insert(0 if before is None else merged.index(before) + 1, name)
-    return merged
-
-
 def results_table(result: Mapping, skills: Sequence[str] | None = None,
                   reference: Mapping[str, Mapping] | None = None) -> str:
     """Markdown: one row per configuration (``result["configs"]``) or one row for an evaluate
@@ -248,7 +237,7 @@ def results_table(result: Mapping, skills: Sequence[str] | None = None,
     if reference:
         configs.update(reference)
     if skills is None:
-        skills = _merged_order([list(r.get("skills", {})) for r in configs.values()])
+        skills = task_order([list(r.get("skills", {})) for r in configs.values()])
     head = ["configuration"] + [f"{s} acc % (decision %)" for s in skills] + ["overall acc %", "AUC"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
     lines += [_row(name, res, skills) for name, res in configs.items()]

@@ -10,6 +10,8 @@ import pytest
 from introspection import Introspector, SkillLibrary, TrainingSettings
 from introspection.datasets import Segment
 from introspection.evaluation.metrics import capped_evidence, identify
+from introspection.skills.calibration import skill_groups
+from introspection.skills.training_skills import training_skills
 
 from skill_trials import SKILLS, make_trial
 
@@ -516,3 +518,13 @@ def test_more_inner_folds_than_trials_trains_leave_one_out_and_says_so(trials):
     with pytest.warns(UserWarning, match="3 inner folds asked for 2 training trials: leave-one-out"):
         lib = SkillLibrary.train(trials[:2], "shdp-var1-wrench", settings, progress=False)
     assert lib.calibration.n_trials == 2
+
+
+def test_the_skills_are_in_task_order_when_the_first_trial_lacks_one():
+    """The calibration's skill groups are runs of consecutive skills: a skill the first training
+    trial lacks (a one-sample align dropped) goes where it runs, not last."""
+    full = make_trial(1, length=60)
+    no_align = dataclasses.replace(make_trial(0, length=60),
+                                   skills=[s for s in full.skills if s.name != "align"])
+    assert training_skills([no_align, full]) == ["approach", "align", "insert", "mate"]
+    assert skill_groups(training_skills([no_align, full]), 39, 0.05) == [["approach", "align"], ["insert", "mate"]]

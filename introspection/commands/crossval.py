@@ -21,7 +21,7 @@ from introspection.commands.whole_number import at_least
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import run_crossval
 from introspection.skills import CONFIGS, get_config
-from introspection.skills.training_skills import training_skills
+from introspection.skills.training_skills import skill_names
 
 USER_ERRORS = (ImportError,)   # rosbags missing for a bag: the message names the extra
 
@@ -65,7 +65,7 @@ def run(args) -> int:
     anomalous = load_all(args.anomalous, args, "--anomalous", topics) if args.anomalous else []
     if args.folds > len(nominal):
         raise ValueError(f"--folds {args.folds}: more outer folds than the {len(nominal)} nominal trials")
-    modelled = training_skills(nominal, skills_from(args))
+    modelled = skills_from(args) or skill_names(nominal)
     for note in [length_mismatch(nominal, anomalous, args.first_seconds),
                  *unmodelled_skills_notes(modelled, anomalous, "each fold library")]:
         if note:

@@ -9,14 +9,40 @@ from introspection.datasets.trial import RECOVERY_SEGMENT
 CASE_CLASH = "skill names .* differ only by case"   # the start of the warning, as a filter pattern
 
 
+def task_order(orders) -> list[str]:
+    """Every name of the sequences `orders` in task order: one that an earlier sequence lacks (a
+    trial without HIRO 2016's align) goes before the name it precedes where it is present (after
+    the one it follows, if none), not after the last; names between the same neighbours keep the
+    order first seen (the calibration's skill groups are runs of consecutive skills)."""
+    merged: list[str] = []
+    for order in orders:
+        order = list(order)
+        for i, name in enumerate(order):
+            if name in merged:
+                continue
+            after = next((n for n in order[i + 1:] if n in merged), None)
+            before = next((n for n in reversed(order[:i]) if n in merged), None)
+            merged.insert(merged.index(after) if after is not None
+                          else len(merged) if before is None else merged.index(before) + 1, name)
+    return merged
+
+
 def _skill_owners(trials) -> dict[str, list[str]]:
-    """Skill name -> the trials labelling a segment with it, in the order first seen; a recorded
+    """Skill name -> the trials labelling a segment with it, the names in task order; a recorded
     recovery ("recovering") is the executor's state, not a skill to model."""
-    owners: dict[str, list[str]] = {}
-    for trial in trials:
-        for name in dict.fromkeys(s.name for s in trial.skills if s.name != RECOVERY_SEGMENT):
-            owners.setdefault(name, []).append(trial.name)
+    trials = list(trials)
+    sequences = [list(dict.fromkeys(s.name for s in trial.skills if s.name != RECOVERY_SEGMENT))
+                 for trial in trials]
+    owners: dict[str, list[str]] = {name: [] for name in task_order(sequences)}
+    for trial, names in zip(trials, sequences):
+        for name in names:
+            owners[name].append(trial.name)
     return owners
+
+
+def skill_names(trials) -> list[str]:
+    """The skills the trials label segments with, in task order (recorded recoveries aside)."""
+    return list(_skill_owners(trials))
 
 
 def training_skills(trials, skills=None) -> list[str]:
