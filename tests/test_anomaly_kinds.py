@@ -226,3 +226,15 @@ def test_recalibrating_a_library_with_kinds_warns_that_their_windows_moved(libra
     with pytest.warns(UserWarning, match="retrain them"):
         lib.calibrate_on([make_trial(3000 + s, length=LENGTH) for s in range(4)])
     assert lib.calibration.source == "held-out trials" and lib.kinds.models.keys() == library.kinds.models.keys()
+
+
+def test_labelled_trials_of_skills_the_library_has_no_model_of_are_warned_of(library):
+    """A labelled trial of another task (its align called search) teaches a kind nothing of the
+    skills the library lacks: said, naming them, before the kind is learned (here refused: one trial)."""
+    peg = anomalous(4, "buzz")
+    peg = dataclasses.replace(peg, skills=[dataclasses.replace(s, name="search" if s.name == "align" else s.name)
+                                           for s in peg.skills])
+    with pytest.warns(UserWarning, match=r"^labelled trial\(s\) buzz-4 hold skills the library has no model of, "
+                                         r"search \(skills modelled: approach, align, insert, mate\)"):
+        with pytest.raises(ValueError, match="at least|more trials"):
+            library.add_anomaly_kind("buzz", [peg])

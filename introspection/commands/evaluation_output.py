@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 from atomic_io import write_text
-from introspection.datasets.trial import RECOVERY_SEGMENT
+from introspection.skills.training_skills import unmodelled_skills
 
 
 def write_json(path: Path, obj) -> None:
@@ -43,17 +43,10 @@ def unmodelled_skills_notes(modelled, trials, whose: str = "the library") -> lis
     """A note per set of skills that trials hold and `modelled` lacks (recorded recoveries aside):
     those segments are scored by nothing, so an anomaly in them goes unseen, and a trial of another
     task that shares some skill names with the library's would pass for a test of it."""
-    modelled = list(modelled)
-    by_missing: dict[tuple, list[str]] = {}
-    for t in trials:
-        missing = tuple(dict.fromkeys(s.name for s in t.skills
-                                      if s.name not in modelled and s.name != RECOVERY_SEGMENT))
-        if missing:
-            by_missing.setdefault(missing, []).append(t.name)
     return [f"note: {len(names)} trial(s) hold skills that {whose} has no model of, {', '.join(missing)} "
             f"(skills modelled: {', '.join(modelled)}): those segments are not scored and an anomaly in them "
             f"goes unseen ({', '.join(names[:4])}{', ...' if len(names) > 4 else ''})"
-            for missing, names in by_missing.items()]
+            for missing, names in unmodelled_skills(modelled, trials).items()]
 
 
 def curve_panels(scored, expected: dict) -> dict:

@@ -27,7 +27,7 @@ from introspection.skills.signals import decimation, missing_samples, pose_missi
 from introspection.skills.training import (calibration_scores, expected_from, feature_noise, fold_plan,
                                            run_fold)
 from introspection.skills.training_data_checks import warn_of_constant_channels, warn_of_scale_setting_samples
-from introspection.skills.training_skills import training_skills
+from introspection.skills.training_skills import training_skills, unmodelled_skills
 
 FORMAT = "introspection-skill-library/1"
 
@@ -276,7 +276,12 @@ class SkillLibrary:
         elif (lead_s is not None and lead_s != kinds.lead_s) or (hold_s is not None and hold_s != kinds.hold_s):
             raise ValueError("the library's kinds already read a window of lead "
                              f"{kinds.lead_s:g} s and hold {kinds.hold_s:g} s; retrain all kinds for another")
-        kinds.train_kind(self, name, checked_trials(trials), n_jobs)
+        trials = checked_trials(trials)
+        for missing, names in unmodelled_skills(self.skills, trials).items():
+            warnings.warn(f"labelled trial(s) {', '.join(names)} hold skills the library has no model of, "
+                          f"{', '.join(missing)} (skills modelled: {', '.join(self.skills)}): an anomaly there "
+                          "raises no alarm to learn the kind from (trials of another task?)")
+        kinds.train_kind(self, name, trials, n_jobs)
         self.kinds = kinds   # only once learned: a kind that cannot be learned leaves no empty set of kinds
 
     def _plan(self, raw: dict[str, list[np.ndarray]], owners: dict[str, list[int]],

@@ -67,6 +67,19 @@ def training_skills(trials, skills=None) -> list[str]:
     return skills
 
 
+def unmodelled_skills(modelled, trials) -> dict[tuple[str, ...], list[str]]:
+    """The skills the trials hold that `modelled` lacks (recorded recoveries aside), each set of
+    them with the trials that hold it: a trial of another task, or of a skill left out."""
+    modelled = set(modelled)
+    found: dict[tuple[str, ...], list[str]] = {}
+    for trial in trials:
+        missing = tuple(dict.fromkeys(s.name for s in trial.skills
+                                      if s.name not in modelled and s.name != RECOVERY_SEGMENT))
+        if missing:
+            found.setdefault(missing, []).append(trial.name)
+    return found
+
+
 def _with_hint(name: str, known) -> str:
     close = difflib.get_close_matches(name, known, n=1)
     return f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name)
