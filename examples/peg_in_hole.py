@@ -111,6 +111,7 @@ def run(seed: int, jammed: bool, plugins=(), folder: Path | None = None):
     try:
         return run_trial(sensor, arm, task, plugins=[start, *plugins], recoveries=recoveries(start),
                          controller=controller(), rate_hz=RATE_HZ, max_duration_s=40.0, ground_truth=label,
+                         meta={"driver": "sim", "arm": "sim"},   # the library's recording conditions
                          recorder=trial_recorder(folder) if folder is not None else None)
     finally:
         sensor.close()
