@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 from atomic_io import write_text
+from introspection.skills.training_skills import unmodelled_skills
 
 
 def write_json(path: Path, obj) -> None:
@@ -36,6 +37,16 @@ def unscored_lines(unscored: dict[str, str], anomalous: set[str]) -> list[str]:
         groups.setdefault(("anomalous" if name in anomalous else "nominal", why), []).append(name)
     return [f"not scored, {len(names)} {side} trial(s) ({why}): {', '.join(names)}"
             for (side, why), names in sorted(groups.items())]
+
+
+def unmodelled_skills_notes(modelled, trials, whose: str = "the library") -> list[str]:
+    """A note per set of skills that trials hold and `modelled` lacks (recorded recoveries aside):
+    those segments are scored by nothing, so an anomaly in them goes unseen, and a trial of another
+    task that shares some skill names with the library's would pass for a test of it."""
+    return [f"note: {len(names)} trial(s) hold skills that {whose} has no model of, {', '.join(missing)} "
+            f"(skills modelled: {', '.join(modelled)}): those segments are not scored and an anomaly in them "
+            f"goes unseen ({', '.join(names[:4])}{', ...' if len(names) > 4 else ''})"
+            for missing, names in unmodelled_skills(modelled, trials).items()]
 
 
 def curve_panels(scored, expected: dict) -> dict:
