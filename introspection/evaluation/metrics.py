@@ -247,19 +247,29 @@ def window_increments(curve: np.ndarray, window: int) -> np.ndarray:
 def window_stats(curves, window: int, length: int, floor: np.ndarray, robust: bool = False):
     """Per frame, the mean and spread (sd, or median and scaled MAD) of the held-out curves'
     W-frame increments, over the curves long enough to have that frame (the last frame with two
-    held when fewer remain), the spread floored at `floor` (length,)."""
+    held when fewer remain), the spread floored at `floor` (length,). Frames are taken in runs
+    held by the same curves (one run per distinct curve length), each run's statistics in one
+    array operation: the cost is that of the increments, not a Python step per frame."""
     incs = [window_increments(c, window) for c in curves]
-    wmu, wsigma = np.empty(length), np.empty(length)
-    for t in range(length):
-        vals = np.array([x[t] for x in incs if len(x) > t])
-        if len(vals) < 2:
-            wmu[t], wsigma[t] = (wmu[t - 1], wsigma[t - 1]) if t else (vals.mean() if len(vals) else 0.0, 0.0)
-            continue
+    wmu, wsigma = np.zeros(length), np.zeros(length)
+    ends = sorted({min(len(x), length) for x in incs} | {0})
+    held_to = 0                                # frames [0, held_to) hold two curves or more
+    for start, end in zip(ends[:-1], ends[1:]):
+        # (frames, curves) in the curves' own order, contiguous per frame: each frame's reduction
+        # adds its values in the order a per-frame array would
+        vals = np.stack([x[start:end] for x in incs if len(x) >= end], axis=1)
+        if vals.shape[1] < 2:
+            break
         if robust:
-            wmu[t] = np.median(vals)
-            wsigma[t] = 1.4826 * np.median(np.abs(vals - wmu[t]))
+            wmu[start:end] = np.median(vals, axis=1)
+            wsigma[start:end] = 1.4826 * np.median(np.abs(vals - wmu[start:end, None]), axis=1)
         else:
-            wmu[t], wsigma[t] = vals.mean(), vals.std(ddof=1)
+            wmu[start:end], wsigma[start:end] = vals.mean(axis=1), vals.std(axis=1, ddof=1)
+        held_to = end
+    if held_to:
+        wmu[held_to:], wsigma[held_to:] = wmu[held_to - 1], wsigma[held_to - 1]
+    elif held := [x for x in incs if len(x)]:  # one curve: its first increment, no spread
+        wmu[:] = held[0][0]
     return wmu, np.maximum(wsigma, floor)
 
 

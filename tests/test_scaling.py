@@ -1,0 +1,49 @@
+"""Costs that must stay proportional to the data, checked on small inputs: long recordings (tens of
+minutes at 1 kHz) and folders of hundreds of trials reach these functions with far larger ones."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from introspection.evaluation.metrics import window_increments, window_stats
+
+
+def _per_frame_window_stats(curves, window, length, floor, robust):
+    """window_stats's definition, frame by frame."""
+    incs = [window_increments(c, window) for c in curves]
+    wmu, wsigma = np.empty(length), np.empty(length)
+    for t in range(length):
+        vals = np.array([x[t] for x in incs if len(x) > t])
+        if len(vals) < 2:
+            wmu[t], wsigma[t] = (wmu[t - 1], wsigma[t - 1]) if t else (vals.mean() if len(vals) else 0.0, 0.0)
+        elif robust:
+            wmu[t] = np.median(vals)
+            wsigma[t] = 1.4826 * np.median(np.abs(vals - wmu[t]))
+        else:
+            wmu[t], wsigma[t] = vals.mean(), vals.std(ddof=1)
+    return wmu, np.maximum(wsigma, floor)
+
+
+def test_window_stats_equals_its_per_frame_definition():
+    rng = np.random.default_rng(0)
+    cases = [[40, 7, 40, 25, 3], [12] * 20, [30, 0, 9], [18], [0, 5], [], [50, 49, 1, 2, 50, 33, 8, 8, 8, 41]]
+    for lengths in cases:
+        curves = [np.cumsum(rng.normal(size=n)) for n in lengths]
+        for length in (0, 1, 30, 60):
+            floor = rng.random(length) * 0.2
+            for robust in (False, True):
+                got = window_stats(curves, 4, length, floor, robust)
+                want = _per_frame_window_stats(curves, 4, length, floor, robust)
+                np.testing.assert_array_equal(got[0], want[0])
+                np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_window_stats_takes_no_python_step_per_frame():
+    # four held-out curves of a 17 min skill at 200 Hz: a Python step per frame took some 3 s,
+    # the array form 0.03 s
+    rng = np.random.default_rng(1)
+    curves = [np.cumsum(rng.normal(size=200_000 - 1_000 * i)) for i in range(4)]
+    start = time.process_time()
+    window_stats(curves, 20, 200_000, np.ones(200_000))
+    assert time.process_time() - start < 0.5
