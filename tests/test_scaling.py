@@ -3,9 +3,13 @@ minutes at 1 kHz) and folders of hundreds of trials reach these functions with f
 from __future__ import annotations
 
 import time
+import tracemalloc
 
 import numpy as np
+import pytest
 
+from introspection.datasets import Segment, Trial, TrialError, read_trial, write_trial
+from introspection.datasets import trial_format
 from introspection.evaluation.metrics import window_increments, window_stats
 
 
@@ -47,3 +51,42 @@ def test_window_stats_takes_no_python_step_per_frame():
     start = time.process_time()
     window_stats(curves, 20, 200_000, np.ones(200_000))
     assert time.process_time() - start < 0.5
+
+
+def _written_trial(folder, n: int):
+    rng = np.random.default_rng(2)
+    trial = Trial("long", 1000.0, np.arange(n) / 1000.0, rng.normal(size=(n, 6)), rng.normal(size=(n, 6)),
+                  [Segment("mate", 0, n)])
+    return write_trial(trial, folder / "long"), trial
+
+
+def test_reading_a_trial_holds_its_numbers_not_its_text(tmp_path):
+    # the text of a signals file is twice its numbers' size: read whole and split into lines, a
+    # 30 min trial at 1 kHz (187 MB of numbers) peaked at 1.17 GB
+    folder, trial = _written_trial(tmp_path, 40_000)
+    numbers = 13 * 8 * len(trial)
+    tracemalloc.start()
+    try:
+        back = read_trial(folder)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    np.testing.assert_array_equal(back.wrench, trial.wrench)
+    assert peak < 3 * numbers, f"reading held {peak / numbers:.1f} times the trial's numbers"
+
+
+def test_signals_read_in_blocks_are_read_as_one(tmp_path, monkeypatch):
+    folder, trial = _written_trial(tmp_path, 500)
+    csv = folder / trial_format.SIGNALS_CSV
+    with open(csv, "a", encoding="utf-8") as f:
+        f.write("0.5,1,2")                                   # a truncated last line
+    monkeypatch.setattr(trial_format, "SIGNALS_BLOCK_CHARS", 997)   # blocks end mid-line
+    with pytest.warns(UserWarning, match="truncated last line 502 "):
+        back = read_trial(folder)
+    np.testing.assert_array_equal(back.t, trial.t)
+    np.testing.assert_array_equal(back.pose, trial.pose)
+    lines = csv.read_text(encoding="utf-8").split("\n")
+    lines[400] = lines[400].replace(",", ";", 1)
+    csv.write_text("\n".join(lines[:-1]) + "\n", encoding="utf-8")
+    with pytest.raises(TrialError, match="line 401 has 12 fields"):
+        read_trial(folder)

@@ -34,6 +34,7 @@ TRIAL_JSON = "trial.json"
 SIGNALS_CSV = "signals.csv"
 BASE_COLUMNS = ("t", "fx", "fy", "fz", "mx", "my", "mz", "x", "y", "z", "roll", "pitch", "yaw")
 FLUSH_PERIOD_S = 0.01  # small writes: a flush costs a tick a few us, not tens, and a crash loses 10 ms
+SIGNALS_BLOCK_CHARS = 1 << 20   # the text read and parsed at once (some 5,000 rows)
 
 
 def _write_json(path: Path, obj: dict, final: bool = True) -> None:
@@ -260,44 +261,55 @@ def _field(doc: dict, key: str, where, types, required=True):
 
 
 def _read_signals(path: Path) -> tuple[list[str], np.ndarray]:
+    """The header and the rows of a signals file, read block by block: the text of a long
+    recording (half an hour at 1 kHz is some 400 MB) is never held whole, only its numbers."""
     try:
-        text = path.read_text(encoding="utf-8")
+        f = open(path, encoding="utf-8")
     except FileNotFoundError:
         raise TrialError(f"{path}: file missing") from None
-    lines = text.split("\n")
-    if not lines or not lines[0].strip():
-        raise TrialError(f"{path}: empty file, expected a header row")
-    header = [c.strip() for c in lines[0].split(",")]
-    if tuple(header[:len(BASE_COLUMNS)]) != BASE_COLUMNS:
-        raise TrialError(f"{path}: header {header} must start with the columns {list(BASE_COLUMNS)}")
-    if len(set(header)) != len(header):
-        raise TrialError(f"{path}: duplicate column names in header {header}")
-    body = lines[1:]
-    if body and body[-1] == "":
-        body.pop()                       # the file ends with a newline: last line complete
-    elif body:
-        warnings.warn(f"{path}: dropping the truncated last line {len(body) + 1} ({body[-1][:40]!r})",
-                      stacklevel=3)
-        body.pop()
-    ncol = len(header)
-    if not body:
-        return header, np.empty((0, ncol))
+    with f:
+        first = f.readline()
+        if not first.strip():
+            raise TrialError(f"{path}: empty file, expected a header row")
+        header = [c.strip() for c in first.rstrip("\n").split(",")]
+        if tuple(header[:len(BASE_COLUMNS)]) != BASE_COLUMNS:
+            raise TrialError(f"{path}: header {header} must start with the columns {list(BASE_COLUMNS)}")
+        if len(set(header)) != len(header):
+            raise TrialError(f"{path}: duplicate column names in header {header}")
+        if not first.endswith("\n"):
+            return header, np.empty((0, len(header)))
+        blocks, rest, line_no = [], "", 2          # line_no: the file's line number of a block's first line
+        while chunk := f.read(SIGNALS_BLOCK_CHARS):
+            lines = (rest + chunk).split("\n")
+            rest = lines.pop()                       # the text after the block's last newline
+            if any(lines):
+                blocks.append(_parse_rows(path, lines, line_no, len(header)))
+            line_no += len(lines)
+    if rest:
+        warnings.warn(f"{path}: dropping the truncated last line {line_no} ({rest[:40]!r})", stacklevel=3)
+    if not blocks:
+        return header, np.empty((0, len(header)))
+    return header, blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+
+
+def _parse_rows(path: Path, lines: list[str], line_no: int, ncol: int) -> np.ndarray:
+    """The rows of `lines`, the first of them line `line_no` of the file; a bad line is named."""
     try:
-        data = np.loadtxt(body, delimiter=",", ndmin=2, dtype=float)
+        data = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=float)
     except ValueError:
         data = None
     if data is None or data.shape[1] != ncol:
-        for i, line in enumerate(body):     # find the first bad line for the message
+        for i, line in enumerate(lines):     # find the first bad line for the message
             parts = line.split(",")
             if len(parts) != ncol:
-                raise TrialError(f"{path}: line {i + 2} has {len(parts)} fields, expected {ncol}")
+                raise TrialError(f"{path}: line {line_no + i} has {len(parts)} fields, expected {ncol}")
             try:
                 [float(p) for p in parts]
             except ValueError:
-                raise TrialError(f"{path}: line {i + 2} holds a value that is not a number: "
+                raise TrialError(f"{path}: line {line_no + i} holds a value that is not a number: "
                                  f"{line[:80]!r}") from None
         raise TrialError(f"{path}: cannot parse the rows")
-    return header, data
+    return data
 
 
 def read_trial(path) -> Trial:
