@@ -31,18 +31,23 @@ from introspection import Introspector, SkillLibrary
 from introspection.datasets import Segment, TrialWriter, load_trials, write_trial
 
 RATE = 1000
-# run a command of the package and report its own peak resident memory (KB on Linux, bytes on macOS)
-STAGE = ("import resource, sys\n"
+# the process's own peak resident memory in KB: Linux's VmHWM (ru_maxrss would count the
+# benchmark's own memory, which the child inherits up to its exec), ru_maxrss elsewhere
+PEAK = ("def peak_kb():\n"
+        "    try:\n"
+        "        return int(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1])\n"
+        "    except (OSError, StopIteration):\n"
+        "        import resource\n"
+        "        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // (1024 if sys.platform == 'darwin' else 1)\n")
+STAGE = ("import sys\n" + PEAK +
          "from introspection.cli import main\n"
          "rc = main(sys.argv[1:])\n"
-         "kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // (1024 if sys.platform == 'darwin' else 1)\n"
-         "print('peak-kb', kb, file=sys.stderr)\n"
+         "print('peak-kb', peak_kb(), file=sys.stderr)\n"
          "sys.exit(rc)\n")
-LOAD = ("import resource, sys\n"
+LOAD = ("import sys\n" + PEAK +
         "from introspection.datasets import load_trials\n"
         "load_trials(sys.argv[1])\n"
-        "kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // (1024 if sys.platform == 'darwin' else 1)\n"
-        "print('peak-kb', kb, file=sys.stderr)\n")
+        "print('peak-kb', peak_kb(), file=sys.stderr)\n")
 
 
 def stage(label: str, code: str, args: list[str], minutes: float, grown: dict) -> None:
