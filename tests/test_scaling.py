@@ -8,9 +8,12 @@ import tracemalloc
 import numpy as np
 import pytest
 
+from skill_trials import make_trial
+
 from introspection.datasets import Segment, Trial, TrialError, read_trial, write_trial
 from introspection.datasets import trial_format
 from introspection.evaluation.metrics import window_increments, window_stats
+from introspection.skills.training_data_checks import warn_of_scale_setting_samples
 
 
 def _per_frame_window_stats(curves, window, length, floor, robust):
@@ -90,3 +93,18 @@ def test_signals_read_in_blocks_are_read_as_one(tmp_path, monkeypatch):
     csv.write_text("\n".join(lines[:-1]) + "\n", encoding="utf-8")
     with pytest.raises(TrialError, match="line 401 has 12 fields"):
         read_trial(folder)
+
+
+def test_the_scale_check_of_training_takes_a_channel_at_a_time():
+    # it held every training sample of every channel at once, with their trial and row: 2.4 times
+    # the trials' numbers beside the trials themselves (0.6 GB on four 10 min trials at 1 kHz);
+    # a channel at a time 0.6 times
+    trials = [make_trial(seed, length=5_000) for seed in (1, 2)]
+    numbers = sum(13 * 8 * len(t) for t in trials)
+    tracemalloc.start()
+    try:
+        warn_of_scale_setting_samples(trials, {"approach", "align", "insert", "mate"}, with_pose=True)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < numbers, f"the check held {peak / numbers:.2f} times the trials' numbers"

@@ -29,24 +29,22 @@ def warn_of_constant_channels(wrench: np.ndarray) -> None:
 def warn_of_scale_setting_samples(trials, skills, with_pose: bool) -> None:
     """Warn of each channel whose scale over the training skills' samples a few samples set (a
     corrupted sample, a glitch of the logger), naming the largest of them: the standardisation
-    would squeeze every other frame of that channel, and the models would learn little of it."""
+    would squeeze every other frame of that channel, and the models would learn little of it.
+    One channel at a time: the training trials' samples are gigabytes for long recordings."""
     columns = WRENCH_NAMES + (POSE_NAMES if with_pose else ())
-    values, owners, rows = [], [], []
+    owners, rows = [], []                   # the trials holding training skills, and their rows
     for index, trial in enumerate(trials):
         mine = [np.arange(s.start, s.end) for s in trial.skills if s.name in skills]
-        if not mine:
-            continue
-        at = np.concatenate(mine)
-        signal = np.hstack([trial.wrench, trial.pose]) if with_pose else trial.wrench
-        values.append(np.asarray(signal, float)[at])
-        owners.append(np.full(len(at), index))
-        rows.append(at)
-    if not values:
+        if mine:
+            owners.append(index)
+            rows.append(np.concatenate(mine))
+    if not owners:
         return
-    values, owners, rows = np.vstack(values), np.concatenate(owners), np.concatenate(rows)
+    starts = np.cumsum([0] + [len(r) for r in rows])
     for c, name in enumerate(columns):
-        finite = np.flatnonzero(np.isfinite(values[:, c]))
-        x = values[finite, c]
+        values = np.concatenate([_channel(trials[i], c)[r] for i, r in zip(owners, rows)])
+        finite = np.flatnonzero(np.isfinite(values))
+        x = values[finite]
         k = int(np.ceil(SCALE_SHARE * len(x)))
         if len(x) - k < 2:
             continue
@@ -56,10 +54,16 @@ def warn_of_scale_setting_samples(trials, skills, with_pose: bool) -> None:
         if not spread > SCALE_FACTOR * rest:
             continue
         far = finite[order[-1]]
-        trial, row = trials[owners[far]], int(rows[far])
+        at = int(np.searchsorted(starts, far, side="right")) - 1
+        trial, row = trials[owners[at]], int(rows[at][far - starts[at]])
         skill = next(s.name for s in trial.skills if s.name in skills and s.start <= row < s.end)
         warnings.warn(f"channel {name}: its {k} training samples farthest from its median widen its standard "
-                      f"deviation from {rest:.3g} to {spread:.3g}; the farthest, {name} = {values[far, c]:g} at "
+                      f"deviation from {rest:.3g} to {spread:.3g}; the farthest, {name} = {values[far]:g} at "
                       f"sample {row} of trial {trial.name!r} (skill {skill!r}): a corrupted sample? Correct it "
                       "or mark it missing with NaN: the standardisation would squeeze the rest of the channel "
                       f"{spread / rest:.3g}-fold")
+
+
+def _channel(trial, c: int) -> np.ndarray:
+    """Channel c of the wrench and pose side by side, as floats."""
+    return np.asarray(trial.wrench[:, c] if c < 6 else trial.pose[:, c - 6], float)
