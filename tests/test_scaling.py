@@ -10,6 +10,7 @@ import pytest
 
 from skill_trials import make_trial
 
+from introspection.cli import main
 from introspection.datasets import Segment, Trial, TrialError, read_trial, write_trial
 from introspection.datasets import trial_format
 from introspection.evaluation.metrics import window_increments, window_stats
@@ -93,6 +94,26 @@ def test_signals_read_in_blocks_are_read_as_one(tmp_path, monkeypatch):
     csv.write_text("\n".join(lines[:-1]) + "\n", encoding="utf-8")
     with pytest.raises(TrialError, match="line 401 has 12 fields"):
         read_trial(folder)
+
+
+@pytest.fixture
+def two_trials(tmp_path):
+    for seed in (1, 2):
+        write_trial(make_trial(seed, length=60), tmp_path / "data" / f"t{seed}")
+    return tmp_path / "data"
+
+
+def test_evaluate_says_how_far_its_scoring_is(two_trials, tmp_path, capsys, monkeypatch):
+    # hours of recordings take evaluate minutes to score: in a log, a line every few minutes
+    lib = tmp_path / "lib"
+    assert main(["train", str(two_trials), "--out", str(lib), "--config", "hmm-wrench", "--quiet"]) == 0
+    capsys.readouterr()
+    monkeypatch.setattr("introspection.progress.LOG_EVERY_S", 0.0)
+    argv = ["evaluate", "--library", str(lib), "--nominal", str(two_trials), "--json", str(tmp_path / "e.json")]
+    assert main(argv) == 0
+    assert "scoring trials: 1 of 2 jobs done (50% of the work)" in capsys.readouterr().err
+    assert main(argv + ["--quiet"]) == 0
+    assert "scoring trials" not in capsys.readouterr().err
 
 
 def test_the_scale_check_of_training_takes_a_channel_at_a_time():

@@ -10,10 +10,11 @@ from introspection.commands.evaluation_output import (curve_panels, curves_title
                                                        unscored_lines, write_json, write_plots)
 from introspection.commands.output_paths import check_file, check_folder
 from introspection.commands.trial_options import (add_first_seconds_option, add_min_skill_samples_option, first_seconds,
-                                                  length_mismatch, load_all, warnings_on_stderr)
+                                                  length_mismatch, load_all, show_progress, warnings_on_stderr)
 from introspection.evaluation.metrics import auc_text
 from introspection.evaluation.protocol import result_json, score_trials
 from introspection.datasets.trial import not_nominal
+from introspection.progress import JobProgress
 from introspection.skills import SkillLibrary
 from introspection.skills.library import trial_digest
 
@@ -31,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_min_skill_samples_option(parser)
     parser.add_argument("--skip-bad", action="store_true", help="leave out unreadable trials with a warning")
     add_first_seconds_option(parser)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_topic_options(parser)
 
 
@@ -53,7 +55,7 @@ def run(args) -> int:
                  *path_notes(lib, nominal + anomalous)]:
         if note:
             print(note, file=sys.stderr)
-    scored = score_trials(lib, nominal, anomalous)
+    scored = scored_with_progress(lib, nominal, anomalous, show_progress(args))
     if not scored.identifications:
         raise ValueError(f"--nominal: no segment of the library's skills {list(lib.skills)} long enough to score")
     result = result_json(scored, list(lib.skills))
@@ -76,6 +78,21 @@ def run(args) -> int:
     for line in unscored_lines(scored.unscored_trials, {t.name for t in anomalous}):
         print(line)
     return 0
+
+
+def scored_with_progress(lib, nominal, anomalous, mode):
+    """`score_trials`, showing how far it is (a bar, or a line every few minutes in a log), weighed
+    by the trials' lengths: hours of recordings take minutes to score."""
+    shown = JobProgress([len(t) for t in [*nominal, *anomalous]], "scoring trials", mode)
+
+    def reported(trials, first: int):
+        for j, trial in enumerate(trials):
+            yield trial
+            shown.finished(first + j)
+    try:
+        return score_trials(lib, reported(nominal, 0), reported(anomalous, len(nominal)))
+    finally:
+        shown.close()
 
 
 def side_notes(nominal, anomalous) -> list[str]:
