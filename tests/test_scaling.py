@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import tracemalloc
+import warnings
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import pytest
 from skill_trials import make_trial
 
 from introspection.cli import main
+from introspection.commands import memory_check
 from introspection.datasets import Segment, Trial, TrialError, read_trial, write_trial
 from introspection.datasets import trial_format
 from introspection.evaluation.metrics import window_increments, window_stats
@@ -101,6 +103,32 @@ def two_trials(tmp_path):
     for seed in (1, 2):
         write_trial(make_trial(seed, length=60), tmp_path / "data" / f"t{seed}")
     return tmp_path / "data"
+
+
+def test_trials_too_big_for_the_memory_available_are_refused_before_loading(two_trials, tmp_path, capsys,
+                                                                             monkeypatch):
+    numbers = memory_check.numbers_bytes([two_trials])
+    assert abs(numbers - 2 * 240 * memory_check.ROW_BYTES) < 0.05 * numbers   # 240 rows each, estimated
+    monkeypatch.setattr(memory_check, "available_bytes", lambda: numbers // 2)
+    monkeypatch.setattr("introspection.commands.trial_options.load_trials",
+                        lambda *a, **k: pytest.fail("loaded trials that cannot fit"))
+    for argv in (["train", two_trials, "--out", tmp_path / "lib"],
+                 ["crossval", two_trials, "--folds", "2", "--configs", "hmm-wrench", "--json", tmp_path / "cv.json"]):
+        assert main(list(map(str, argv))) == 2
+        err = capsys.readouterr().err
+        assert "GiB of numbers once loaded, more than" in err and "Traceback" not in err
+    assert not (tmp_path / "lib").exists()
+
+
+def test_trials_that_a_command_would_likely_outgrow_are_warned_of(two_trials, monkeypatch):
+    numbers = memory_check.numbers_bytes([two_trials])
+    monkeypatch.setattr(memory_check, "available_bytes", lambda: 2 * numbers)
+    with pytest.warns(UserWarning, match="may run out"):
+        memory_check.check_memory([two_trials], "DATA")
+    monkeypatch.setattr(memory_check, "available_bytes", lambda: 10 * numbers)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        memory_check.check_memory([two_trials], "DATA")
 
 
 def test_evaluate_says_how_far_its_scoring_is(two_trials, tmp_path, capsys, monkeypatch):

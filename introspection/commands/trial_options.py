@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from introspection.commands.memory_check import check_memory
 from introspection.commands.whole_number import at_least, seed
 from introspection.datasets import load_trials
 from introspection.datasets.split_bags import group_split_bags
@@ -212,9 +213,11 @@ def warnings_on_stderr():
 def load_all(paths, args, what: str = "DATA", topics=None, nominal: bool = False) -> list:
     """The trials under every path, in the order given (a ROS bag read with `topics`, see
     `bag_options.topics_from`; the parts of a split ROS 1 recording as one trial); unreadable trials, and with `nominal` trials that are not nominal
-    (`Trial.not_nominal`), stop the command or, with --skip-bad, are reported on stderr and left out."""
+    (`Trial.not_nominal`), stop the command or, with --skip-bad, are reported on stderr and left out.
+    Trials too big for the memory available are refused before any is read (`memory_check`)."""
     trials = []
     with warnings_on_stderr():
+        check_memory(paths, what)
         for path in group_split_bags(paths):
             trials += load_trials(path, skip_bad=args.skip_bad, min_skill_samples=args.min_skill_samples,
                                   topics=topics)
