@@ -2,7 +2,7 @@
 minutes at 1 kHz) and folders of many trials, through the commands a user runs on them.
 
     python benchmarks/long_recordings.py [--minutes 5,10] [--trials 4] [--many 50,100] [--sweeps 20]
-        [--tick-minutes 20] [--keep DIR]
+        [--tick-minutes 20] [--mcap-minutes 5] [--mcap-speed 10] [--keep DIR]
 
 Records 4 nominal snap assemblies at 1 kHz on the simulated world (`introspect simulate`), then
 makes --trials trials of each length in --minutes from them, their mate held (its last second
@@ -12,7 +12,9 @@ one worker (`--jobs 1`), and prints its wall time and the process's peak residen
 per command, what each added minute of recording cost from one length (or number of trials) to
 the next (a cost that grows faster than the data shows as figures that grow from step to step). Then, with the library of the longest trials, the live introspector's tick
 in the first minute and the last of a mate held for --tick-minutes (past the longest training
-mate too), and `TrialWriter.append` in the first and last minute of a trial that long.
+mate too), `TrialWriter.append` in the first and last minute of a trial that long, and a live
+run of --mcap-minutes recorded to MCAP by the telemetry (the tick's cost, first and last minute,
+and the worker's memory; its ticks --mcap-speed times faster than real time).
 """
 from __future__ import annotations
 
@@ -112,7 +114,7 @@ def tick_times(library_dir: Path, base, minutes: float, rng) -> None:
         start = clock()
         intro.update(row, skill=mate.name)
         dt[i] = clock() - start
-    last = len(rows) // (60 * RATE) - 1
+    last = max(0, len(rows) // (60 * RATE) - 1)
     longest = len(lib.skills[mate.name].expected.mu) / lib.settings.model_rate_hz / 60
     print(f"introspector tick, {mate.name} held {len(rows) / RATE / 60:.1f} min (longest training "
           f"{mate.name} {longest:.1f} min): minute 1 {minute_percentiles(dt, 0)}; minute {last + 1} "
@@ -130,9 +132,50 @@ def writer_times(folder: Path, minutes: float, rng) -> None:
             writer.append(i / RATE, wrench[i % RATE], pose[i % RATE], (float(i % 7),))
             dt[i] = clock() - start
         writer.finish("success")
-    last = n // (60 * RATE) - 1
+    last = max(0, n // (60 * RATE) - 1)
     print(f"TrialWriter.append, {minutes:g} min at 1 kHz: minute 1 {minute_percentiles(dt, 0)}; "
           f"minute {last + 1} {minute_percentiles(dt, last)}")
+
+
+def resident_mb(pid: int) -> float:
+    """A process's resident memory (Linux's /proc; NaN elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+    except (OSError, StopIteration):
+        return float("nan")
+
+
+def telemetry_times(path: Path, minutes: float, speed: float, rng) -> None:
+    """A long live run's MCAP recording: ticks into the telemetry at `speed` times real time, a
+    verdict every 5th (200 Hz frames), the worker's memory and the tick's cost minute by minute."""
+    from introspection.telemetry.publisher import Telemetry
+    n = int(minutes * 60 * RATE)
+    wrench, pose = rng.normal(size=(RATE, 6)), rng.normal(size=(RATE, 6))
+    clock, dt, worker = time.perf_counter, np.empty(n), []
+    with Telemetry() as tel:
+        tel.start_trial(path)
+        tel.skill(0.0, "mate")
+        skill, none = tel.code("mate"), tel.code(None)
+        start = clock()
+        for i in range(n):
+            t, row = i / RATE, i % RATE
+            before = clock()
+            if i % 5 == 4:
+                tel.tick_verdict(t, wrench[row], pose[row], skill, skill, 0.9, -i, -2.0 * i, 0.0, none, 0.5, 0.0, 3.0)
+            else:
+                tel.tick(t, wrench[row], pose[row])
+            dt[i] = clock() - before
+            if (ahead := t / speed - (clock() - start)) > 0.002:
+                time.sleep(ahead)
+            if (i + 1) % (60 * RATE) == 0:
+                worker.append(resident_mb(tel._proc.pid))
+        info = tel.end_trial(n / RATE, outcome="success")
+    last = max(0, n // (60 * RATE) - 1)
+    print(f"telemetry tick into the MCAP recording, {minutes:g} min at 1 kHz: minute 1 {minute_percentiles(dt, 0)}; "
+          f"minute {last + 1} {minute_percentiles(dt, last)}; the worker's memory {worker[0]:.0f} MB after "
+          f"a minute, {worker[-1]:.0f} MB at the end; {info['messages']} messages ({info['lost']} lost), "
+          f"{path.stat().st_size / 1e6:.0f} MB")
 
 
 def main() -> None:
@@ -143,6 +186,8 @@ def main() -> None:
                     "(0: none)")
     ap.add_argument("--sweeps", type=int, default=20, help="Gibbs sweeps of each training")
     ap.add_argument("--tick-minutes", type=float, default=20.0, help="the held mate of the tick timing")
+    ap.add_argument("--mcap-minutes", type=float, default=5.0, help="a live run recorded to MCAP (0: none)")
+    ap.add_argument("--mcap-speed", type=float, default=10.0, help="its ticks at this many times real time")
     ap.add_argument("--keep", type=Path, help="make the data in this (new) folder and keep it")
     args = ap.parse_args()
     lengths = [float(m) for m in args.minutes.split(",") if float(m) > 0]
@@ -199,6 +244,8 @@ def main() -> None:
         if library is not None:
             tick_times(library, bases[0], args.tick_minutes, rng)
         writer_times(root / "written", args.tick_minutes, rng)
+        if args.mcap_minutes:
+            telemetry_times(root / "live.mcap", args.mcap_minutes, args.mcap_speed, rng)
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)
