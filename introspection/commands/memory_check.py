@@ -12,9 +12,9 @@ from introspection.datasets.rosbag import is_bag
 from introspection.datasets.trial_format import SIGNALS_CSV
 
 ROW_BYTES = 13 * 8      # a loaded row: time, wrench and pose as doubles
-# the peak memory of train, evaluate and crossval (one worker) grew by 2.2, 2.4 and 2.6 times the
+# the peak memory of train, evaluate and crossval (one worker) grew by 2.1, 2.3 and 2.5 times the
 # numbers of the recordings added (4 trials of 5 min against 4 of 10 min at 1 kHz), beside the
-# interpreter's own 0.2 to 0.3 GB
+# interpreter's own 0.2 to 0.3 GB (benchmarks/long_recordings.py)
 PEAK_FACTOR = 3.0
 SAMPLED_LINES = 50
 
