@@ -122,10 +122,10 @@ def test_trials_too_big_for_the_memory_available_are_refused_before_loading(two_
 
 def test_trials_that_a_command_would_likely_outgrow_are_warned_of(two_trials, monkeypatch):
     numbers = memory_check.numbers_bytes([two_trials])
-    monkeypatch.setattr(memory_check, "available_bytes", lambda: 2 * numbers)
+    monkeypatch.setattr(memory_check, "available_bytes", lambda: memory_check.BASE_BYTES + 2 * numbers)
     with pytest.warns(UserWarning, match="may run out"):
         memory_check.check_memory([two_trials], "DATA")
-    monkeypatch.setattr(memory_check, "available_bytes", lambda: 10 * numbers)
+    monkeypatch.setattr(memory_check, "available_bytes", lambda: memory_check.BASE_BYTES + 3 * numbers)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         memory_check.check_memory([two_trials], "DATA")

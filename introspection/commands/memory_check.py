@@ -15,7 +15,8 @@ ROW_BYTES = 13 * 8      # a loaded row: time, wrench and pose as doubles
 # the peak memory of train, evaluate and crossval (one worker) grew by 2.1, 2.3 and 2.5 times the
 # numbers of the recordings added (4 trials of 5 min against 4 of 10 min at 1 kHz), beside the
 # interpreter's own 0.2 to 0.3 GB (benchmarks/long_recordings.py)
-PEAK_FACTOR = 3.0
+PEAK_GROWTH = 2.5
+BASE_BYTES = 0.3 * (1 << 30)
 SAMPLED_LINES = 50
 
 
@@ -63,7 +64,7 @@ def numbers_bytes(paths) -> int:
 
 def check_memory(paths, what: str) -> None:
     """Refuse trials whose numbers alone exceed the memory available; warn of trials whose
-    command would likely need more than it (PEAK_FACTOR times their numbers)."""
+    command would likely need more than it (as the commands have grown with their trials)."""
     free = available_bytes()
     if free is None:
         return
@@ -72,7 +73,7 @@ def check_memory(paths, what: str) -> None:
     if numbers > free:
         raise ValueError(f"{what}: the trials hold about {numbers / gib:.1f} GiB of numbers once loaded, more than "
                          f"the {free / gib:.1f} GiB of memory available: give fewer or shorter recordings")
-    if PEAK_FACTOR * numbers > free:
-        warnings.warn(f"{what}: the trials hold about {numbers / gib:.1f} GiB of numbers once loaded; this command "
-                      f"has needed up to {PEAK_FACTOR:g} times its trials' numbers, and "
-                      f"{free / gib:.1f} GiB of memory is available: it may run out")
+    if BASE_BYTES + PEAK_GROWTH * numbers > free:
+        warnings.warn(f"{what}: the trials hold about {numbers / gib:.1f} GiB of numbers once loaded; the commands' "
+                      f"peak memory has grown by up to {PEAK_GROWTH:g} times their trials' numbers beside "
+                      f"{BASE_BYTES / gib:.1f} GiB of their own, and {free / gib:.1f} GiB is available: it may run out")
