@@ -11,7 +11,7 @@ import pytest
 
 from fsm import IntrospectionPlugin, run_trial
 from introspection import Introspector, SkillLibrary, TrainingSettings
-from introspection.datasets import Segment, read_trial, trial_recorder
+from introspection.datasets import Segment, trial_recorder
 from introspection.datasets.trial import TrialError
 from introspection.evaluation.metrics import identify
 from introspection.evaluation.protocol import crossval, evaluate, score_trials
@@ -331,14 +331,13 @@ def test_skill_switches_on_the_first_tick_and_one_tick_skills_give_quiet_verdict
         intro.update(rows[3], skill="screw")
 
 
-def test_a_skill_the_library_lacks_fails_the_trial_before_the_arm_moves(trials, tmp_path):
+def test_a_skill_the_library_lacks_is_refused_before_the_arm_moves(trials, tmp_path):
     lib = SkillLibrary.train(trials, "shdp-var1-wrench", dataclasses.replace(SETTINGS, sweeps=3),
                              skills=["align", "insert"], progress=False)
     world, sensor, arm = fake_rig(start_pose=(0, 0, 0.004, 0, 0, 0), period_s=1.0 / lib.rate_hz)
-    res = run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(Introspector(lib))],
-                    recorder=trial_recorder(tmp_path / "t"), rate_hz=lib.rate_hz)
-    why = ("exception in plugin IntrospectionPlugin.on_skill_start: ValueError: unknown skill 'approach'; "
-           "the library has align, insert")
-    assert res.outcome == "failure" and res.reason == why
-    assert world.stopped and world.commands == 0
-    assert read_trial(tmp_path / "t").meta["failure_reason"] == why
+    with pytest.raises(ValueError, match=r"^plugin IntrospectionPlugin: the introspector's library has no model "
+                                         r"of approach, press \(its skills: align, insert\), which task "
+                                         r"'floor_press' runs"):
+        run_trial(sensor, arm, floor_task(), plugins=[IntrospectionPlugin(Introspector(lib))],
+                  recorder=trial_recorder(tmp_path / "t"), rate_hz=lib.rate_hz)
+    assert world.commands == 0 and not (tmp_path / "t").exists()
