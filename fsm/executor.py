@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import gc
 import inspect
+from array import array
 import math
 import time
 from dataclasses import dataclass, field
@@ -267,8 +268,9 @@ class Executor:
         self._attempts: dict = {}
         self._anomalies = 0
         self._recoveries = 0
-        self._tick_us: list = []
-        self._work_us: list = []
+        # doubles, 8 bytes a tick each (a list's float objects took 32: 230 MB an hour at 1 kHz)
+        self._tick_us = array("d")
+        self._work_us = array("d")
         self._index = 0
         self._t0 = None
         self._t = 0.0
@@ -524,10 +526,10 @@ class Executor:
     def _result(self, outcome, reason) -> TrialResult:
         if self._segments:
             self._segments[-1][2] = self._index
-        work = np.asarray(self._work_us)
+        work = np.array(self._work_us)
         res = TrialResult(outcome, reason, self.chart.state_id, [tuple(s) for s in self._segments],
                           self.log.events, self._anomalies, self._recoveries, self._index, self._t,
-                          np.asarray(self._tick_us), work, self.scheduler.overruns,
+                          np.array(self._tick_us), work, self.scheduler.overruns,
                           int(np.sum(work > 1e6 / self.rate_hz)),
                           _path(self.log.writer),
                           0.0 if self._t0 is None else float(self._t0))

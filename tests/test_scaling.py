@@ -9,7 +9,11 @@ import warnings
 import numpy as np
 import pytest
 
+from fake_world import fake_rig
+from fsm_helpers import floor_task
 from skill_trials import make_trial
+
+from fsm import run_trial
 
 from introspection.cli import main
 from introspection.commands import memory_check
@@ -157,3 +161,24 @@ def test_the_scale_check_of_training_takes_a_channel_at_a_time():
     finally:
         tracemalloc.stop()
     assert peak < numbers, f"the check held {peak / numbers:.2f} times the trials' numbers"
+
+
+def _traced_peak(hold_s: float) -> tuple[int, int]:
+    """(ticks, peak traced bytes) of a trial on the fake spring floor at 1 kHz, no recorder."""
+    world, sensor, arm = fake_rig()
+    tracemalloc.start()
+    try:
+        res = run_trial(sensor, arm, floor_task(hold_s=hold_s), rate_hz=1000.0)
+        return len(res.tick_us), tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_the_executor_keeps_a_few_doubles_a_tick():
+    """An hour at 1 kHz is 3.6 million ticks: the loop's bookkeeping per tick (its timings) must be
+    bytes, not Python objects (a list of floats took 64 bytes a tick, 230 MB an hour)."""
+    _traced_peak(0.3)                     # imports and compilation out of the way
+    short, long_ = _traced_peak(1.0), _traced_peak(4.0)
+    assert long_[1] > short[1]
+    per_tick = (long_[1] - short[1]) / (long_[0] - short[0])
+    assert per_tick < 60, f"{per_tick:.0f} bytes a tick"
