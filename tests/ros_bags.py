@@ -59,7 +59,8 @@ def write_bag(path: Path, storage: str, t, wrench, pose, skills=(), wrench_topic
         ptype = "tf2_msgs/msg/TFMessage" if pose_as_tf else "geometry_msgs/msg/PoseStamped"
         cp = writer.add_connection(pose_topic, ptype, typestore=ts)
         cs = writer.add_connection(skill_topic, "std_msgs/msg/String", typestore=ts)
-        quats = Rotation.from_euler("ZYX", np.asarray(pose)[:, [5, 4, 3]]).as_quat()
+        # scipy 1.15 and older refuse an empty stack of rotations (an empty bag)
+        quats = Rotation.from_euler("ZYX", np.asarray(pose)[:, [5, 4, 3]]).as_quat() if len(pose) else np.zeros((0, 4))
         msgs = []
         for i, t_s in enumerate(t):
             w = wrench[i]

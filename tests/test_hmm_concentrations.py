@@ -5,6 +5,7 @@ exact conditional posterior, evaluated on a fine grid from an independent formul
 """
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 from scipy.special import gammaln
 
 from introspection.hmm import concentrations as conc
@@ -23,7 +24,7 @@ def assert_matches(draws, grid, cdf, tol=0.02):
     """Sup distance between the empirical and the exact CDF, and the means."""
     emp = np.searchsorted(np.sort(draws), grid, side="right") / len(draws)
     assert np.max(np.abs(emp - cdf)) < tol
-    pdf_mean = np.trapezoid(grid * np.gradient(cdf, grid), grid)
+    pdf_mean = trapezoid(grid * np.gradient(cdf, grid), grid)
     assert abs(np.mean(draws) - pdf_mean) < 0.05 * pdf_mean
 
 

@@ -24,6 +24,13 @@ def figures(monkeypatch):
         close(fig)
 
 
+def _x_extent(patch):
+    """A band's (start, end) on the x axis, whether axvspan drew it as a Rectangle (matplotlib 3.9
+    and later) or a Polygon (3.8)."""
+    x = patch.get_patch_transform().transform(patch.get_path().vertices)[:, 0]
+    return x.min(), x.max()
+
+
 def _lines(ax):
     return [(np.asarray(l.get_xdata(), float), np.asarray(l.get_ydata(), float)) for l in ax.get_lines()]
 
@@ -191,7 +198,7 @@ def test_trial_plot_draws_the_wrench_skill_bands_onset_and_alarms(tmp_path, figu
         assert [x[0] for x, _ in lines[3:]] == [0.3, 0.35, 0.4]
         assert [l.get_linestyle() for l in ax.get_lines()[4:]] == ["--", "--"]
         # one band per non-empty skill: approach 0 .. 0.2 s, insert 0.2 .. 0.495 s
-        bands = sorted((p.get_x(), p.get_x() + p.get_width()) for p in ax.patches)
+        bands = sorted(_x_extent(p) for p in ax.patches)
         np.testing.assert_allclose(bands, [(0.0, 0.2), (0.2, 0.495)])
     assert [t.get_text() for t in axf.texts] == ["approach", "insert"]
 

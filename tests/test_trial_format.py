@@ -1,4 +1,5 @@
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -471,9 +472,11 @@ def test_segments_from_a_per_row_skill_column():
     assert segments_from_labels([]) == []
 
 
-@pytest.mark.parametrize("labels, shown", [(np.array([b"mate", b"mate"]), "bytes_ np.bytes_\\(b'mate'\\)"),
-                                           (np.array([0, 1]), "int64 np.int64\\(0\\)"), ([None, 2], "int 2")])
-def test_labels_that_are_no_text_are_refused_not_read_as_no_skill(labels, shown):
+@pytest.mark.parametrize("labels, type_name", [(np.array([b"mate", b"mate"]), "bytes_"),
+                                               (np.array([0, 1]), "int64"), ([None, 2], "int")])
+def test_labels_that_are_no_text_are_refused_not_read_as_no_skill(labels, type_name):
+    bad = next(label for label in labels if label is not None)   # numpy 2 and 1 show its value differently
+    shown = re.escape(f"{type_name} {bad!r}")
     with pytest.raises(TypeError, match=r"^segments_from_labels: row \d's label is " + shown + r", not a skill name: "
                                         r"give names as text \(decode bytes, map numeric codes to names\), empty where none$"):
         segments_from_labels(labels)
