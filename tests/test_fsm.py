@@ -1,4 +1,6 @@
 """The chart, its diagrams, skills and tasks, the plugins and the scheduler."""
+import asyncio
+import threading
 import time
 
 import numpy as np
@@ -29,6 +31,31 @@ def test_chart_walks_skills_recovers_to_the_named_skill_and_fails():
     other.send("anomaly")
     other.send("failed")
     assert other.state_id == "failure"
+
+
+def test_the_chart_runs_in_a_thread_after_asyncio_run_and_inside_a_running_event_loop():
+    """Where a trial may be run from: a worker thread, a process that ran asyncio before (the
+    live view's server), a notebook's running event loop (python-statemachine before 2.3.2 started
+    its charts through asyncio and failed in these)."""
+    def walk():
+        chart = build_chart(floor_task())
+        chart.send("done")
+        return chart.state_id
+
+    async def nothing():
+        pass
+
+    async def in_a_running_loop():
+        return walk()
+
+    asyncio.run(nothing())
+    assert walk() == "press"
+    in_thread = []
+    worker = threading.Thread(target=lambda: in_thread.append(walk()))
+    worker.start()
+    worker.join()
+    assert in_thread == ["press"]
+    assert asyncio.run(in_a_running_loop()) == "press"
 
 
 def _walked_transitions(task):
