@@ -183,8 +183,9 @@ def plot_trial(path, trial, alarms_s: Sequence[float] = (), title: str | None = 
     axf.set_ylabel("force (N)")
     axm.set_ylabel("torque (N m)")
     axm.set_xlabel("time (s)")
-    axf.legend(fontsize=7, ncol=5, loc="upper right")
-    axm.legend(fontsize=7, ncol=3, loc="upper right")
+    # beside the axes: inside, a legend hid the contact forces' peaks near the end of the task
+    for ax in (axf, axm):
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     fig.suptitle(title or f"{trial.name} ({trial.outcome})", y=1.03)
     return _save(fig, path)
 

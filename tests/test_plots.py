@@ -313,3 +313,18 @@ def test_loglik_legends_leave_the_curves_visible(tmp_path, figures, slope):
         covered = np.mean((points[:, 0] > box.x0) & (points[:, 0] < box.x1)
                           & (points[:, 1] > box.y0) & (points[:, 1] < box.y1))
         assert covered < 0.02, (slope, ax.get_ylabel(), covered)
+
+
+def test_trial_plot_legends_stand_beside_the_axes_not_over_the_wrench(tmp_path, figures):
+    """Inside the axes a legend in a corner hid the peaks of the contact forces (the mate's, at
+    the end of every trial): each legend is drawn right of its axes, clear of the data."""
+    plot_trial(tmp_path / "trial.png", _trial(), alarms_s=[0.35])
+    (fig,) = figures
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        assert legend is not None
+        assert legend.get_window_extent(renderer).x0 >= ax.get_window_extent(renderer).x1
+    labels = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    assert labels == [["fx", "fy", "fz", "anomaly: wedged", "alarm"], ["mx", "my", "mz"]]
