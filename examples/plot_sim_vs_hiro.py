@@ -65,7 +65,6 @@ def main(argv=None) -> int:
             ax[1, col].plot(t, w[:, 3 + i], label=n, lw=0.8)
         for i, n in enumerate(("x", "y", "z")):
             ax[2, col].plot(t, p[:, i] - p[0, i], label=f"{n} - {n}0", lw=0.8)
-        ax[0, col].set_title(title)
         ax[0, col].set_ylabel("force [N]")
         ax[1, col].set_ylabel("torque [N m]")
         ax[2, col].set_ylabel("position [m]")
@@ -74,6 +73,12 @@ def main(argv=None) -> int:
             for s in trial.skills:
                 a.axvline(t[min(s.start, len(t) - 1)], color="k", ls="--", lw=0.8)
             a.legend(loc="upper left", fontsize=8)
+        # which skill each boundary starts, staggered: protocol 2's align lasts one frame, so its
+        # name and the insert's fall on the same line
+        for i, s in enumerate(trial.skills):
+            ax[0, col].text(t[min(s.start, len(t) - 1)], 1.01 + 0.07 * (i % 2), s.name, fontsize=8,
+                            transform=ax[0, col].get_xaxis_transform(), va="bottom")
+        ax[0, col].set_title(title, pad=26)
     fig.tight_layout()
     out = Path(args.out)
     with atomic_write(out, "wb") as fh:
