@@ -92,6 +92,10 @@ def main():
                for side, d in finite.items() if len(d) > 2}
         print(f"{i + 1}: {label}: AUC {auc:.3f}; rank correlation of statistic and length: "
               + ", ".join(f"{side} {r:+.2f}" for side, r in rho.items()))
+        # the scales before the points: set after them, the axes kept the margins autoscaling had
+        # given in linear terms (the top points' circles cut by the frame, an empty band below 0)
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=1.0)
         flagged = []
         for side, marker, colour in (("nominal", "o", "tab:blue"), ("anomalous", "^", "tab:red")):
             d = finite[side]
@@ -101,8 +105,6 @@ def main():
         if flagged:
             ax.scatter(*zip(*flagged), s=150, facecolors="none", edgecolors="black", zorder=2,
                        label="flagged at the operating point")
-        ax.set_xscale("log")
-        ax.set_yscale("symlog", linthresh=1.0)
         ax.set_xlabel("recorded duration (s)")
         ax.set_title(f"{label}\nAUC {auc:.3f}", fontsize=9)
         ax.grid(alpha=0.3)
