@@ -104,13 +104,15 @@ def plot_loglik_curves(path, skills: Mapping[str, Mapping], rate_hz: float | Non
         ax.legend(fontsize=7, loc="best")   # curves rise (the simulated world) or fall (HIRO)
         if with_scores:
             ax = axes[1][i]
+            # the scale before the curves: set after them, autoscaling's margin was a linear one,
+            # a decade of empty axis below the scores when the largest is in the hundreds
+            ax.set_yscale("symlog", linthresh=1.0)
             for key, grey in (("scores", True), ("anomalous_scores", False)):
                 for j, z in enumerate(d.get(key, [])):
                     z = np.asarray(z, float)
                     ax.plot(np.arange(len(z)) * scale, z, color="0.55" if grey else "tab:red",
                             lw=0.7 if grey else 0.9, label=(("nominal" if grey else "anomalous") if j == 0 else None))
             ax.axhline(tau, color=colour, lw=1, ls="--", label=f"threshold {tau:.3g}")
-            ax.set_yscale("symlog", linthresh=1.0)
             if tau > 0:   # a decade of headroom: at the top edge the line hid in the frame and legend
                 ax.set_ylim(top=max(ax.get_ylim()[1], 10 * tau))
             ax.set_xlabel(xlabel)

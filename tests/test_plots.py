@@ -328,3 +328,18 @@ def test_trial_plot_legends_stand_beside_the_axes_not_over_the_wrench(tmp_path, 
         assert legend.get_window_extent(renderer).x0 >= ax.get_window_extent(renderer).x1
     labels = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
     assert labels == [["fx", "fy", "fz", "anomaly: wedged", "alarm"], ["mx", "my", "mz"]]
+
+
+def test_the_frame_score_axis_ends_near_the_lowest_score_not_a_decade_below(tmp_path, figures):
+    """Scores from about -1 to a few hundred (an anomalous approach on HIRO 2016): the symlog axis
+    took autoscaling's linear margin, 5 % of the span, which reached -11, a decade of empty axis."""
+    x = np.linspace(0, 1, 100)
+    curves = [np.cumsum(np.full(100, -1.0)) + 0.1 * i for i in range(3)]
+    e = expected_curve(curves)
+    panels = {"approach": {"curves": curves, "mu": e.mu, "sigma": e.sigma, "threshold": 50.0,
+                           "scores": [-1.3 + 0.1 * np.sin(9 * x)], "anomalous_scores": [200.0 * x]}}
+    plot_loglik_curves(tmp_path / "fig3.png", panels)
+    (fig,) = figures
+    bottom = fig.axes[1]
+    assert bottom.get_yscale() == "symlog"
+    assert -3.0 < bottom.get_ylim()[0] < -1.4
