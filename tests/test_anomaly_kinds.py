@@ -238,3 +238,28 @@ def test_labelled_trials_of_skills_the_library_has_no_model_of_are_warned_of(lib
                                          r"search \(skills modelled: approach, align, insert, mate\)"):
         with pytest.raises(ValueError, match="at least|more trials"):
             library.add_anomaly_kind("buzz", [peg])
+
+
+def test_kind_training_runs_each_fold_with_one_blas_thread_whatever_the_machine_allows(library, monkeypatch):
+    """The kinds' held-out values (so their thresholds) came out in other last bits with
+    OMP_NUM_THREADS=2 than with 1: their folds ran with the BLAS threads the environment allowed."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import introspection.skills.anomaly_kinds as anomaly_kinds
+
+    seen, fit = [], anomaly_kinds.run_fold
+
+    def spying_fold(*args):
+        seen.append(max(p["num_threads"] for p in threadpool_info()))
+        return fit(*args)
+
+    monkeypatch.setattr(anomaly_kinds, "run_fold", spying_fold)
+    trials = [anomalous(s, "jolt") for s in range(5)]
+    held = {}
+    for threads in (1, 2):
+        lib = copy.deepcopy(library)
+        with threadpool_limits(limits=threads):
+            lib.add_anomaly_kind("jolt", trials, replace=True)
+        held[threads] = lib.kinds.models["jolt"]["insert"].info["held_out_per_frame"]
+    assert seen and set(seen) == {1}
+    assert held[1] == held[2] == library.kinds.models["jolt"]["insert"].info["held_out_per_frame"]

@@ -51,6 +51,7 @@ import numpy as np
 from scipy.stats import norm
 
 from introspection.evaluation.metrics import anomaly_score_curve
+from introspection.parallel import run_jobs
 from introspection.skills.calibration import conformal_threshold
 from introspection.skills.training import fold_plan, run_fold
 
@@ -182,8 +183,6 @@ class AnomalyKinds:
         explains would otherwise cost every kind the same bounded amount, so that a window that
         no kind fits well ties them all at that floor, and a threshold below it calls nothing
         unknown."""
-        from joblib import Parallel, delayed
-
         windows = [w for w, _ in pairs]
         settings = dataclasses.replace(library.settings, outlier_rate=0.0, dynamics_precision=KIND_DYNAMICS_PRECISION)
         lag = library.config.lag
@@ -193,9 +192,10 @@ class AnomalyKinds:
         # leave-one-out: the held-out models are as close to the final one as they can be (a kind
         # has few windows, and short ones: each fit is cheap)
         folds = [held for held in fold_plan(len(windows), len(windows), seed) if 0 < len(held) < len(windows)]
-        results = Parallel(n_jobs=n_jobs)(delayed(run_fold)(library.config, settings, windows, held,
-                                                            seed + f, floor)
-                                          for f, held in enumerate([()] + folds))
+        # run_jobs: one BLAS thread in every fold, so the held-out values (and the thresholds)
+        # do not depend on the machine's thread settings or on n_jobs
+        results = run_jobs([(run_fold, (library.config, settings, windows, held, seed + f, floor))
+                            for f, held in enumerate([()] + folds)], n_jobs)
         held = [float(c[-1]) / (len(windows[i]) - lag) for _, _, curves in results[1:] for i, c in curves.items()]
         noise = math.sqrt(windows[0].shape[1] / (2.0 * min(len(w) - lag for w in windows)))
         centre, scale = robust_centre_scale(held, noise)
