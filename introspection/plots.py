@@ -26,6 +26,9 @@ from introspection.skills.training_skills import task_order  # noqa: E402
 SKILL_COLOURS = {"approach": "tab:blue", "align": "tab:orange", "insert": "tab:green",
                  "mate": "tab:purple", "recovering": "tab:gray"}
 ONSET_COLOUR = "tab:red"
+# the x, y and z lines of a wrench: none a skill band's colour or the onset's (an fz in the
+# insert's green ran over the insert's band as if it were part of it)
+AXIS_COLOURS = ("tab:brown", "tab:olive", "tab:cyan")
 # other names' colours: the colour cycle without the skills' and the onset's, so that no band
 # takes a skill's colour or the onset line's red
 OTHER_COLOURS = [f"C{i}" for i in range(10) if matplotlib.colors.to_hex(f"C{i}") not in
@@ -160,10 +163,9 @@ def plot_trial(path, trial, alarms_s: Sequence[float] = (), title: str | None = 
     seconds from its first sample (as the onset and the alarms count them, whatever clock `t` is on)."""
     fig, (axf, axm) = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     t = trial.t - trial.t[0] if len(trial.t) else trial.t
-    for j, lab in enumerate(("fx", "fy", "fz")):
-        axf.plot(t, trial.wrench[:, j], lw=0.8, label=lab)
-    for j, lab in enumerate(("mx", "my", "mz")):
-        axm.plot(t, trial.wrench[:, 3 + j], lw=0.8, label=lab)
+    for j, colour in enumerate(AXIS_COLOURS):
+        axf.plot(t, trial.wrench[:, j], lw=0.8, color=colour, label="fx fy fz".split()[j])
+        axm.plot(t, trial.wrench[:, 3 + j], lw=0.8, color=colour, label="mx my mz".split()[j])
     names = list(dict.fromkeys(trial.skill_names))
     for i, s in enumerate(trial.skills):
         if len(s) == 0:

@@ -7,7 +7,8 @@ import pytest
 
 from introspection.datasets import Segment, Trial
 from introspection.evaluation.metrics import expected_curve, roc_auc
-from introspection.plots import plot_loglik_curves, plot_roc, plot_trial, results_table
+from introspection.plots import (ONSET_COLOUR, SKILL_COLOURS, plot_loglik_curves, plot_roc, plot_trial,
+                                 results_table)
 
 PNG = b"\x89PNG\r\n\x1a\n"
 K = 3
@@ -328,6 +329,17 @@ def test_trial_plot_legends_stand_beside_the_axes_not_over_the_wrench(tmp_path, 
         assert legend.get_window_extent(renderer).x0 >= ax.get_window_extent(renderer).x1
     labels = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
     assert labels == [["fx", "fy", "fz", "anomaly: wedged", "alarm"], ["mx", "my", "mz"]]
+
+
+def test_trial_plot_draws_the_wrench_in_colours_no_skill_band_or_onset_takes(tmp_path, figures):
+    plot_trial(tmp_path / "trial.png", _trial())
+    (fig,) = figures
+    taken = {matplotlib.colors.to_hex(c) for c in (*SKILL_COLOURS.values(), ONSET_COLOUR)}
+    for ax in fig.axes:
+        wrench = [line for line in ax.get_lines() if line.get_label() in ("fx", "fy", "fz", "mx", "my", "mz")]
+        assert len(wrench) == 3
+        colours = {matplotlib.colors.to_hex(line.get_color()) for line in wrench}
+        assert len(colours) == 3 and not colours & taken
 
 
 def test_the_frame_score_axis_ends_near_the_lowest_score_not_a_decade_below(tmp_path, figures):
