@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import gc
 import inspect
-from array import array
 import math
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 

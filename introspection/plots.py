@@ -163,9 +163,9 @@ def plot_trial(path, trial, alarms_s: Sequence[float] = (), title: str | None = 
     seconds from its first sample (as the onset and the alarms count them, whatever clock `t` is on)."""
     fig, (axf, axm) = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     t = trial.t - trial.t[0] if len(trial.t) else trial.t
-    for j, colour in enumerate(AXIS_COLOURS):
-        axf.plot(t, trial.wrench[:, j], lw=0.8, color=colour, label="fx fy fz".split()[j])
-        axm.plot(t, trial.wrench[:, 3 + j], lw=0.8, color=colour, label="mx my mz".split()[j])
+    for j, (colour, force, torque) in enumerate(zip(AXIS_COLOURS, ("fx", "fy", "fz"), ("mx", "my", "mz"))):
+        axf.plot(t, trial.wrench[:, j], lw=0.8, color=colour, label=force)
+        axm.plot(t, trial.wrench[:, 3 + j], lw=0.8, color=colour, label=torque)
     names = list(dict.fromkeys(trial.skill_names))
     for i, s in enumerate(trial.skills):
         if len(s) == 0:
